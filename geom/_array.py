@@ -1,0 +1,186 @@
+"""Input validation for the public API.
+
+Public functions call these once, at the boundary; kernels never validate.
+Every failure is a ``ValueError`` that names the argument and the problem.
+"""
+
+import numbers
+
+import numpy as np
+
+__all__ = [
+    "as_array",
+    "as_points",
+    "as_segments",
+    "as_vector",
+    "as_positive",
+    "as_nonnegative",
+    "as_finite_scalar",
+    "as_indices",
+    "unbatch",
+]
+
+
+def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True):
+    """Convert ``value`` to a C-contiguous array, checking its shape and values.
+
+    Parameters
+    ----------
+    value : array_like
+        The user's input.
+    name : str
+        Argument name used in error messages.
+    ndim : int, optional
+        Required number of dimensions.
+    width : int, optional
+        Required size of the last axis.
+    dtype : numpy dtype
+        float64 (default) or an integer dtype (``np.intp``).
+    finite : bool
+        For float arrays, reject NaN and inf.
+
+    Returns
+    -------
+    ndarray
+        C-contiguous array of ``dtype`` (a copy only when needed).
+    """
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be numeric, got a string {value!r}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} could not be read as an array: {error}") from None
+    if raw.dtype == object or raw.dtype.kind in "USVMmc":
+        raise ValueError(f"{name} must be real numbers, got dtype {raw.dtype}")
+    if np.issubdtype(dtype, np.integer):
+        if raw.size and raw.dtype.kind not in "iub":
+            if raw.dtype.kind == "f" and np.all(np.isfinite(raw)) and np.all(raw == np.round(raw)):
+                pass
+            else:
+                raise ValueError(f"{name} must hold integers, got dtype {raw.dtype}")
+    if ndim is not None and raw.ndim != ndim:
+        raise ValueError(f"{name} must have {ndim} dimension(s), got shape {raw.shape}")
+    if width is not None and (raw.ndim == 0 or raw.shape[-1] != width):
+        raise ValueError(f"{name} must have {width} columns (last axis), got shape {raw.shape}")
+    array = np.ascontiguousarray(raw, dtype=dtype)
+    if finite and array.dtype.kind == "f" and array.size and not np.all(np.isfinite(array)):
+        bad = np.argwhere(~np.isfinite(array))[0]
+        raise ValueError(f"{name} must be finite, found {array[tuple(bad)]} at index {tuple(bad)}")
+    return array
+
+
+def as_points(points, name="points", dim=3):
+    """Validate a batch of points.
+
+    Parameters
+    ----------
+    points : array_like, (n, dim) or (dim,)
+        Query points; a single point gives ``single=True``.
+    name : str
+        Argument name for error messages.
+
+    Returns
+    -------
+    points : (n, dim) float64, C-contiguous
+    single : bool
+        True when the input was one ``(dim,)`` point (results are unbatched).
+    """
+    array = as_array(points, name)
+    if array.ndim == 1 and array.shape[0] == dim:
+        return array.reshape(1, dim), True
+    if array.ndim == 2 and array.shape[1] == dim:
+        return array, False
+    if array.ndim == 2 and array.shape[0] == 0:
+        return np.empty((0, dim)), False
+    if array.ndim == 1 and array.shape[0] == 0:
+        return np.empty((0, dim)), False
+    raise ValueError(f"{name} must have shape (n, {dim}) or ({dim},), got {array.shape}")
+
+
+def as_segments(starts, ends, dim=3):
+    """Validate segment end points; a single ``(dim,)`` end is broadcast.
+
+    Returns
+    -------
+    starts, ends : (n, dim) float64, C-contiguous
+    single : bool
+        True when both were single points.
+    """
+    s, single_s = as_points(starts, "starts", dim)
+    e, single_e = as_points(ends, "ends", dim)
+    if s.shape[0] != e.shape[0]:
+        if single_s:
+            s = np.ascontiguousarray(np.broadcast_to(s, e.shape))
+        elif single_e:
+            e = np.ascontiguousarray(np.broadcast_to(e, s.shape))
+        else:
+            raise ValueError(
+                f"starts and ends must have the same number of rows, got {s.shape[0]} and "
+                f"{e.shape[0]}"
+            )
+    return s, e, single_s and single_e
+
+
+def as_vector(value, name, size=3):
+    """A finite float64 vector of shape ``(size,)``."""
+    array = as_array(value, name)
+    if array.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
+    return array
+
+
+def as_finite_scalar(value, name):
+    """A finite Python float."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (numbers.Real, np.ndarray)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != 0:
+        raise ValueError(f"{name} must be a scalar, got shape {array.shape}")
+    if not np.isfinite(array):
+        raise ValueError(f"{name} must be finite, got {float(array)}")
+    return float(array)
+
+
+def as_positive(value, name):
+    """A finite float > 0."""
+    x = as_finite_scalar(value, name)
+    if not x > 0:
+        raise ValueError(f"{name} must be positive, got {x}")
+    return x
+
+
+def as_nonnegative(value, name):
+    """A finite float >= 0."""
+    x = as_finite_scalar(value, name)
+    if not x >= 0:
+        raise ValueError(f"{name} must be non-negative, got {x}")
+    return x
+
+
+def as_indices(value, name, width, upper):
+    """Integer index rows, e.g. faces ``(m, 3)`` into ``upper`` vertices.
+
+    Raises ``ValueError`` for non-integers, a wrong width, and indices that are
+    negative or ``>= upper``.
+    """
+    array = as_array(value, name, dtype=np.intp)
+    if array.ndim == 1 and array.size == 0:
+        array = array.reshape(0, width)
+    if array.ndim != 2 or array.shape[1] != width:
+        raise ValueError(f"{name} must have shape (m, {width}), got {array.shape}")
+    if array.size:
+        low, high = array.min(), array.max()
+        if low < 0:
+            raise ValueError(f"{name} holds a negative index ({low})")
+        if high >= upper:
+            raise ValueError(f"{name} holds index {high}, out of range for {upper} entries")
+    return array
+
+
+def unbatch(result, single):
+    """Drop the batch axis of ``result`` (array or NamedTuple) when ``single``."""
+    if not single:
+        return result
+    if isinstance(result, tuple):
+        return type(result)(*(field[0] for field in result))
+    return result[0]
