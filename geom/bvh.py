@@ -1,0 +1,270 @@
+"""Axis-aligned bounding-box tree (bounding-volume hierarchy) over many boxes.
+
+The tree is a handful of flat NumPy arrays (layout in :mod:`geom._kernels.bvh`, which also
+documents how other kernels traverse it). Build and queries are numba kernels; batched queries
+run in parallel over the query rows.
+"""
+
+import numba
+import numpy as np
+
+from geom import _array
+from geom._kernels import bvh as _k
+
+__all__ = ["AABBTree"]
+
+
+def _as_boxes(lower, upper, lower_name="lower", upper_name="upper"):
+    lo = _array.as_array(lower, lower_name)
+    hi = _array.as_array(upper, upper_name)
+    if lo.ndim == 1 and lo.shape == (3,):
+        lo = lo.reshape(1, 3)
+    if hi.ndim == 1 and hi.shape == (3,):
+        hi = hi.reshape(1, 3)
+    if lo.size == 0 and lo.ndim in (1, 2):
+        lo = np.empty((0, 3))
+    if hi.size == 0 and hi.ndim in (1, 2):
+        hi = np.empty((0, 3))
+    if lo.ndim != 2 or lo.shape[1] != 3:
+        raise ValueError(f"{lower_name} must have shape (n, 3), got {lo.shape}")
+    if hi.ndim != 2 or hi.shape[1] != 3:
+        raise ValueError(f"{upper_name} must have shape (n, 3), got {hi.shape}")
+    if lo.shape != hi.shape:
+        raise ValueError(
+            f"{lower_name} and {upper_name} must have the same shape, got {lo.shape} and "
+            f"{hi.shape}"
+        )
+    bad = np.nonzero(np.any(lo > hi, axis=1))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(
+            f"{lower_name} must be <= {upper_name} in every coordinate, row {i}: "
+            f"{lo[i].tolist()} > {hi[i].tolist()}"
+        )
+    return lo, hi
+
+
+def _n_chunks(n):
+    # a few chunks per thread for load balance, never more chunks than rows
+    return max(1, min(n, 8 * numba.get_num_threads()))
+
+
+class AABBTree:
+    """Bounding-volume hierarchy over ``n`` closed axis-aligned boxes.
+
+    Parameters
+    ----------
+    lower, upper : (n, 3) array_like of float
+        Lower and upper corners of the item boxes; ``lower <= upper`` (flat and point boxes
+        are fine). Finite values only.
+    leaf_size : int, optional
+        Maximum number of items per leaf (default 4).
+
+    Attributes
+    ----------
+    lower, upper : (n, 3) float64
+        The item boxes (as given; :meth:`refit` replaces them).
+    node_lower, node_upper : (m, 3) float64
+        Node boxes; root is node 0.
+    node_left, node_right : (m,) intp
+        Children of each node, -1 for leaves.
+    node_start, node_count : (m,) intp
+        A node's items are ``order[node_start : node_start + node_count]``.
+    order : (n,) intp
+        Item indices in tree order.
+    max_depth : int
+        Edges on the longest root-to-leaf path; a traversal stack needs ``max_depth + 2``
+        entries (:attr:`stack_size`).
+
+    Notes
+    -----
+    Built by the binned surface-area heuristic (Wald 2007), serially in one numba kernel.
+    All box tests are closed (touching boxes overlap) and exact (comparisons only).
+    Pickles as its arrays; nothing is rebuilt on unpickling.
+    """
+
+    def __init__(self, lower, upper, leaf_size=4):
+        if isinstance(leaf_size, bool) or not isinstance(leaf_size, (int, np.integer)):
+            raise ValueError(f"leaf_size must be an integer, got {leaf_size!r}")
+        if leaf_size < 1:
+            raise ValueError(f"leaf_size must be >= 1, got {leaf_size}")
+        self.lower, self.upper = _as_boxes(lower, upper)
+        self.leaf_size = int(leaf_size)
+        (
+            self.node_lower,
+            self.node_upper,
+            self.node_left,
+            self.node_right,
+            self.node_start,
+            self.node_count,
+            self.order,
+            max_depth,
+        ) = _k.build_sah(self.lower, self.upper, self.leaf_size)
+        self.max_depth = int(max_depth)
+
+    # -- basic properties ---------------------------------------------------------------
+
+    @property
+    def n(self):
+        """Number of items."""
+        return self.lower.shape[0]
+
+    @property
+    def n_nodes(self):
+        """Number of nodes."""
+        return self.node_left.shape[0]
+
+    @property
+    def stack_size(self):
+        """Entries a depth-first traversal stack needs (``max_depth + 2``)."""
+        return self.max_depth + 2
+
+    def __len__(self):
+        return self.n
+
+    def __repr__(self):
+        return f"AABBTree(n={self.n}, nodes={self.n_nodes}, max_depth={self.max_depth})"
+
+    def bounds(self):
+        """``(2, 3)`` float64: lower and upper corner of all items (inf, -inf when empty)."""
+        return np.stack([self.node_lower[0], self.node_upper[0]])
+
+    def _arrays(self):
+        return (
+            self.lower,
+            self.upper,
+            self.node_lower,
+            self.node_upper,
+            self.node_left,
+            self.node_right,
+            self.node_start,
+            self.node_count,
+            self.order,
+        )
+
+    # -- queries ------------------------------------------------------------------------
+
+    def query(self, lower, upper):
+        """All (query, item) pairs of overlapping closed boxes.
+
+        Parameters
+        ----------
+        lower, upper : (q, 3) or (3,) array_like of float
+            Query boxes, ``lower <= upper``.
+
+        Returns
+        -------
+        (m, 2) intp
+            Rows ``(query index, item index)``, grouped by query in increasing query order;
+            within a query, items come in tree order (not sorted). Touching boxes count.
+        """
+        qlo, qhi = _as_boxes(lower, upper)
+        q = qlo.shape[0]
+        if q == 0 or self.n == 0:
+            return np.empty((0, 2), np.intp)
+        chunks = _n_chunks(q)
+        counts = _k.count_box_pairs(qlo, qhi, *self._arrays(), self.max_depth, chunks)
+        offsets = np.zeros(q + 1, np.intp)
+        np.cumsum(counts, out=offsets[1:])
+        return _k.fill_box_pairs(qlo, qhi, *self._arrays(), self.max_depth, offsets, chunks)
+
+    def query_point(self, points):
+        """All (point, item) pairs where an item box contains the point (closed).
+
+        Parameters
+        ----------
+        points : (q, 3) or (3,) array_like of float
+
+        Returns
+        -------
+        (m, 2) intp
+            Rows ``(point index, item index)``, grouped by point (see :meth:`query`).
+        """
+        p, _ = _array.as_points(points, "points")
+        return self.query(p, p)
+
+    def nearest(self, points, distance_upper_bound=np.inf):
+        """Nearest item box to each point (distance 0 inside a box).
+
+        Parameters
+        ----------
+        points : (q, 3) or (3,) array_like of float
+        distance_upper_bound : float, optional
+            Items farther than this are not reported.
+
+        Returns
+        -------
+        distance : (q,) float64
+            Euclidean distance to the nearest box; inf where none is within the bound.
+        index : (q,) intp
+            Its item index (the smallest among equally near boxes); -1 where none.
+            A single (3,) point gives scalars.
+        """
+        p, single = _array.as_points(points, "points")
+        bound = _array.as_array(distance_upper_bound, "distance_upper_bound", finite=False)
+        if bound.ndim != 0 or np.isnan(bound) or bound < 0:
+            raise ValueError(
+                f"distance_upper_bound must be a non-negative scalar, got {distance_upper_bound!r}"
+            )
+        q = p.shape[0]
+        if q == 0 or self.n == 0:
+            d, i = np.full(q, np.inf), np.full(q, -1, np.intp)
+        else:
+            d2, i = _k.nearest_boxes(p, *self._arrays(), self.max_depth, float(bound) ** 2,
+                                     _n_chunks(q))
+            d = np.sqrt(d2)
+            # the squared bound may round; enforce the bound on the distance itself
+            far = d > bound
+            d[far] = np.inf
+            i[far] = -1
+        if single:
+            return d[0], i[0]
+        return d, i
+
+    def first_hit(self, starts, ends):
+        """First item box touched along each segment (conservative, see Notes).
+
+        Parameters
+        ----------
+        starts, ends : (q, 3) or (3,) array_like of float
+
+        Returns
+        -------
+        t : (q,) float64
+            Entry parameter in [0, 1] of the first box (inf where none).
+        index : (q,) intp
+            Item index (smallest among equal t); -1 where none.
+
+        Notes
+        -----
+        Box tests are the robust slab test of :func:`geom._kernels.bvh.segment_box_entry`:
+        never misses a box the segment touches; may report a box missed by a few ulps, and
+        ``t`` may be a few ulps before the exact entry.
+        """
+        s, e, single = _array.as_segments(starts, ends)
+        q = s.shape[0]
+        if q == 0 or self.n == 0:
+            t, i = np.full(q, np.inf), np.full(q, -1, np.intp)
+        else:
+            t, i = _k.segments_boxes_first(s, e, *self._arrays(), self.max_depth, _n_chunks(q))
+        if single:
+            return t[0], i[0]
+        return t, i
+
+    # -- updates ------------------------------------------------------------------------
+
+    def refit(self, lower, upper):
+        """Replace the item boxes (same number, same item order) and refit the node boxes.
+
+        The topology is kept (no rebuild): queries stay exact, but the tree may become less
+        efficient when items move far. Modifies the tree in place and returns it.
+        """
+        lo, hi = _as_boxes(lower, upper)
+        if lo.shape[0] != self.n:
+            raise ValueError(f"lower must have {self.n} rows (the tree's items), got {lo.shape[0]}")
+        self.lower, self.upper = lo, hi
+        self.node_lower = self.node_lower.copy()
+        self.node_upper = self.node_upper.copy()
+        _k.refit_nodes(lo, hi, self.node_lower, self.node_upper, self.node_left, self.node_right,
+                       self.node_start, self.node_count, self.order)
+        return self
