@@ -1,0 +1,89 @@
+"""geom.dask: points per second in-process and on a LocalCluster with 1 and 2 workers.
+
+    python benchmarks/bench_dask.py            # 10M points, 80k-face icosphere
+    python benchmarks/bench_dask.py --quick    # 1M points, 20k faces
+
+Prints points per second, the parallel efficiency (2 workers against 1; ideal 2x
+on 2 cores), the fixed cost per chunk (from many tiny chunks) and the sampler's
+meshes per minute on the fixtures.
+"""
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import dask
+import dask.array as da
+import numpy as np
+import trimesh
+from distributed import Client, LocalCluster
+
+import geom
+from geom import dask as gdask
+
+FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
+
+
+def _timed(function):
+    start = time.perf_counter()
+    function()
+    return time.perf_counter() - start
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    n_points = 1_000_000 if args.quick else 10_000_000
+    subdivisions = 5 if args.quick else 6  # 20k or 80k faces
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    mesh = geom.TriangleMesh(sphere.vertices, sphere.faces)
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-1.5, 1.5, size=(n_points, 3))
+    method = "signed_distance"
+
+    mesh.signed_distance(points[:1000])  # compile
+    seconds = _timed(lambda: mesh.signed_distance(points))
+    rows = [("in-process (all cores)", n_points / seconds, seconds)]
+
+    chunk = gdask.DEFAULT_CHUNK_ROWS
+    per_worker = {}
+    for workers in (1, 2):
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            dpoints = da.from_array(points, chunks=(chunk, 3)).persist()
+            client.run(lambda: __import__("numba").set_num_threads(1))
+            warm = gdask.query(mesh, method, dpoints[:1000])
+            dask.compute(warm)
+            seconds = _timed(lambda d=dpoints: dask.compute(gdask.query(mesh, method, d)))
+            per_worker[workers] = n_points / seconds
+            rows.append((f"LocalCluster {workers} worker(s)", n_points / seconds, seconds))
+            if workers == 2:
+                tiny = da.from_array(points[:200 * 64], chunks=(64, 3)).persist()
+                dask.compute(gdask.query(mesh, method, tiny))
+                seconds = _timed(lambda d=tiny: dask.compute(gdask.query(mesh, method, d)))
+                fixed_cost = seconds / 200 * workers
+
+    print(f"{n_points:,} points, {len(mesh.faces):,}-face icosphere, {method}, chunks of {chunk:,}")
+    print(f"{'where':28s} {'points/s':>14s} {'seconds':>9s}")
+    for name, rate, seconds in rows:
+        print(f"{name:28s} {rate:14,.0f} {seconds:9.2f}")
+    print(f"parallel efficiency, 2 workers vs 1: {per_worker[2] / per_worker[1]:.2f}x (ideal 2x)")
+    print(f"fixed cost per chunk: {fixed_cost * 1e3:.2f} ms "
+          f"(= {fixed_cost * per_worker[1]:,.0f} points of work on one worker)")
+
+    paths = sorted(p for p in FIXTURES.iterdir() if p.suffix.lower() in {".stl", ".obj", ".ply"})
+    with tempfile.TemporaryDirectory() as out, LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster, Client(cluster) as client:
+        start = time.perf_counter()
+        report = gdask.sample_signed_distance(paths, 20_000, out, client=client, progress=False)
+        seconds = time.perf_counter() - start
+    print(f"sampler: {len(report['done'])} meshes x 20,000 points in {seconds:.1f} s "
+          f"= {60 * len(report['done']) / seconds:.1f} meshes/minute "
+          f"({len(report['failed'])} failed)")
+
+
+if __name__ == "__main__":
+    main()
