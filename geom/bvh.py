@@ -10,6 +10,7 @@ import numpy as np
 
 from geom import _array
 from geom._kernels import bvh as _k
+from geom.kdtree import distance_bound
 
 __all__ = ["AABBTree"]
 
@@ -201,16 +202,12 @@ class AABBTree:
             A single (3,) point gives scalars.
         """
         p, single = _array.as_points(points, "points")
-        bound = _array.as_array(distance_upper_bound, "distance_upper_bound", finite=False)
-        if bound.ndim != 0 or np.isnan(bound) or bound < 0:
-            raise ValueError(
-                f"distance_upper_bound must be a non-negative scalar, got {distance_upper_bound!r}"
-            )
+        bound = distance_bound(distance_upper_bound)
         q = p.shape[0]
         if q == 0 or self.n == 0:
             d, i = np.full(q, np.inf), np.full(q, -1, np.intp)
         else:
-            d2, i = _k.nearest_boxes(p, *self._arrays(), self.max_depth, float(bound) ** 2,
+            d2, i = _k.nearest_boxes(p, *self._arrays(), self.max_depth, bound * bound,
                                      _n_chunks(q))
             d = np.sqrt(d2)
             # the squared bound may round; enforce the bound on the distance itself

@@ -1,0 +1,324 @@
+"""k-d tree for nearest-neighbour and fixed-radius queries, with scipy's conventions.
+
+:class:`KDTree` follows ``scipy.spatial.cKDTree`` (argument names, output shapes, sentinels)
+so that code can switch between them; the build and every query are numba kernels
+(:mod:`geom._kernels.kdtree`), queries run in parallel over the query points.
+"""
+
+import numbers
+
+import numba
+import numpy as np
+
+from geom import _array
+from geom._kernels import kdtree as _k
+
+__all__ = ["KDTree"]
+
+
+def _n_chunks(n):
+    return max(1, min(n, 8 * numba.get_num_threads()))
+
+
+def distance_bound(value, name="distance_upper_bound"):
+    """A scalar float >= 0, inf allowed (a search radius): ValueError naming ``name``."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (numbers.Real, np.ndarray)):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != 0 or np.isnan(array) or array < 0:
+        raise ValueError(f"{name} must be a non-negative scalar (inf allowed), got {value!r}")
+    return float(array)
+
+
+def _check_p_eps(p, eps):
+    if p != 2:
+        raise ValueError(f"p must be 2 (only the Euclidean distance is supported), got {p!r}")
+    if eps != 0:
+        raise ValueError(f"eps must be 0 (approximate search is not supported), got {eps!r}")
+
+
+class KDTree:
+    """k-d tree over ``n`` points in ``m`` dimensions (any ``m >= 1``).
+
+    Parameters
+    ----------
+    data : (n, m) array_like of float
+        The points (finite). A 1-D array is taken as ``n`` points in one dimension, like scipy.
+    leafsize : int, optional
+        Nodes with at most this many points are leaves (default 16, as scipy).
+
+    Attributes
+    ----------
+    data : (n, m) float64
+        The points, as given.
+    n, m : int
+        Number of points and dimension.
+    leafsize : int
+    maxes, mins : (m,) float64
+        Bounding box of the points.
+    node_lower, node_upper : (k, m) float64
+        Tight box of every node; root is node 0.
+    node_left, node_right, node_start, node_count : (k,) intp
+        Children (-1 for leaves) and the node's range in ``order``.
+    order : (n,) intp
+        Point indices in tree order (scipy's ``indices``).
+    sorted_data : (n, m) float64
+        ``data[order]``.
+    max_depth : int
+
+    Notes
+    -----
+    Median splits along the widest side of each node's tight box. Distances are Euclidean
+    (``p = 2``) and computed as ``sqrt(sum((x - y)**2))`` like scipy, so results agree to the
+    last bits apart from ties, which may pick a different (equally near) index.
+    Pickles as its arrays; nothing is rebuilt on unpickling.
+    """
+
+    def __init__(self, data, leafsize=16):
+        if isinstance(leafsize, bool) or not isinstance(leafsize, numbers.Integral):
+            raise ValueError(f"leafsize must be an integer, got {leafsize!r}")
+        if leafsize < 1:
+            raise ValueError(f"leafsize must be >= 1, got {leafsize}")
+        array = _array.as_array(data, "data")
+        if array.ndim == 1:
+            array = array.reshape(-1, 1)
+        if array.ndim != 2:
+            raise ValueError(f"data must have shape (n, m), got {array.shape}")
+        if array.shape[1] < 1:
+            raise ValueError(f"data must have at least one column, got shape {array.shape}")
+        self.data = array
+        self.leafsize = int(leafsize)
+        (
+            self.node_lower,
+            self.node_upper,
+            self.node_left,
+            self.node_right,
+            self.node_start,
+            self.node_count,
+            self.order,
+            self.sorted_data,
+            max_depth,
+        ) = _k.build_kdtree(array, self.leafsize)
+        self.max_depth = int(max_depth)
+
+    @property
+    def n(self):
+        return self.data.shape[0]
+
+    @property
+    def m(self):
+        return self.data.shape[1]
+
+    @property
+    def maxes(self):
+        return self.node_upper[0].copy()
+
+    @property
+    def mins(self):
+        return self.node_lower[0].copy()
+
+    @property
+    def indices(self):
+        return self.order
+
+    def __len__(self):
+        return self.n
+
+    def __repr__(self):
+        return f"KDTree(n={self.n}, m={self.m}, leafsize={self.leafsize})"
+
+    def _nodes(self):
+        return (
+            self.sorted_data,
+            self.order,
+            self.node_lower,
+            self.node_upper,
+            self.node_left,
+            self.node_right,
+            self.node_start,
+            self.node_count,
+        )
+
+    def _queries(self, x, name="x"):
+        """(q, m) float64 queries and the leading shape of the input (``()`` for one point)."""
+        array = _array.as_array(x, name)
+        m = self.m
+        if array.ndim == 0 or array.shape[-1] != m:
+            if array.size == 0 and array.ndim >= 1:
+                lead = array.shape[:-1] if array.ndim > 1 else (0,)
+                return np.empty((0, m)), lead
+            raise ValueError(f"{name} must have shape (..., {m}), got {array.shape}")
+        lead = array.shape[:-1]
+        return np.ascontiguousarray(array.reshape(-1, m)), lead
+
+    # -- k nearest neighbours -----------------------------------------------------------
+
+    def query(self, x, k=1, eps=0, p=2, distance_upper_bound=np.inf, workers=None):
+        """The ``k`` nearest points to each query point.
+
+        Parameters
+        ----------
+        x : (..., m) array_like of float
+            Query points; a single ``(m,)`` point gives unbatched results.
+        k : int or sequence of int
+            Number of neighbours (>= 1); a sequence (e.g. ``[1, 3]``) returns just those
+            neighbour ranks (1-based), as scipy does.
+        eps, p : must be 0 and 2 (accepted for scipy compatibility).
+        distance_upper_bound : float
+            Only neighbours strictly closer than this are returned (as scipy).
+        workers : ignored
+            Queries always run on numba's threads (``numba.set_num_threads``).
+
+        Returns
+        -------
+        d : float64, shape ``(...)`` for ``k == 1``, ``(..., k)`` otherwise
+            Distances, ascending; ``inf`` for missing neighbours.
+        i : intp, same shape
+            Indices into ``data``; ``n`` for missing neighbours.
+        """
+        _check_p_eps(p, eps)
+        if isinstance(k, (numbers.Integral, np.integer)) and not isinstance(k, bool):
+            if k < 1:
+                raise ValueError(f"k must be >= 1, got {k}")
+            ranks = None
+            kmax = int(k)
+        else:
+            try:
+                ranks = np.asarray(k)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"k must be an integer or a sequence of integers, got {k!r}"
+                ) from None
+            if ranks.ndim != 1 or ranks.size == 0 or ranks.dtype.kind not in "iu":
+                raise ValueError(f"k must be an integer or a sequence of integers, got {k!r}")
+            if ranks.min() < 1:
+                raise ValueError(f"k must hold ranks >= 1, got {k!r}")
+            kmax = int(ranks.max())
+        bound = distance_bound(distance_upper_bound)
+        queries, lead = self._queries(x)
+        q = queries.shape[0]
+        if q == 0 or self.n == 0:
+            d2 = np.full((q, kmax), np.inf)
+            idx = np.full((q, kmax), self.n, np.intp)
+        else:
+            bound2 = bound * bound
+            d2, idx = _k.knn(queries, kmax, bound2, *self._nodes(), self.max_depth,
+                             _n_chunks(q))
+        d = np.sqrt(d2)
+        if ranks is not None:
+            d = d[:, ranks - 1]
+            idx = idx[:, ranks - 1]
+            return d.reshape(*lead, ranks.size), idx.reshape(*lead, ranks.size)
+        if kmax == 1:
+            return d.reshape(lead)[()], idx.reshape(lead)[()]
+        return d.reshape(*lead, kmax), idx.reshape(*lead, kmax)
+
+    # -- fixed radius -------------------------------------------------------------------
+
+    def _radius2(self, r, q):
+        radius = _array.as_array(r, "r").reshape(np.shape(r))
+        if radius.ndim == 0:
+            radius = np.full(q, float(radius))
+        else:
+            radius = radius.reshape(-1)
+            if radius.shape[0] != q:
+                raise ValueError(f"r must be a scalar or have one value per query point, got "
+                                 f"shape {np.shape(r)} for {q} points")
+        if radius.size and radius.min() < 0:
+            raise ValueError(f"r must be non-negative, got {radius.min()}")
+        return radius * radius
+
+    def _ball(self, x, r):
+        queries, lead = self._queries(x)
+        q = queries.shape[0]
+        r2 = self._radius2(r, q)
+        offsets = np.zeros(q + 1, np.intp)
+        if q == 0 or self.n == 0:
+            return np.empty(0, np.intp), offsets, lead
+        min_index = np.full(q, -1, np.intp)
+        chunks = _n_chunks(q)
+        counts = _k.count_ball(queries, r2, min_index, *self._nodes(), self.max_depth, chunks)
+        np.cumsum(counts, out=offsets[1:])
+        flat = _k.fill_ball(queries, r2, min_index, *self._nodes(), self.max_depth, offsets,
+                            chunks)
+        return flat, offsets, lead
+
+    def query_ball_point(self, x, r, p=2, eps=0, workers=None, return_sorted=None,
+                         return_length=False):
+        """All points within distance ``r`` (closed ball) of each query point.
+
+        Parameters
+        ----------
+        x : (..., m) array_like of float
+        r : float or array_like of shape ``(...)``
+            Radius (>= 0), one for all or one per query point.
+        p, eps, workers : as scipy (p must be 2, eps 0; workers ignored).
+        return_sorted : ignored; indices are always sorted ascending.
+        return_length : bool
+            Return only the number of neighbours of each point.
+
+        Returns
+        -------
+        A list of indices for a single ``(m,)`` point, else an object array of shape ``(...)``
+        holding lists (scipy's convention); with ``return_length``, intp counts instead.
+        See :meth:`query_ball_point_flat` for the same result as flat arrays (faster).
+        """
+        _check_p_eps(p, eps)
+        flat, offsets, lead = self._ball(x, r)
+        if return_length:
+            return np.diff(offsets).reshape(lead)[()]
+        if lead == ():
+            return flat.tolist()
+        result = np.empty(len(offsets) - 1, dtype=object)
+        pieces = np.split(flat, offsets[1:-1])
+        for i, piece in enumerate(pieces):
+            result[i] = piece.tolist()
+        return result.reshape(lead)
+
+    def query_ball_point_flat(self, x, r):
+        """Like :meth:`query_ball_point`, as flat arrays (no Python lists).
+
+        Returns
+        -------
+        indices : (total,) intp
+            Neighbour indices, query i's sorted ascending at ``offsets[i]:offsets[i+1]``.
+        offsets : (q + 1,) intp
+            Over the flattened query points.
+        """
+        flat, offsets, _ = self._ball(x, r)
+        return flat, offsets
+
+    def query_pairs(self, r, p=2, eps=0, output_type="ndarray"):
+        """All pairs ``(i, j)``, ``i < j``, of points at distance ``<= r``.
+
+        Parameters
+        ----------
+        r : float
+            Distance (>= 0).
+        p, eps : as scipy (p must be 2, eps 0).
+        output_type : {"ndarray", "set"}
+            ``"ndarray"`` (the default here; scipy's default is ``"set"``) gives an
+            ``(k, 2)`` intp array with rows sorted lexicographically; ``"set"`` a set of tuples.
+
+        Returns
+        -------
+        (k, 2) intp ndarray, or set of (int, int)
+        """
+        _check_p_eps(p, eps)
+        if output_type not in ("ndarray", "set"):
+            raise ValueError(f"output_type must be 'ndarray' or 'set', got {output_type!r}")
+        radius = _array.as_nonnegative(r, "r")
+        n = self.n
+        if n < 2:
+            pairs = np.empty((0, 2), np.intp)
+        else:
+            r2 = radius * radius
+            chunks = _n_chunks(n)
+            counts = _k.count_pairs(r2, self.data, *self._nodes(), self.max_depth, chunks)
+            offsets = np.zeros(n + 1, np.intp)
+            np.cumsum(counts, out=offsets[1:])
+            pairs = _k.fill_pairs(r2, self.data, *self._nodes(), self.max_depth, offsets,
+                                  chunks)
+        if output_type == "set":
+            return set(map(tuple, pairs.tolist()))
+        return pairs
