@@ -160,14 +160,34 @@ class AABBTree:
             within a query, items come in tree order (not sorted). Touching boxes count.
         """
         qlo, qhi = _as_boxes(lower, upper)
-        q = qlo.shape[0]
+        return self._pairs(_k.KIND_BOX, qlo, qhi)
+
+    def _pairs(self, kind, a, b):
+        q = a.shape[0]
         if q == 0 or self.n == 0:
             return np.empty((0, 2), np.intp)
         chunks = _n_chunks(q)
-        counts = _k.count_box_pairs(qlo, qhi, *self._arrays(), self.max_depth, chunks)
+        counts = _k.count_pairs(kind, a, b, *self._arrays(), self.max_depth, chunks)
         offsets = np.zeros(q + 1, np.intp)
         np.cumsum(counts, out=offsets[1:])
-        return _k.fill_box_pairs(qlo, qhi, *self._arrays(), self.max_depth, offsets, chunks)
+        return _k.fill_pairs(kind, a, b, *self._arrays(), self.max_depth, offsets, chunks)
+
+    def query_segments(self, starts, ends):
+        """All (segment, item) pairs where the segment may touch the item box.
+
+        Parameters
+        ----------
+        starts, ends : (q, 3) or (3,) array_like of float
+
+        Returns
+        -------
+        (m, 2) intp
+            Rows ``(segment index, item index)``, grouped by segment. Conservative: every box
+            a segment touches (faces, edges and corners included) is reported; a box missed
+            by a few ulps may be reported too (robust slab test, Ize 2013).
+        """
+        s, e, _ = _array.as_segments(starts, ends)
+        return self._pairs(_k.KIND_SEGMENT, s, e)
 
     def query_point(self, points):
         """All (point, item) pairs where an item box contains the point (closed).

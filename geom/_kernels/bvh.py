@@ -116,8 +116,10 @@ __all__ = [
     "nearest_next_leaf",
     "segment_init",
     "segment_next_leaf",
-    "count_box_pairs",
-    "fill_box_pairs",
+    "KIND_BOX",
+    "KIND_SEGMENT",
+    "count_pairs",
+    "fill_pairs",
     "nearest_boxes",
     "segments_boxes_first",
 ]
@@ -621,20 +623,37 @@ def segment_next_leaf(stack_nodes, stack_keys, top, t_best, s, e, node_lower, no
 # batched queries of AABBTree
 
 
+# kinds of batched pair queries: rows of (a, b) are query boxes (lower, upper) or segments
+# (starts, ends)
+KIND_BOX = 0
+KIND_SEGMENT = 1
+
+
 @njit
-def _box_query_one(qlo, qhi, lower, upper, node_lower, node_upper, node_left, node_right,
-                   node_start, node_count, order, stack, out, offset):
-    # count (out is None-like: offset < 0) or fill pairs of one query box
+def _pairs_one(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
+               node_start, node_count, order, stack_nodes, stack_keys, out, offset):
+    # count (offset < 0) or write (from out[offset]) the items one query box / segment meets
     found = 0
-    top = box_init(stack)
+    if kind == KIND_BOX:
+        top = box_init(stack_nodes)
+    else:
+        top = segment_init(stack_nodes, stack_keys, node_lower, node_upper, a, b)
     while True:
-        leaf, top = box_next_leaf(stack, top, qlo, qhi, node_lower, node_upper, node_left,
-                                  node_right)
+        if kind == KIND_BOX:
+            leaf, top = box_next_leaf(stack_nodes, top, a, b, node_lower, node_upper, node_left,
+                                      node_right)
+        else:
+            leaf, top = segment_next_leaf(stack_nodes, stack_keys, top, np.inf, a, b,
+                                          node_lower, node_upper, node_left, node_right)
         if leaf < 0:
             break
         for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
             item = order[j]
-            if boxes_overlap(lower[item], upper[item], qlo, qhi):
+            if kind == KIND_BOX:
+                meets = boxes_overlap(lower[item], upper[item], a, b)
+            else:
+                meets = segment_box(a, b, lower[item], upper[item])
+            if meets:
                 if offset >= 0:
                     out[offset + found, 1] = item
                 found += 1
@@ -650,35 +669,42 @@ def _chunks(n, n_chunks):
 
 
 @pjit
-def count_box_pairs(qlower, qupper, lower, upper, node_lower, node_upper, node_left, node_right,
-                    node_start, node_count, order, max_depth, n_chunks):
-    """Number of items overlapping each query box: ``(q,)`` intp."""
-    q = qlower.shape[0]
+def count_pairs(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
+                node_start, node_count, order, max_depth, n_chunks):
+    """Number of items each query meets: ``(q,)`` intp.
+
+    ``kind`` is ``KIND_BOX`` (rows of ``a, b (q, 3)`` are closed query boxes lower, upper) or
+    ``KIND_SEGMENT`` (segment starts, ends; conservative :func:`segment_box` test).
+    """
+    q = a.shape[0]
     counts = np.zeros(q, np.intp)
     dummy = np.empty((0, 2), np.intp)
     bounds = _chunks(q, n_chunks)
     for c in prange(n_chunks):
-        stack = np.empty(stack_size(max_depth), np.intp)
+        stack_nodes = np.empty(stack_size(max_depth), np.intp)
+        stack_keys = np.empty(stack_size(max_depth))
         for i in range(bounds[c], bounds[c + 1]):
-            counts[i] = _box_query_one(qlower[i], qupper[i], lower, upper, node_lower,
-                                       node_upper, node_left, node_right, node_start,
-                                       node_count, order, stack, dummy, -1)
+            counts[i] = _pairs_one(kind, a[i], b[i], lower, upper, node_lower, node_upper,
+                                   node_left, node_right, node_start, node_count, order,
+                                   stack_nodes, stack_keys, dummy, -1)
     return counts
 
 
 @pjit
-def fill_box_pairs(qlower, qupper, lower, upper, node_lower, node_upper, node_left, node_right,
-                   node_start, node_count, order, max_depth, offsets, n_chunks):
-    """(query, item) pairs, rows of query i at ``offsets[i]:offsets[i+1]``: ``(m, 2)`` intp."""
-    q = qlower.shape[0]
+def fill_pairs(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
+               node_start, node_count, order, max_depth, offsets, n_chunks):
+    """(query, item) pairs counted by :func:`count_pairs`, query i's rows at
+    ``offsets[i]:offsets[i+1]`` (items in traversal order): ``(m, 2)`` intp."""
+    q = a.shape[0]
     out = np.empty((offsets[q], 2), np.intp)
     bounds = _chunks(q, n_chunks)
     for c in prange(n_chunks):
-        stack = np.empty(stack_size(max_depth), np.intp)
+        stack_nodes = np.empty(stack_size(max_depth), np.intp)
+        stack_keys = np.empty(stack_size(max_depth))
         for i in range(bounds[c], bounds[c + 1]):
-            found = _box_query_one(qlower[i], qupper[i], lower, upper, node_lower, node_upper,
-                                   node_left, node_right, node_start, node_count, order, stack,
-                                   out, offsets[i])
+            found = _pairs_one(kind, a[i], b[i], lower, upper, node_lower, node_upper,
+                               node_left, node_right, node_start, node_count, order,
+                               stack_nodes, stack_keys, out, offsets[i])
             for r in range(offsets[i], offsets[i] + found):
                 out[r, 0] = i
     return out
