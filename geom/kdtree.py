@@ -270,9 +270,10 @@ class KDTree:
         if lead == ():
             return flat.tolist()
         result = np.empty(len(offsets) - 1, dtype=object)
-        pieces = np.split(flat, offsets[1:-1])
-        for i, piece in enumerate(pieces):
-            result[i] = piece.tolist()
+        lists = flat.tolist()
+        bounds = offsets.tolist()
+        for i in range(len(result)):
+            result[i] = lists[bounds[i]:bounds[i + 1]]
         return result.reshape(lead)
 
     def query_ball_point_flat(self, x, r):
