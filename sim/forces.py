@@ -1,0 +1,360 @@
+"""Forces for :class:`sim.SecondOrder`: each gives its value and its Jacobians.
+
+Every force has ``force(x, v, t) -> (n, d)`` and ``jacobians(x, v, t) ->
+(dF/dx, dF/dv)``, each an ``(n*d, n*d)`` scipy.sparse matrix (row/column
+``i*d + a`` for particle i, axis a) or None where it is zero. Forces that store
+energy also have ``energy(x, mass) -> float`` (used by the demos).
+"""
+
+import numpy as np
+import scipy.sparse as sparse
+
+from geom._array import as_array, as_indices, as_nonnegative, as_positive, as_vector
+from geom.shape import Shape
+
+__all__ = ["Gravity", "Springs", "Drag", "Repulsion", "ParticleContacts", "neighbour_pairs"]
+
+
+def _per_item(value, name, m, positive=False):
+    """A scalar or ``(m,)`` parameter as an ``(m,)`` float64 array (finite, >= 0)."""
+    scalar = np.ndim(value) == 0
+    array = as_array(value, name)
+    if scalar:
+        array = np.full(m, float(array.reshape(-1)[0]))
+    elif array.shape != (m,):
+        raise ValueError(f"{name} must be a scalar or have shape ({m},), got {array.shape}")
+    if np.any(array < 0) or (positive and np.any(array == 0)):
+        raise ValueError(f"{name} must be {'positive' if positive else 'non-negative'}")
+    return array
+
+
+def _block_matrix(rows, cols, blocks, n, d):
+    """Sum of ``d x d`` blocks at block positions ``(rows[k], cols[k])``: CSR ``(n*d, n*d)``.
+
+    rows, cols : (m,) intp; blocks : (m, d, d) float64.
+    """
+    axis = np.arange(d)
+    r = (rows[:, None, None] * d + axis[None, :, None]) + np.zeros((1, 1, d), dtype=np.intp)
+    c = (cols[:, None, None] * d + axis[None, None, :]) + np.zeros((1, d, 1), dtype=np.intp)
+    return sparse.coo_matrix(
+        (blocks.ravel(), (r.ravel(), c.ravel())), shape=(n * d, n * d)
+    ).tocsr()
+
+
+def _pair_geometry(x, pairs):
+    """Unit directions ``u (m, d)`` from ``pairs[:, 0]`` to ``pairs[:, 1]`` and lengths ``(m,)``.
+
+    A zero-length pair gets ``u = 0`` (no direction; see :class:`Springs`).
+    """
+    delta = x[pairs[:, 1]] - x[pairs[:, 0]]
+    length = np.sqrt(np.sum(delta * delta, axis=1))
+    safe = np.where(length > 0, length, 1.0)
+    return delta / safe[:, None], length
+
+
+def _spring_force(x, v, pairs, stiffness, rest, damping):
+    """Force ``(n, d)`` of springs ``pairs (m, 2)`` with per-spring parameters ``(m,)``."""
+    u, length = _pair_geometry(x, pairs)
+    relative = v[pairs[:, 1]] - v[pairs[:, 0]]
+    magnitude = stiffness * (length - rest) + damping * np.sum(relative * u, axis=1)
+    magnitude = np.where(length > 0, magnitude, 0.0)
+    on_first = magnitude[:, None] * u  # force on pairs[:, 0], pulled towards pairs[:, 1]
+    force = np.zeros_like(x)
+    np.add.at(force, pairs[:, 0], on_first)
+    np.add.at(force, pairs[:, 1], -on_first)
+    return force
+
+
+def _spring_jacobians(x, v, pairs, stiffness, rest, damping):
+    """dF/dx and dF/dv of :func:`_spring_force` as CSR matrices.
+
+    With u the unit vector from i to j, l the length, L the rest length,
+    P = I - u u^T and w = v_j - v_i, the force on i is
+    f = k (l - L) u + c (w . u) u, and (Baraff & Witkin 1998, section 4.5;
+    Choi & Ko 2002, eq. 10 for the elastic part)
+
+        df/dx_j = k [(1 - L/l) P + u u^T] + (c / l) [u w^T P + (w . u) P],
+        df/dv_j = c u u^T,
+
+    with df/dx_i = -df/dx_j, df/dv_i = -df/dv_j and f_j = -f. The damping term's
+    position derivative (the second bracket) is included, so the Jacobian is
+    exact (it is not symmetric when c > 0 and particles move relative to each
+    other). A zero-length spring has no direction: its force is zero and its
+    stiffness block is taken as ``k I``.
+    """
+    n, d = x.shape
+    m = pairs.shape[0]
+    u, length = _pair_geometry(x, pairs)
+    relative = v[pairs[:, 1]] - v[pairs[:, 0]]
+    identity = np.eye(d)[None]
+    uu = u[:, :, None] * u[:, None, :]
+    projector = identity - uu
+    safe = np.where(length > 0, length, 1.0)
+    elastic = stiffness[:, None, None] * ((1.0 - rest / safe)[:, None, None] * projector + uu)
+    elastic[length == 0] = stiffness[length == 0, None, None] * np.eye(d)
+    along = np.sum(relative * u, axis=1)
+    w_projected = relative - along[:, None] * u  # P w (P symmetric)
+    viscous = (damping / safe)[:, None, None] * (
+        u[:, :, None] * w_projected[:, None, :] + along[:, None, None] * projector
+    )
+    viscous[length == 0] = 0.0
+    block_x = elastic + viscous
+    block_v = damping[:, None, None] * uu
+    i, j = pairs[:, 0], pairs[:, 1]
+    rows = np.concatenate([i, i, j, j])
+    cols = np.concatenate([i, j, i, j])
+    dfdx = _block_matrix(rows, cols, np.concatenate([-block_x, block_x, block_x, -block_x]), n, d)
+    dfdv = None
+    if np.any(damping > 0) and m:
+        dfdv = _block_matrix(rows, cols,
+                             np.concatenate([-block_v, block_v, block_v, -block_v]), n, d)
+    return dfdx, dfdv
+
+
+class Gravity:
+    """A uniform gravitational field: force ``m g`` on each particle.
+
+    Parameters
+    ----------
+    g : array_like, (d,) float64
+        Acceleration, e.g. ``(0, -9.81, 0)``.
+
+    Notes
+    -----
+    ``force`` returns the force on a unit mass (``g`` for every particle) and
+    ``per_unit_mass`` is True, so :class:`sim.SecondOrder` multiplies it by each
+    particle's mass (pinned particles get zero). Both Jacobians are zero.
+    """
+
+    per_unit_mass = True
+
+    def __init__(self, g):
+        array = as_array(g, "g", ndim=1)
+        self.g = as_vector(array, "g", array.shape[0])
+
+    def force(self, x, v, t):
+        if x.shape[1] != self.g.shape[0]:
+            raise ValueError(f"g has {self.g.shape[0]} components but x has {x.shape[1]}")
+        return np.broadcast_to(self.g, x.shape).copy()
+
+    def jacobians(self, x, v, t):
+        return None, None
+
+    def energy(self, x, mass):
+        """Potential energy ``-sum m (g . x)`` of the free particles."""
+        free = ~np.isinf(mass)
+        return -float(np.sum(mass[free] * (x[free] @ self.g)))
+
+
+class Springs:
+    """A network of linear springs with damping along each spring.
+
+    Parameters
+    ----------
+    pairs : array_like, (m, 2) intp
+        Particle indices joined by each spring.
+    stiffness : float or array_like (m,)
+        Spring constants k >= 0.
+    rest_length : float or array_like (m,)
+        Rest lengths L >= 0.
+    damping : float or array_like (m,)
+        Damping c >= 0 of the relative velocity along the spring.
+
+    Notes
+    -----
+    The force on ``pairs[:, 0]`` is ``k (l - L) u + c ((v_j - v_i) . u) u``
+    with ``u`` the unit vector towards ``pairs[:, 1]`` (Baraff & Witkin 1998);
+    the other end gets the opposite force. Jacobians: see
+    :func:`_spring_jacobians`. Indices are checked against ``n`` on first use.
+    """
+
+    def __init__(self, pairs, stiffness, rest_length, damping=0.0):
+        pairs = as_array(pairs, "pairs", dtype=np.intp)
+        if pairs.ndim == 1 and pairs.size == 0:
+            pairs = pairs.reshape(0, 2)
+        if pairs.ndim != 2 or pairs.shape[1] != 2:
+            raise ValueError(f"pairs must have shape (m, 2), got {pairs.shape}")
+        if pairs.size and pairs.min() < 0:
+            raise ValueError("pairs holds a negative index")
+        if np.any(pairs[:, 0] == pairs[:, 1]):
+            raise ValueError("pairs joins a particle to itself")
+        m = pairs.shape[0]
+        self.pairs = pairs
+        self.stiffness = _per_item(stiffness, "stiffness", m)
+        self.rest_length = _per_item(rest_length, "rest_length", m)
+        self.damping = _per_item(damping, "damping", m)
+
+    def _check(self, x):
+        as_indices(self.pairs, "pairs", 2, x.shape[0])
+
+    def force(self, x, v, t):
+        self._check(x)
+        return _spring_force(x, v, self.pairs, self.stiffness, self.rest_length, self.damping)
+
+    def jacobians(self, x, v, t):
+        self._check(x)
+        return _spring_jacobians(x, v, self.pairs, self.stiffness, self.rest_length, self.damping)
+
+    def energy(self, x, mass=None):
+        """Elastic energy ``sum k (l - L)^2 / 2``."""
+        _, length = _pair_geometry(x, self.pairs)
+        return 0.5 * float(np.sum(self.stiffness * (length - self.rest_length) ** 2))
+
+
+class Drag:
+    """Linear drag ``F = -c v``.
+
+    Parameters
+    ----------
+    c : float
+        Drag coefficient >= 0.
+    """
+
+    def __init__(self, c):
+        self.c = as_nonnegative(c, "c")
+
+    def force(self, x, v, t):
+        return -self.c * v
+
+    def jacobians(self, x, v, t):
+        size = x.size
+        return None, sparse.identity(size, format="csr") * (-self.c)
+
+
+class Repulsion:
+    """A penalty field pushing particles out of a shape's thickness layer.
+
+    Parameters
+    ----------
+    shape : geom.Shape
+    stiffness : float
+        k > 0: force per unit penetration of the layer.
+    thickness : float
+        Layer thickness h > 0 outside the surface where the force acts.
+    damping : float, optional
+        c >= 0: damping of the normal velocity while approaching.
+
+    Notes
+    -----
+    With signed distance s and outward normal n at a particle (d = 3):
+    ``F = k (h - s) n - c min(v . n, 0) n`` where ``s < h`` and zero elsewhere,
+    so the force grows linearly as the particle sinks below the layer (and keeps
+    growing inside the shape); the damping only acts while the particle moves
+    towards the surface (``v . n < 0``), so it never holds a particle back as it
+    leaves. Jacobians (an approximation, documented): ``dF/dx ~ -k n n^T``,
+    dropping the curvature term ``k (h - s) dn/dx`` (exact for planes, and
+    small while the penetration is small against the radius of curvature), and
+    ``dF/dv = -c n n^T`` on the approaching particles in the layer.
+    """
+
+    def __init__(self, shape, stiffness, thickness, damping=0.0):
+        if not isinstance(shape, Shape):
+            raise ValueError(f"shape must be a geom.Shape, got {shape!r}")
+        self.shape = shape
+        self.stiffness = as_positive(stiffness, "stiffness")
+        self.thickness = as_positive(thickness, "thickness")
+        self.damping = as_nonnegative(damping, "damping")
+
+    def _layer(self, x, v):
+        if x.shape[1] != 3:
+            raise ValueError(f"Repulsion needs 3-D positions, got x of shape {x.shape}")
+        distance = self.shape.signed_distance(x)
+        active = distance < self.thickness
+        normal = np.zeros_like(x)
+        if np.any(active):
+            normal[active] = self.shape.normal(x[active])
+        approach = np.minimum(np.sum(v * normal, axis=1), 0.0)
+        return distance, active, normal, approach
+
+    def force(self, x, v, t):
+        distance, active, normal, approach = self._layer(x, v)
+        magnitude = np.where(active, self.stiffness * (self.thickness - distance), 0.0)
+        magnitude = magnitude - self.damping * approach
+        return magnitude[:, None] * normal
+
+    def jacobians(self, x, v, t):
+        n = x.shape[0]
+        _, active, normal, approach = self._layer(x, v)
+        nn = normal[:, :, None] * normal[:, None, :]
+        index = np.arange(n)
+        dfdx = _block_matrix(index, index, -self.stiffness * nn, n, 3)
+        dfdv = None
+        if self.damping > 0:
+            approaching = (approach < 0)[:, None, None]
+            dfdv = _block_matrix(index, index, np.where(approaching, -self.damping * nn, 0.0),
+                                 n, 3)
+        return dfdx, dfdv
+
+    def energy(self, x, mass=None):
+        """Penalty energy ``sum k (h - s)^2 / 2`` over the layer."""
+        distance = self.shape.signed_distance(x)
+        depth = np.maximum(self.thickness - distance, 0.0)
+        return 0.5 * self.stiffness * float(np.sum(depth * depth))
+
+
+def neighbour_pairs(points, radius):
+    """Index pairs ``(m, 2) intp`` (i < j, rows sorted) of points at distance <= ``radius``.
+
+    Parameters
+    ----------
+    points : (n, d) float64
+    radius : float
+
+    Notes
+    -----
+    3-D points use ``geom.KDTree.query_pairs``; other dimensions scipy's cKDTree.
+    """
+    if points.shape[1] == 3:
+        from geom.kdtree import KDTree
+
+        pairs = KDTree(points).query_pairs(radius)
+    else:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+        pairs = np.sort(pairs, axis=1)
+        if pairs.shape[0]:
+            pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    return np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+
+
+class ParticleContacts:
+    """Penalty contacts between particles of the same radius.
+
+    Parameters
+    ----------
+    radius : float
+        Particle radius r > 0: two particles touch when closer than 2r.
+    stiffness : float
+        k > 0.
+
+    Notes
+    -----
+    Each touching pair (found with :func:`neighbour_pairs`, i.e.
+    ``geom.KDTree.query_pairs(2r)``) acts as a compressed spring of rest length
+    2r: force ``k (2r - l)`` pushing the two apart, with the spring Jacobian of
+    :class:`Springs`. The pair set is recomputed at every call, so the force is
+    piecewise smooth; the Jacobian ignores pairs about to touch.
+    """
+
+    def __init__(self, radius, stiffness):
+        self.radius = as_positive(radius, "radius")
+        self.stiffness = as_positive(stiffness, "stiffness")
+
+    def _springs(self, x):
+        pairs = neighbour_pairs(x, 2.0 * self.radius)
+        _, length = _pair_geometry(x, pairs)
+        pairs = pairs[length < 2.0 * self.radius]
+        m = pairs.shape[0]
+        return pairs, np.full(m, self.stiffness), np.full(m, 2.0 * self.radius), np.zeros(m)
+
+    def force(self, x, v, t):
+        return _spring_force(x, v, *self._springs(x))
+
+    def jacobians(self, x, v, t):
+        return _spring_jacobians(x, v, *self._springs(x))
+
+    def energy(self, x, mass=None):
+        pairs, k, rest, _ = self._springs(x)
+        _, length = _pair_geometry(x, pairs)
+        return 0.5 * float(np.sum(k * (length - rest) ** 2))

@@ -1,0 +1,221 @@
+"""``sim.step``: one time step of a first- or second-order system.
+
+Methods
+-------
+forward_euler
+    x1 = x0 + dt v(x0) (first order); x1 = x0 + dt v0, v1 = v0 + dt a(x0, v0)
+    (second order).
+symplectic_euler
+    Second order only: v1 = v0 + dt a(x0, v0), then x1 = x0 + dt v1.
+backward_euler
+    The implicit equations solved by Newton's method with the analytic
+    Jacobians: x1 = x0 + dt v(x1, t1), or v1 = v0 + dt a(x0 + dt v1, v1, t1).
+simplified_backward_euler
+    Exactly the first Newton iteration of ``backward_euler``: one sparse solve,
+    (I - dt dv/dx) dx = dt v(x0) for first order and Baraff & Witkin 1998
+    (eq. 6): (M - dt dF/dv - dt^2 dF/dx) dv = dt (F0 + dt dF/dx v0) for second
+    order, with F and its Jacobians evaluated at (x0, v0).
+"""
+
+import numpy as np
+import scipy.sparse as sparse
+from scipy.sparse.linalg import spsolve
+
+from geom._array import as_positive
+
+from .collide import Collider, resolve_collisions
+from .state import FirstOrder, SecondOrder, State
+
+__all__ = ["step", "METHODS"]
+
+METHODS = ("forward_euler", "symplectic_euler", "backward_euler", "simplified_backward_euler")
+
+
+def _solve(matrix, rhs, free):
+    """Solve ``matrix @ y = rhs`` on the free degrees of freedom; pinned ones get 0.
+
+    matrix : (N, N) scipy.sparse; rhs : (N,) float64; free : (N,) bool.
+    A diagonal system is divided; otherwise a sparse LU solve (SuperLU through
+    scipy.sparse.linalg.spsolve).
+    """
+    result = np.zeros_like(rhs)
+    index = np.flatnonzero(free)
+    if index.size == 0:
+        return result
+    matrix = sparse.csr_matrix(matrix)
+    if index.size != rhs.size:
+        matrix = matrix[index][:, index]
+    b = rhs[index]
+    rows = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))
+    if np.all(matrix.indices == rows):  # diagonal
+        y = b / matrix.diagonal()
+    else:
+        y = spsolve(sparse.csc_matrix(matrix), b)
+    result[index] = y
+    return result
+
+
+def _free_dofs(state):
+    """``(n*d,) bool``: the degrees of freedom of unpinned particles."""
+    return np.repeat(~state.pinned, state.dim)
+
+
+def _first_order(system, state, dt, method, tolerance, max_iterations):
+    x0, t1 = state.x, state.t + dt
+    free = ~state.pinned
+    iterations, residuals = 0, []
+    if method == "forward_euler":
+        x1 = x0 + dt * system.evaluate(x0, state.t) * free[:, None]
+        return x1, iterations, residuals
+    # Newton on g(x1) = x1 - x0 - dt v(x1, t1) = 0 starting from x1 = x0; the
+    # first iteration is the seed's (I - dt dv/dx) dx = dt v(x0).
+    dofs = np.repeat(free, state.dim)
+    identity = sparse.identity(x0.size, format="csr")
+    scale = 1.0 + float(np.max(np.abs(x0), initial=0.0))
+    x1 = x0.copy()
+    residual = -dt * system.evaluate(x1, t1).ravel()
+    for _ in range(max_iterations):
+        matrix = identity - dt * system.velocity_jacobian(x1, t1)
+        x1 = x1 + _solve(matrix, -residual, dofs).reshape(x0.shape)
+        if method == "simplified_backward_euler":
+            return x1, 0, []
+        residual = (x1 - x0 - dt * system.evaluate(x1, t1)).ravel()
+        residuals.append(float(np.max(np.abs(residual[dofs]), initial=0.0)))
+        if residuals[-1] <= tolerance * scale:
+            break
+    return x1, len(residuals), residuals
+
+
+def _second_order(system, state, dt, method, tolerance, max_iterations):
+    x0, v0, mass, t0 = state.x, state.v, state.mass, state.t
+    free = ~state.pinned
+    inverse_mass = state.inverse_mass[:, None]
+    v0 = v0 * free[:, None]
+    if method in ("forward_euler", "symplectic_euler"):
+        acceleration = system.force(x0, v0, t0, mass) * inverse_mass
+        v1 = v0 + dt * acceleration
+        x1 = x0 + dt * (v0 if method == "forward_euler" else v1)
+        return x1, v1, 0, []
+    t1 = t0 + dt
+    dofs = np.repeat(free, state.dim)
+    masses = sparse.diags(np.repeat(np.where(free, mass, 1.0), state.dim))
+    # Iteration 1: Baraff & Witkin 1998, eq. (6), linearised at (x0, v0).
+    force = system.force(x0, v0, t1, mass)
+    stiffness, damping = system.jacobians(x0, v0, t1)
+    matrix = masses.copy()
+    rhs = dt * force.ravel()
+    if damping is not None:
+        matrix = matrix - dt * damping
+    if stiffness is not None:
+        matrix = matrix - dt * dt * stiffness
+        rhs = rhs + dt * dt * (stiffness @ v0.ravel())
+    v1 = v0 + _solve(matrix, rhs, dofs).reshape(v0.shape)
+    x1 = x0 + dt * v1
+    if method == "simplified_backward_euler":
+        return x1, v1, 0, []
+    # Newton on r(v1) = M (v1 - v0) - dt F(x0 + dt v1, v1, t1), Jacobian
+    # M - dt dF/dv - dt^2 dF/dx at the current iterate.
+    iterations, residuals = 1, []
+    scale = 1.0 + float(np.max(np.abs(v0), initial=0.0))
+    while True:
+        force = system.force(x1, v1, t1, mass)
+        residual = (v1 - v0) - dt * force * inverse_mass  # velocity units
+        norm = float(np.max(np.abs(residual[free]), initial=0.0))
+        residuals.append(norm)
+        if norm <= tolerance * max(scale, float(np.max(np.abs(v1), initial=0.0))):
+            break
+        if iterations >= max_iterations:
+            break
+        stiffness, damping = system.jacobians(x1, v1, t1)
+        matrix = masses.copy()
+        if damping is not None:
+            matrix = matrix - dt * damping
+        if stiffness is not None:
+            matrix = matrix - dt * dt * stiffness
+        rhs = -(residual * np.where(free, mass, 0.0)[:, None]).ravel()
+        v1 = v1 + _solve(matrix, rhs, dofs).reshape(v0.shape)
+        x1 = x0 + dt * v1
+        iterations += 1
+    return x1, v1, iterations, residuals
+
+
+def step(system, state, dt, method="symplectic_euler", colliders=(), *, tolerance=1e-12,
+         max_iterations=25):
+    """Advance ``state`` by one time step; the input is never mutated.
+
+    Parameters
+    ----------
+    system : sim.FirstOrder or sim.SecondOrder
+    state : sim.State
+        Positions ``x (n, d)``, velocities ``v (n, d)``, masses ``(n,)``.
+    dt : float
+        Time step > 0.
+    method : str
+        ``"forward_euler"``, ``"symplectic_euler"`` (second order only),
+        ``"backward_euler"`` or ``"simplified_backward_euler"``.
+    colliders : sequence of sim.Collider
+        Shapes the particles must stay out of (d = 3); see :mod:`sim.collide`.
+    tolerance : float, keyword-only
+        Newton stops when the residual's max-norm is at most
+        ``tolerance * (1 + max|x0|)`` (first order) or
+        ``tolerance * (1 + max|v|)`` (second order, velocity units).
+    max_iterations : int, keyword-only
+        Newton's iteration cap; the last iterate is returned (check
+        ``residuals``) when it is reached.
+
+    Returns
+    -------
+    sim.State
+        At time ``t + dt``. ``iterations`` and ``residuals`` report Newton's
+        progress for ``backward_euler`` (0 and empty otherwise). For a
+        first-order system ``v`` is the step's displacement divided by dt
+        (after collisions, the colliders' response velocity). Pinned particles
+        keep their positions and get zero velocity.
+
+    Notes
+    -----
+    Implicit methods evaluate the velocity field, the forces and their
+    Jacobians at the new time ``t + dt`` (also in the first, linearised
+    iteration). Newton has no line search: for strongly nonlinear forces and
+    large steps it may need the iteration cap; ``simplified_backward_euler``
+    is always exactly one linear solve. Linear systems are sparse
+    (scipy.sparse); the pinned particles' rows and columns are removed.
+    """
+    if not isinstance(system, (FirstOrder, SecondOrder)):
+        raise ValueError(f"system must be sim.FirstOrder or sim.SecondOrder, got {system!r}")
+    if not isinstance(state, State):
+        raise ValueError(f"state must be a sim.State, got {state!r}")
+    dt = as_positive(dt, "dt")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "symplectic_euler" and isinstance(system, FirstOrder):
+        raise ValueError("method 'symplectic_euler' needs a SecondOrder system (it updates "
+                         "velocities first); use forward_euler or backward_euler")
+    if isinstance(colliders, Collider):
+        colliders = (colliders,)
+    colliders = tuple(colliders)
+    for c in colliders:
+        if not isinstance(c, Collider):
+            raise ValueError(f"colliders must be sim.Collider objects, got {c!r}")
+    if colliders and state.dim != 3:
+        raise ValueError(f"colliders need 3-D particles, got state.x of shape {state.x.shape}")
+    tolerance = as_positive(tolerance, "tolerance")
+    if int(max_iterations) < 1:
+        raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
+
+    free = ~state.pinned
+    if isinstance(system, FirstOrder):
+        x1, iterations, residuals = _first_order(
+            system, state, dt, method, tolerance, int(max_iterations))
+        x1 = np.where(free[:, None], x1, state.x)
+        v1 = (x1 - state.x) / dt
+    else:
+        x1, v1, iterations, residuals = _second_order(
+            system, state, dt, method, tolerance, int(max_iterations))
+        x1 = np.where(free[:, None], x1, state.x)
+        v1 = np.where(free[:, None], v1, 0.0)
+    if colliders:
+        known_clear = all(any(c is k for k in state._clear_of) for c in colliders)
+        x1, v1 = resolve_collisions(colliders, state.x, x1, v1, free, known_clear)
+    return State._make(np.ascontiguousarray(x1), np.ascontiguousarray(v1), state.mass,
+                       state.t + dt, iterations, residuals, colliders)

@@ -1,0 +1,288 @@
+"""Particle state and the two kinds of system the stepper integrates.
+
+- :class:`State` holds positions ``x (n, d)``, velocities ``v (n, d)``, masses
+  ``(n,)`` (``np.inf`` pins a particle) and the time ``t``.
+- :class:`FirstOrder` is dx/dt = velocity(x, t): the state's velocities are
+  only reported (the displacement of the last step divided by dt).
+- :class:`SecondOrder` is dx/dt = v, dv/dt = F(x, v, t) / m with F the sum of
+  its forces (see :mod:`sim.forces`).
+"""
+
+import numpy as np
+import scipy.sparse as sparse
+
+from geom._array import as_array, as_finite_scalar
+
+__all__ = ["State", "FirstOrder", "SecondOrder"]
+
+
+def _as_mass(mass, n):
+    """Masses as an ``(n,)`` float64 array; ``inf`` allowed (a pinned particle)."""
+    scalar = np.ndim(mass) == 0
+    array = as_array(mass, "mass", finite=False)
+    if scalar:
+        array = np.full(n, float(array.reshape(-1)[0]))
+    elif array.shape != (n,):
+        raise ValueError(f"mass must be a scalar or have shape ({n},), got shape {array.shape}")
+    if np.any(np.isnan(array)) or np.any(array <= 0):
+        raise ValueError("mass must be positive (np.inf pins a particle), got NaN or a value <= 0")
+    return np.ascontiguousarray(array)
+
+
+class State:
+    """Positions, velocities, masses and time of ``n`` particles in ``d`` dimensions.
+
+    Parameters
+    ----------
+    x : array_like, (n, d) float64
+        Positions (finite).
+    v : array_like, (n, d) float64, optional
+        Velocities (finite); zeros when omitted.
+    mass : float or array_like (n,) float64
+        Positive masses; ``np.inf`` pins a particle (it never moves and its
+        velocity is reported as zero after a step).
+    t : float
+        Time.
+
+    Attributes
+    ----------
+    x, v : (n, d) float64
+    mass : (n,) float64
+    t : float
+    iterations : int
+        Newton iterations taken by the ``backward_euler`` step that produced
+        this state; 0 otherwise.
+    residuals : (iterations,) float64
+        Max-norm of the Newton residual after each iteration (velocity units
+        for second-order systems, position units for first-order ones); empty
+        unless produced by ``backward_euler``.
+
+    Notes
+    -----
+    :func:`sim.step` never mutates a state; it returns a new one. A state made
+    by ``step`` remembers which colliders it was checked against, so the next
+    step can skip the "starts inside" test; do not edit ``x`` in place between
+    steps with colliders (make a new ``State`` instead).
+    """
+
+    def __init__(self, x, v=None, mass=1.0, t=0.0):
+        x = as_array(x, "x", ndim=2)
+        if v is None:
+            v = np.zeros_like(x)
+        else:
+            v = as_array(v, "v", ndim=2)
+            if v.shape != x.shape:
+                raise ValueError(f"v must have the shape of x {x.shape}, got {v.shape}")
+        self.x = x
+        self.v = v
+        self.mass = _as_mass(mass, x.shape[0])
+        self.t = as_finite_scalar(t, "t")
+        self.iterations = 0
+        self.residuals = np.zeros(0)
+        self._clear_of = ()
+
+    @classmethod
+    def _make(cls, x, v, mass, t, iterations=0, residuals=None, clear_of=()):
+        """A state from already validated arrays (used by the stepper)."""
+        state = cls.__new__(cls)
+        state.x = x
+        state.v = v
+        state.mass = mass
+        state.t = float(t)
+        state.iterations = int(iterations)
+        state.residuals = np.zeros(0) if residuals is None else np.asarray(residuals, float)
+        state._clear_of = tuple(clear_of)
+        return state
+
+    @property
+    def n(self):
+        """Number of particles."""
+        return self.x.shape[0]
+
+    @property
+    def dim(self):
+        """Number of space dimensions ``d``."""
+        return self.x.shape[1]
+
+    @property
+    def pinned(self):
+        """``(n,) bool``: particles with infinite mass."""
+        return np.isinf(self.mass)
+
+    @property
+    def inverse_mass(self):
+        """``(n,) float64``: 1/mass, 0 for pinned particles."""
+        return np.where(self.pinned, 0.0, 1.0 / self.mass)
+
+    def kinetic_energy(self):
+        """Total kinetic energy of the free particles, a float."""
+        free = ~self.pinned
+        return 0.5 * float(np.sum(self.mass[free] * np.sum(self.v[free] ** 2, axis=1)))
+
+    def copy(self):
+        """A deep copy."""
+        return State._make(
+            self.x.copy(), self.v.copy(), self.mass.copy(), self.t, self.iterations,
+            self.residuals.copy(), self._clear_of,
+        )
+
+    def __repr__(self):
+        return f"State(n={self.n}, d={self.dim}, t={self.t:g})"
+
+
+def _check_output(value, shape, what):
+    """A user function's output as float64 of the expected shape, else ValueError."""
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != shape:
+        raise ValueError(f"{what} returned shape {array.shape}, expected {shape}")
+    return array
+
+
+def as_jacobian(value, n, d, name="jacobian"):
+    """A Jacobian as an ``(n*d, n*d)`` scipy.sparse CSR matrix.
+
+    Parameters
+    ----------
+    value : (n, d, d) array (per-particle blocks), (n*d, n*d) array or scipy.sparse matrix
+    n, d : int
+    name : str
+        Used in error messages.
+    """
+    size = n * d
+    if sparse.issparse(value):
+        if value.shape != (size, size):
+            raise ValueError(f"{name} returned a sparse matrix of shape {value.shape}, "
+                             f"expected ({size}, {size})")
+        return sparse.csr_matrix(value, dtype=np.float64)
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape == (n, d, d):
+        blocks = np.ascontiguousarray(array)
+        return sparse.bsr_matrix(
+            (blocks, np.arange(n), np.arange(n + 1)), shape=(size, size)
+        ).tocsr()
+    if array.shape == (size, size):
+        return sparse.csr_matrix(array)
+    raise ValueError(f"{name} returned shape {array.shape}, expected ({n}, {d}, {d}) blocks "
+                     f"or an ({size}, {size}) matrix")
+
+
+class FirstOrder:
+    """The first-order system dx/dt = velocity(x, t).
+
+    Parameters
+    ----------
+    velocity : callable
+        ``velocity(x, t) -> (n, d)`` float64 for positions ``x (n, d)``.
+    jacobian : callable, optional
+        ``jacobian(x, t)`` giving dv/dx either as per-particle blocks
+        ``(n, d, d)`` (block ``[i, a, b]`` = d v_ia / d x_ib; each particle's
+        velocity depends on its own position only) or as an ``(n*d, n*d)``
+        dense or scipy.sparse matrix (row/column ``i*d + a``).
+
+    Notes
+    -----
+    With ``jacobian=None`` the implicit methods use central finite differences
+    of ``velocity`` that assume the field acts on each particle independently
+    (particle i's velocity depends on x_i only): each of the ``2d`` extra
+    calls displaces every particle at once along one axis by
+    ``h = eps**(1/3) * max(1, |x_ia|)``. The error is O(h^2) for smooth fields
+    (exact to rounding for linear ones). Fields that couple particles need an
+    explicit ``jacobian``.
+    """
+
+    order = 1
+
+    def __init__(self, velocity, jacobian=None):
+        if not callable(velocity):
+            raise ValueError(f"velocity must be callable, got {velocity!r}")
+        if jacobian is not None and not callable(jacobian):
+            raise ValueError(f"jacobian must be callable or None, got {jacobian!r}")
+        self.velocity = velocity
+        self.jacobian = jacobian
+
+    def evaluate(self, x, t):
+        """The velocity field at ``x (n, d)``, checked: ``(n, d)`` float64."""
+        return _check_output(self.velocity(x, t), x.shape, "velocity")
+
+    def velocity_jacobian(self, x, t):
+        """dv/dx at ``x`` as an ``(n*d, n*d)`` CSR matrix (analytic or finite differences)."""
+        n, d = x.shape
+        if self.jacobian is not None:
+            return as_jacobian(self.jacobian(x, t), n, d)
+        # Central differences, all particles displaced along one axis at once.
+        h = np.cbrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+        blocks = np.empty((n, d, d))
+        for axis in range(d):  # d (not n) iterations
+            plus = x.copy()
+            minus = x.copy()
+            plus[:, axis] += h[:, axis]
+            minus[:, axis] -= h[:, axis]
+            step = plus[:, axis] - minus[:, axis]  # the representable difference
+            blocks[:, :, axis] = (self.evaluate(plus, t) - self.evaluate(minus, t)) / step[:, None]
+        return as_jacobian(blocks, n, d)
+
+
+class SecondOrder:
+    """The second-order system dx/dt = v, dv/dt = F(x, v, t) / m.
+
+    Parameters
+    ----------
+    forces : sequence of forces (or one force)
+        Objects with ``force(x, v, t) -> (n, d)`` and
+        ``jacobians(x, v, t) -> (dF/dx, dF/dv)`` (each an ``(n*d, n*d)``
+        scipy.sparse matrix or None where zero), e.g. :class:`sim.Gravity`,
+        :class:`sim.Springs`. A force with the attribute ``per_unit_mass = True``
+        (gravity) returns the force on a unit mass; the system multiplies it by
+        each particle's mass.
+    """
+
+    order = 2
+
+    def __init__(self, forces):
+        if hasattr(forces, "force") and hasattr(forces, "jacobians"):
+            forces = (forces,)
+        try:
+            forces = tuple(forces)
+        except TypeError:
+            raise ValueError(f"forces must be a sequence of forces, got {forces!r}") from None
+        for f in forces:
+            methods = (getattr(f, "force", None), getattr(f, "jacobians", None))
+            if not all(callable(method) for method in methods):
+                raise ValueError(f"forces must have force() and jacobians() methods, got {f!r}")
+        self.forces = forces
+
+    def force(self, x, v, t, mass):
+        """Total force ``(n, d)`` on particles of ``mass (n,)``; pinned ones get zero."""
+        total = np.zeros_like(x)
+        weights = np.where(np.isinf(mass), 0.0, mass)[:, None]
+        for f in self.forces:
+            value = _check_output(f.force(x, v, t), x.shape, f"{type(f).__name__}.force")
+            if getattr(f, "per_unit_mass", False):
+                value = value * weights
+            total += value
+        return total
+
+    def jacobians(self, x, v, t):
+        """Summed ``(dF/dx, dF/dv)``: CSR ``(n*d, n*d)`` matrices or None where zero."""
+        n, d = x.shape
+        stiffness = damping = None
+        for f in self.forces:
+            if getattr(f, "per_unit_mass", False):
+                continue  # a uniform field per unit mass: zero Jacobians
+            dfdx, dfdv = f.jacobians(x, v, t)
+            if dfdx is not None:
+                dfdx = as_jacobian(dfdx, n, d, f"{type(f).__name__}.jacobians")
+                stiffness = dfdx if stiffness is None else stiffness + dfdx
+            if dfdv is not None:
+                dfdv = as_jacobian(dfdv, n, d, f"{type(f).__name__}.jacobians")
+                damping = dfdv if damping is None else damping + dfdv
+        return stiffness, damping
+
+    def potential_energy(self, x, mass):
+        """Sum of the forces' ``energy(x, mass)`` where they define one (a float)."""
+        total = 0.0
+        for f in self.forces:
+            energy = getattr(f, "energy", None)
+            if energy is not None:
+                total += float(energy(x, mass))
+        return total
