@@ -192,7 +192,7 @@ TOL = 1e-12  # absolute: shapes and points have coordinates of order 1 to 10
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@settings(max_examples=15, deadline=None)
+@settings(deadline=None)
 @given(seed=SEEDS)
 def test_distance_properties(kind, seed):
     rng = np.random.default_rng(seed)
@@ -215,7 +215,7 @@ def test_distance_properties(kind, seed):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@settings(max_examples=15, deadline=None)
+@settings(deadline=None)
 @given(seed=SEEDS)
 def test_normal_is_distance_gradient(kind, seed):
     rng = np.random.default_rng(seed)
@@ -225,7 +225,7 @@ def test_normal_is_distance_gradient(kind, seed):
     step = 1e-6
     normals = shape.normal(points)
     gradient = np.empty_like(points)
-    smooth = np.ones(len(points), dtype=bool)
+    change = np.zeros(len(points))  # how much the normal turns within one step
     for axis in range(3):
         offset = np.zeros(3)
         offset[axis] = step
@@ -233,15 +233,20 @@ def test_normal_is_distance_gradient(kind, seed):
         gradient[:, axis] = (
             shape.signed_distance(forward) - shape.signed_distance(backward)
         ) / (2 * step)
-        # away from the medial axis the normal barely changes over one step
         for neighbour in (forward, backward):
-            smooth &= np.linalg.norm(shape.normal(neighbour) - normals, axis=1) < 1e-3
+            turn = np.linalg.norm(shape.normal(neighbour) - normals, axis=1)
+            change = np.maximum(change, turn)
+    # away from the medial axis the normal barely turns over one step; where the distance
+    # is C1 but not C2 (the boundary of an edge's region) the central difference errs by
+    # about a quarter of that turn, elsewhere by O(step^2)
+    smooth = change < 1e-4
     assert smooth.mean() > 0.5
-    np.testing.assert_allclose(gradient[smooth], normals[smooth], rtol=0, atol=1e-6)
+    error = np.linalg.norm(gradient - normals, axis=1)
+    assert np.all(error[smooth] <= 1e-7 + change[smooth]), np.max(error[smooth])
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@settings(max_examples=15, deadline=None)
+@settings(deadline=None)
 @given(seed=SEEDS)
 def test_rigid_motion_equivariance(kind, seed):
     rng = np.random.default_rng(seed)
@@ -287,7 +292,7 @@ def sample_segments(shape, rng, n=150):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@settings(max_examples=15, deadline=None)
+@settings(deadline=None)
 @given(seed=SEEDS)
 def test_segments_first_crossing(kind, seed):
     rng = np.random.default_rng(seed)
@@ -304,8 +309,10 @@ def test_segments_first_crossing(kind, seed):
     )
     np.testing.assert_allclose(shape.signed_distance(hits.point[hit]), 0, rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(hits.normal[hit], axis=1), 1, rtol=0, atol=1e-14)
-    outward = np.einsum("ij,ij->i", hits.normal[hit], shape.normal(hits.point[hit]))
-    assert np.all(outward > 0.5)
+    # an outward normal of a convex solid: a small step along it leaves the solid by that step
+    # (at edges and rims any normal of the normal cone passes)
+    stepped = shape.signed_distance(hits.point[hit] + 1e-6 * hits.normal[hit])
+    assert np.all(stepped > 0.999e-6)
     # end points that differ in being inside always give a hit
     inside_start, inside_end = shape.contains(starts), shape.contains(ends)
     assert np.all(hits.hit[inside_start != inside_end])
