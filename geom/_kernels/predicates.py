@@ -1,0 +1,526 @@
+"""Exact orientation predicates: a floating-point filter with an exact fallback.
+
+Scalar kernels callable from other kernels:
+
+- ``orient2d(ax, ay, bx, by, cx, cy) -> int`` in {-1, 0, 1}: the exact sign of
+  ``(ax-cx)*(by-cy) - (ay-cy)*(bx-cx)`` (positive when a, b, c turn counter-clockwise).
+- ``orient3d(a, b, c, d) -> int`` in {-1, 0, 1} for float64 arrays of shape (3,): the
+  exact sign of ``det[a-d, b-d, c-d]`` (Shewchuk's convention: positive when d lies below
+  the plane of a, b, c, seen counter-clockwise from above). ``orient3d_xyz`` takes the 12
+  coordinates as scalars.
+- ``orient3d_sos(a, ia, b, ib, c, ic, d, id) -> int`` in {-1, 1}: orient3d with ties broken
+  by Simulation of Simplicity (Edelsbrunner & Muecke 1990) on distinct integer indices.
+- ``orient3d_value(a, b, c, d) -> float``: the plain floating-point determinant (for
+  interpolation weights, never for decisions).
+
+Method (Shewchuk, "Adaptive Precision Floating-Point Arithmetic and Fast Robust Geometric
+Predicates", Discrete Comput. Geom. 18, 1997): the determinant is evaluated in floating
+point together with the static error bound of the paper (``ccwerrboundA``,
+``o3derrboundA``); when ``|det|`` exceeds the bound its sign is exact. Otherwise the sign is
+computed exactly with expansion arithmetic (two_sum, Dekker's split and two_product,
+scale_expansion and fast_expansion_sum with zero elimination, all from section 2 of the
+paper; own implementation). Only this rare fallback allocates a scratch buffer.
+
+Notes
+-----
+The paper's bounds ignore underflow. A product that falls into the subnormal range has an
+absolute error of at most 2**-1075, which is then multiplied by at most one coordinate
+difference; the filter adds this (with a wide margin) to the bound, so it stays valid for
+tiny inputs. The exact fallback first scales each axis by a power of two so that the largest
+coordinate on it lies in [0.5, 1): scaling a column of the determinant by a positive number
+keeps its sign, and it removes overflow (coordinates near 1e300 are fine) and underflow of
+uniformly tiny inputs (near 1e-300). The fallback is exact when, after that scaling, no
+partial product underflows, which holds when on every axis each nonzero coordinate is at
+least about 2**-250 times the largest one on that axis among the points of the predicate.
+"""
+
+import math
+
+import numpy as np
+
+from geom._jit import njit
+
+__all__ = [
+    "orient2d",
+    "orient3d",
+    "orient3d_xyz",
+    "orient3d_sos",
+    "orient3d_value",
+    "SOS_TERMS",
+]
+
+# Shewchuk 1997, section 4 / predicates.c exactinit(): epsilon = 2**-53, splitter = 2**27 + 1.
+_EPSILON = 2.0**-53
+_SPLITTER = 2.0**27 + 1.0
+_CCW_ERRBOUND_A = (3.0 + 16.0 * _EPSILON) * _EPSILON
+_O3D_ERRBOUND_A = (7.0 + 56.0 * _EPSILON) * _EPSILON
+# Margin for subnormal products (each has absolute error <= 2**-1075): 32x that, see Notes.
+_UNDERFLOW_SLACK = 2.0**-1070
+
+
+# ---- error-free transformations (Shewchuk 1997, section 2) ------------------------------
+
+
+@njit(inline="always")
+def _two_sum(a, b):
+    x = a + b
+    b_virtual = x - a
+    a_virtual = x - b_virtual
+    b_roundoff = b - b_virtual
+    a_roundoff = a - a_virtual
+    return x, a_roundoff + b_roundoff
+
+
+@njit(inline="always")
+def _fast_two_sum(a, b):
+    # requires |a| >= |b|
+    x = a + b
+    b_virtual = x - a
+    return x, b - b_virtual
+
+
+@njit(inline="always")
+def _two_diff(a, b):
+    x = a - b
+    b_virtual = a - x
+    a_virtual = x + b_virtual
+    b_roundoff = b_virtual - b
+    a_roundoff = a - a_virtual
+    return x, a_roundoff + b_roundoff
+
+
+@njit(inline="always")
+def _split(a):
+    c = _SPLITTER * a
+    a_big = c - a
+    a_hi = c - a_big
+    return a_hi, a - a_hi
+
+
+@njit(inline="always")
+def _two_product_presplit(a, b, b_hi, b_lo):
+    x = a * b
+    a_hi, a_lo = _split(a)
+    err1 = x - a_hi * b_hi
+    err2 = err1 - a_lo * b_hi
+    err3 = err2 - a_hi * b_lo
+    return x, a_lo * b_lo - err3
+
+
+# ---- expansion arithmetic (components nonoverlapping, increasing magnitude) ------------
+
+
+@njit
+def _scale_expansion(elen, e, b, h):
+    """h = e * b (Shewchuk's scale_expansion_zeroelim); returns the length of h."""
+    b_hi, b_lo = _split(b)
+    q, hh = _two_product_presplit(e[0], b, b_hi, b_lo)
+    hlen = 0
+    if hh != 0.0:
+        h[hlen] = hh
+        hlen += 1
+    for i in range(1, elen):
+        product1, product0 = _two_product_presplit(e[i], b, b_hi, b_lo)
+        s, hh = _two_sum(q, product0)
+        if hh != 0.0:
+            h[hlen] = hh
+            hlen += 1
+        q, hh = _fast_two_sum(product1, s)
+        if hh != 0.0:
+            h[hlen] = hh
+            hlen += 1
+    if q != 0.0 or hlen == 0:
+        h[hlen] = q
+        hlen += 1
+    return hlen
+
+
+@njit
+def _expansion_sum(elen, e, flen, f, h):
+    """h = e + f (Shewchuk's fast_expansion_sum_zeroelim); returns the length of h."""
+    ei = 0
+    fi = 0
+    enow = e[0]
+    fnow = f[0]
+    # take the smaller-magnitude component first
+    if (fnow > enow) == (fnow > -enow):
+        q = enow
+        ei += 1
+        if ei < elen:
+            enow = e[ei]
+    else:
+        q = fnow
+        fi += 1
+        if fi < flen:
+            fnow = f[fi]
+    hlen = 0
+    if ei < elen and fi < flen:
+        if (fnow > enow) == (fnow > -enow):
+            q, hh = _fast_two_sum(enow, q)
+            ei += 1
+            if ei < elen:
+                enow = e[ei]
+        else:
+            q, hh = _fast_two_sum(fnow, q)
+            fi += 1
+            if fi < flen:
+                fnow = f[fi]
+        if hh != 0.0:
+            h[hlen] = hh
+            hlen += 1
+        while ei < elen and fi < flen:
+            if (fnow > enow) == (fnow > -enow):
+                q, hh = _two_sum(q, enow)
+                ei += 1
+                if ei < elen:
+                    enow = e[ei]
+            else:
+                q, hh = _two_sum(q, fnow)
+                fi += 1
+                if fi < flen:
+                    fnow = f[fi]
+            if hh != 0.0:
+                h[hlen] = hh
+                hlen += 1
+    while ei < elen:
+        q, hh = _two_sum(q, e[ei])
+        ei += 1
+        if hh != 0.0:
+            h[hlen] = hh
+            hlen += 1
+    while fi < flen:
+        q, hh = _two_sum(q, f[fi])
+        fi += 1
+        if hh != 0.0:
+            h[hlen] = hh
+            hlen += 1
+    if q != 0.0 or hlen == 0:
+        h[hlen] = q
+        hlen += 1
+    return hlen
+
+
+@njit
+def _expansion_product(elen, e, flen, f, h, scratch1, scratch2):
+    """h = e * f for a short f (a few components); returns the length of h."""
+    hlen = _scale_expansion(elen, e, f[0], h)
+    for i in range(1, flen):
+        tlen = _scale_expansion(elen, e, f[i], scratch1)
+        slen = _expansion_sum(hlen, h, tlen, scratch1, scratch2)
+        for k in range(slen):
+            h[k] = scratch2[k]
+        hlen = slen
+    return hlen
+
+
+@njit
+def _difference(x, y, h):
+    """h = x - y exactly as an expansion of one or two components; returns its length."""
+    hi, lo = _two_diff(x, y)
+    if lo != 0.0:
+        h[0] = lo
+        h[1] = hi
+        return 2
+    h[0] = hi
+    return 1
+
+
+@njit
+def _negate(elen, e):
+    for i in range(elen):
+        e[i] = -e[i]
+
+
+@njit
+def _expansion_sign(elen, e):
+    top = e[elen - 1]
+    if top > 0.0:
+        return 1
+    if top < 0.0:
+        return -1
+    return 0
+
+
+@njit
+def _minor2(xlen, x, ylen, y, zlen, z, wlen, w, h, scratch):
+    """h = x*y - z*w for short expansions; scratch holds >= 96 floats. Returns len(h)."""
+    p = scratch[0:16]
+    q = scratch[16:32]
+    s1 = scratch[32:64]
+    s2 = scratch[64:96]
+    plen = _expansion_product(xlen, x, ylen, y, p, s1, s2)
+    qlen = _expansion_product(zlen, z, wlen, w, q, s1, s2)
+    _negate(qlen, q)
+    return _expansion_sum(plen, p, qlen, q, h)
+
+
+@njit(inline="always")
+def _axis_exponent(v0, v1, v2, v3):
+    """Exponent e with max |v| in [2**(e-1), 2**e) (0 when all are zero)."""
+    m = max(max(abs(v0), abs(v1)), max(abs(v2), abs(v3)))
+    if m == 0.0:
+        return 0
+    return math.frexp(m)[1]
+
+
+# ---- orient2d ---------------------------------------------------------------------------
+
+
+@njit
+def _orient2d_exact(ax, ay, bx, by, cx, cy):
+    ex = _axis_exponent(ax, bx, cx, 0.0)
+    ey = _axis_exponent(ay, by, cy, 0.0)
+    ax = math.ldexp(ax, -ex)
+    bx = math.ldexp(bx, -ex)
+    cx = math.ldexp(cx, -ex)
+    ay = math.ldexp(ay, -ey)
+    by = math.ldexp(by, -ey)
+    cy = math.ldexp(cy, -ey)
+    buf = np.empty(256)
+    acx = buf[0:2]
+    bcx = buf[2:4]
+    acy = buf[4:6]
+    bcy = buf[6:8]
+    acx_len = _difference(ax, cx, acx)
+    bcx_len = _difference(bx, cx, bcx)
+    acy_len = _difference(ay, cy, acy)
+    bcy_len = _difference(by, cy, bcy)
+    det = buf[8:40]
+    det_len = _minor2(acx_len, acx, bcy_len, bcy, acy_len, acy, bcx_len, bcx, det, buf[64:160])
+    return _expansion_sign(det_len, det)
+
+
+@njit
+def orient2d(ax, ay, bx, by, cx, cy):
+    """Exact sign of ``(ax-cx)*(by-cy) - (ay-cy)*(bx-cx)``.
+
+    Returns
+    -------
+    int
+        1 when a, b, c are counter-clockwise, -1 clockwise, 0 collinear.
+    """
+    detleft = (ax - cx) * (by - cy)
+    detright = (ay - cy) * (bx - cx)
+    det = detleft - detright
+    # Shewchuk 1997, orient2d: |error| <= ccwerrboundA * (|detleft| + |detright|)
+    errbound = _CCW_ERRBOUND_A * (abs(detleft) + abs(detright)) + _UNDERFLOW_SLACK
+    if det > errbound:
+        return 1
+    if -det > errbound:
+        return -1
+    return _orient2d_exact(ax, ay, bx, by, cx, cy)
+
+
+# ---- orient3d ---------------------------------------------------------------------------
+
+
+@njit
+def _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    ex = _axis_exponent(ax, bx, cx, dx)
+    ey = _axis_exponent(ay, by, cy, dy)
+    ez = _axis_exponent(az, bz, cz, dz)
+    buf = np.empty(1024)
+    diff = buf[0:18]  # ad, bd, cd differences: x, y, z each, two slots per difference
+    lens = [0] * 9
+    k = 0
+    for px, py, pz in ((ax, ay, az), (bx, by, bz), (cx, cy, cz)):
+        lens[k] = _difference(math.ldexp(px, -ex), math.ldexp(dx, -ex), diff[2 * k : 2 * k + 2])
+        lens[k + 1] = _difference(
+            math.ldexp(py, -ey), math.ldexp(dy, -ey), diff[2 * k + 2 : 2 * k + 4]
+        )
+        lens[k + 2] = _difference(
+            math.ldexp(pz, -ez), math.ldexp(dz, -ez), diff[2 * k + 4 : 2 * k + 6]
+        )
+        k += 3
+    scratch = buf[32:128]
+    minor = buf[128:144]
+    term = buf[144:208]
+    s1 = buf[208:272]
+    s2 = buf[272:336]
+    total = buf[336:528]
+    total_next = buf[528:720]
+    total_len = 1
+    total[0] = 0.0
+    # det = adz*(bdx*cdy - bdy*cdx) + bdz*(cdx*ady - cdy*adx) + cdz*(adx*bdy - ady*bdx)
+    # with rows (p, q, r) cycling through (a, b, c): term = pz * (qx*ry - qy*rx)
+    for p, q, r in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        qx = diff[6 * q : 6 * q + 2]
+        qy = diff[6 * q + 2 : 6 * q + 4]
+        rx = diff[6 * r : 6 * r + 2]
+        ry = diff[6 * r + 2 : 6 * r + 4]
+        pz = diff[6 * p + 4 : 6 * p + 6]
+        mlen = _minor2(
+            lens[3 * q],
+            qx,
+            lens[3 * r + 1],
+            ry,
+            lens[3 * q + 1],
+            qy,
+            lens[3 * r],
+            rx,
+            minor,
+            scratch,
+        )
+        tlen = _expansion_product(mlen, minor, lens[3 * p + 2], pz, term, s1, s2)
+        nlen = _expansion_sum(total_len, total, tlen, term, total_next)
+        for i in range(nlen):
+            total[i] = total_next[i]
+        total_len = nlen
+    return _expansion_sign(total_len, total)
+
+
+@njit(inline="always")
+def _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """Floating-point determinant and its error bound (Shewchuk 1997, orient3d)."""
+    adx = ax - dx
+    bdx = bx - dx
+    cdx = cx - dx
+    ady = ay - dy
+    bdy = by - dy
+    cdy = cy - dy
+    adz = az - dz
+    bdz = bz - dz
+    cdz = cz - dz
+    bdxcdy = bdx * cdy
+    cdxbdy = cdx * bdy
+    cdxady = cdx * ady
+    adxcdy = adx * cdy
+    adxbdy = adx * bdy
+    bdxady = bdx * ady
+    det = adz * (bdxcdy - cdxbdy) + bdz * (cdxady - adxcdy) + cdz * (adxbdy - bdxady)
+    abs_adz = abs(adz)
+    abs_bdz = abs(bdz)
+    abs_cdz = abs(cdz)
+    permanent = (
+        (abs(bdxcdy) + abs(cdxbdy)) * abs_adz
+        + (abs(cdxady) + abs(adxcdy)) * abs_bdz
+        + (abs(adxbdy) + abs(bdxady)) * abs_cdz
+    )
+    errbound = _O3D_ERRBOUND_A * permanent + _UNDERFLOW_SLACK * (1.0 + abs_adz + abs_bdz + abs_cdz)
+    return det, errbound
+
+
+@njit
+def orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """:func:`orient3d` on 12 scalar coordinates."""
+    det, errbound = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+    if det > errbound:
+        return 1
+    if -det > errbound:
+        return -1
+    return _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+
+
+@njit
+def orient3d(a, b, c, d):
+    """Exact sign of ``det[a-d, b-d, c-d]`` for float64 arrays of shape (3,).
+
+    Returns
+    -------
+    int
+        1 when d lies below the plane of a, b, c (a, b, c counter-clockwise seen from
+        above), -1 above, 0 when the four points are coplanar.
+    """
+    return orient3d_xyz(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2])
+
+
+@njit
+def orient3d_value(a, b, c, d):
+    """The floating-point value of ``det[a-d, b-d, c-d]`` (not exact; for weights only)."""
+    det, _ = _orient3d_filter(
+        a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2]
+    )
+    return det
+
+
+# ---- Simulation of Simplicity -----------------------------------------------------------
+#
+# Edelsbrunner & Muecke, "Simulation of Simplicity", ACM TOG 9(1), 1990: coordinate j
+# (x, y, z = 1, 2, 3) of the point with index i moves by eps**(2**(3*i - j)). With the
+# four points sorted by index into the rows of M = [[x y z 1]], the perturbed det(M) is a
+# polynomial in eps whose terms, by decreasing magnitude, have the coefficients below
+# (a coefficient is det(M) with some rows replaced by unit vectors e_j):
+#   kind 0: det(M) itself = orient3d(P0, P1, P2, P3);
+#   kind 1: factor * orient2d(Pp, Pq, Pr) on the axes (u, v) (a 3x3 minor of M);
+#   kind 2: factor * sign(Pp[u] - Pq[u]) (a 2x2 minor);
+#   kind 3: factor (a constant, which ends the sequence).
+# Rows are (kind, p, q, r, u, v, factor). The order and the factors were derived by
+# enumerating all admissible monomials; tests/test_predicates.py re-derives the sign by
+# evaluating the perturbed determinant exactly at a tiny rational eps.
+SOS_TERMS = np.array(
+    [
+        (0, 0, 1, 2, 0, 0, 1),
+        (1, 1, 2, 3, 0, 1, 1),
+        (1, 1, 2, 3, 0, 2, -1),
+        (1, 1, 2, 3, 1, 2, 1),
+        (1, 0, 2, 3, 0, 1, -1),
+        (2, 2, 3, 0, 0, 0, 1),
+        (2, 2, 3, 0, 1, 0, -1),
+        (1, 0, 2, 3, 0, 2, 1),
+        (2, 2, 3, 0, 0, 0, -1),
+        (2, 2, 3, 0, 2, 0, 1),
+        (1, 0, 2, 3, 1, 2, -1),
+        (2, 2, 3, 0, 1, 0, 1),
+        (2, 2, 3, 0, 2, 0, -1),
+        (1, 0, 1, 3, 0, 1, 1),
+        (2, 1, 3, 0, 0, 0, -1),
+        (2, 1, 3, 0, 1, 0, 1),
+        (2, 0, 3, 0, 0, 0, 1),
+        (3, 0, 0, 0, 0, 0, 1),
+    ],
+    dtype=np.int64,
+)
+
+
+@njit
+def orient3d_sos(a, ia, b, ib, c, ic, d, id):
+    """:func:`orient3d` with Simulation of Simplicity: never 0 for distinct indices.
+
+    Parameters
+    ----------
+    a, b, c, d : (3,) float64
+        The points.
+    ia, ib, ic, id : int
+        Their distinct symbolic indices; a smaller index means a larger perturbation.
+
+    Returns
+    -------
+    int
+        ``orient3d(a, b, c, d)`` when that is nonzero, else the sign of the determinant of
+        the perturbed points (-1 or 1). Swapping two points together with their indices
+        flips the result, so every caller sees one consistent perturbed configuration.
+    """
+    sign = orient3d(a, b, c, d)
+    if sign != 0:
+        return sign
+    # rank of each point among the four indices, and the parity of that permutation
+    ra = int(ib < ia) + int(ic < ia) + int(id < ia)
+    rb = int(ia < ib) + int(ic < ib) + int(id < ib)
+    rc = int(ia < ic) + int(ib < ic) + int(id < ic)
+    rd = int(ia < id) + int(ib < id) + int(ic < id)
+    inversions = (
+        int(ra > rb) + int(ra > rc) + int(ra > rd) + int(rb > rc) + int(rb > rd) + int(rc > rd)
+    )
+    parity = 1 - 2 * (inversions % 2)
+    rows = np.empty((4, 3))
+    for j in range(3):
+        rows[ra, j] = a[j]
+        rows[rb, j] = b[j]
+        rows[rc, j] = c[j]
+        rows[rd, j] = d[j]
+    for t in range(1, SOS_TERMS.shape[0]):
+        kind = SOS_TERMS[t, 0]
+        p = SOS_TERMS[t, 1]
+        q = SOS_TERMS[t, 2]
+        r = SOS_TERMS[t, 3]
+        u = SOS_TERMS[t, 4]
+        v = SOS_TERMS[t, 5]
+        if kind == 1:
+            s = orient2d(rows[p, u], rows[p, v], rows[q, u], rows[q, v], rows[r, u], rows[r, v])
+        elif kind == 2:
+            s = int(rows[p, u] > rows[q, u]) - int(rows[p, u] < rows[q, u])
+        else:
+            s = 1
+        if s != 0:
+            return parity * SOS_TERMS[t, 6] * s
+    return parity  # not reached: the last term is a nonzero constant
