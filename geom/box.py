@@ -4,8 +4,6 @@ import numpy as np
 
 from ._array import as_array, as_vector
 from ._kernels.primitives import (
-    ENTRY,
-    LEAVE,
     START,
     convex_first_hit,
     orthonormal_rotation,
@@ -156,14 +154,14 @@ class Box(Shape):
             return result
         rows = np.flatnonzero(hit)
         local_points = local_starts[rows] + t[rows, None] * directions[rows]
-        # faces touched at the hit: those whose slab boundary is reached at t, plus the
-        # faces whose plane the whole segment lies in
+        # faces touched at the hit: those whose slab boundary is reached at t (entering or
+        # leaving the slab: a segment grazing an edge does both), plus the faces whose
+        # plane the whole segment lies in
         signs = np.where(directions[rows] > 0.0, 1.0, -1.0)
         lying = parallel[rows] & touching[rows]
         start_signs = np.where(local_starts[rows] >= 0.0, 1.0, -1.0)
-        hit_kind = kind[rows, None]
-        entering = (hit_kind == ENTRY) & ~parallel[rows] & (low[rows] == t[rows, None])
-        leaving = (hit_kind == LEAVE) & ~parallel[rows] & (high[rows] == t[rows, None])
+        entering = ~parallel[rows] & (low[rows] == t[rows, None])
+        leaving = ~parallel[rows] & (high[rows] == t[rows, None])
         weights = -signs * entering + signs * leaving + start_signs * lying
         at_start = kind[rows] == START
         weights[at_start] = start_signs[at_start] * touching[rows][at_start]

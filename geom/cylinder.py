@@ -4,8 +4,6 @@ import numpy as np
 
 from ._array import as_positive, as_vector
 from ._kernels.primitives import (
-    ENTRY,
-    LEAVE,
     START,
     ball_interval,
     convex_first_hit,
@@ -202,24 +200,25 @@ class Cylinder(Shape):
         th = t[rows]
         local_points = local_starts[rows] + th[:, None] * directions[rows]
         lying = parallel[rows] & touching[rows]
-        hit_kind = kind[rows]
-        entering, leaving = hit_kind == ENTRY, hit_kind == LEAVE
-        side = lying[:, 0] | (~parallel[rows, 0]) & (
-            (entering & (radial_in[rows] == th)) | (leaving & (radial_out[rows] == th))
+        # parts touched at the hit: those whose interval boundary is reached at t (a
+        # segment grazing the rim enters one and leaves the other there), plus the parts
+        # the whole segment lies in
+        side = lying[:, 0] | ~parallel[rows, 0] & (
+            (radial_in[rows] == th) | (radial_out[rows] == th)
         )
-        cap = lying[:, 1] | (~parallel[rows, 1]) & (
-            (entering & (axial_in[rows] == th)) | (leaving & (axial_out[rows] == th))
-        )
-        at_start = hit_kind == START
+        entering_cap = ~parallel[rows, 1] & (axial_in[rows] == th)
+        leaving_cap = ~parallel[rows, 1] & (axial_out[rows] == th)
+        cap = lying[:, 1] | entering_cap | leaving_cap
+        at_start = kind[rows] == START
         side[at_start] = touching[rows, 0][at_start]
         cap[at_start] = touching[rows, 1][at_start]
-        # the cap reached is the one on the hit point's side of the middle, except for
-        # segments lying in a cap's plane, whose start tells which cap
+        # which cap: the one the segment crosses into or out of, or, for a segment lying in
+        # a cap's plane or starting on a cap, the start's
         crossing_sign = np.where(directions[rows, 2] > 0.0, 1.0, -1.0)
         cap_signs = np.where(
             lying[:, 1] | at_start,
             self._cap_signs(local_starts[rows]),
-            np.where(entering, -crossing_sign, crossing_sign),
+            np.where(entering_cap, -crossing_sign, crossing_sign),
         )
         normals = self._combine(local_points, side.astype(float), cap * cap_signs)
         fallback = ~(side | cap)

@@ -18,6 +18,7 @@ from geom.results import ClosestPoints, SegmentHits
 
 SQRT2 = np.sqrt(2.0)
 SQRT3 = np.sqrt(3.0)
+KINDS = ["plane", "sphere", "box", "cylinder", "capsule"]
 
 
 def assert_hits(hits, hit, t=None, point=None, normal=None):
@@ -128,6 +129,336 @@ def test_sphere_far_and_tiny():
 
 
 # ---------------------------------------------------------------------------------------
+# Box
+# ---------------------------------------------------------------------------------------
+
+
+def test_box_closed_forms():
+    box = geom.Box([0, 0, 0], [1, 2, 3])
+    points = np.array(
+        [
+            [0, 0, 0],  # centre: ties between all faces -> +x (documented order)
+            [0.5, 0, 0],
+            [2, 0, 0],
+            [2, 3, 0],  # outside an edge
+            [2, 3, 4],  # outside a corner
+            [1, 2, 3],  # on a corner
+            [1, 0, 0],  # on a face
+            [1, 2, 0],  # on an edge
+            [0, 1.5, 2.5],  # inside, tie between +y and +z -> +y
+            [-0.5, -1.75, 0],  # inside, nearest face -y
+            [0, 0, -2.9],
+        ]
+    )
+    np.testing.assert_allclose(
+        box.signed_distance(points),
+        [-1, -0.5, 1, SQRT2, SQRT3, 0, 0, 0, -0.5, -0.25, -0.1],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_array_equal(
+        box.contains(points), [1, 1, 0, 0, 0, 0, 0, 0, 1, 1, 1]
+    )
+    closest = box.closest_point(points)
+    np.testing.assert_allclose(
+        closest.point,
+        [[1, 0, 0], [1, 0, 0], [1, 0, 0], [1, 2, 0], [1, 2, 3], [1, 2, 3], [1, 0, 0], [1, 2, 0],
+         [0, 2, 2.5], [-0.5, -2, 0], [0, 0, -3]],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_allclose(
+        closest.distance, [1, 0.5, 1, SQRT2, SQRT3, 0, 0, 0, 0.5, 0.25, 0.1], rtol=0, atol=1e-15
+    )
+    np.testing.assert_allclose(
+        box.normal(points),
+        [[1, 0, 0], [1, 0, 0], [1, 0, 0], [1 / SQRT2, 1 / SQRT2, 0], [1 / SQRT3] * 3,
+         [1 / SQRT3] * 3, [1, 0, 0], [1 / SQRT2, 1 / SQRT2, 0], [0, 1, 0], [0, -1, 0],
+         [0, 0, -1]],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_allclose(box.bounds(), [[-1, -2, -3], [1, 2, 3]], rtol=0, atol=1e-14)
+
+
+def test_box_segments():
+    box = geom.Box([0, 0, 0], [1, 2, 3])
+    cases = [
+        # start, end, t, point, normal  (None: a miss)
+        ([-3, 0, 0], [3, 0, 0], 1 / 3, [-1, 0, 0], [-1, 0, 0]),
+        ([0, 0, 0], [0, 0, 5], 0.6, [0, 0, 3], [0, 0, 1]),  # exit from inside
+        ([1, 0, 0], [2, 0, 0], 0, [1, 0, 0], [1, 0, 0]),  # starts on the surface
+        ([1, 0, 0], [0, 0, 0], 0, [1, 0, 0], [1, 0, 0]),
+        ([1, 0, 0], [1, 1, 1], None, None, None),  # slides within the +x face
+        ([1, 0, 0], [1, 5, 0], 0.4, [1, 2, 0], [1 / SQRT2, 1 / SQRT2, 0]),  # slides to the edge
+        ([2, 3, 0], [0, 1, 0], 0.5, [1, 2, 0], [1 / SQRT2, 1 / SQRT2, 0]),  # through an edge
+        ([1, 2.5, 0], [1, 0, 0], 0.2, [1, 2, 0], [1 / SQRT2, 1 / SQRT2, 0]),  # in a face plane
+        ([1, -3, 0], [1, 3, 0], 1 / 6, [1, -2, 0], [1 / SQRT2, -1 / SQRT2, 0]),
+        ([1, 0, 0], [1, 0, 0], 0, [1, 0, 0], [1, 0, 0]),  # zero length on the surface
+        ([0.5, 0, 0], [0.5, 0, 0], None, None, None),  # zero length inside
+        ([3, 4, 5], [-1, 0, 1], 0.5, [1, 2, 3], [1 / SQRT3] * 3),  # touches a corner
+        ([3, 0, 0], [2, 2, 2], None, None, None),
+        ([0, 3, 0], [2, 1, 0], 0.5, [1, 2, 0], [1 / SQRT2, 1 / SQRT2, 0]),  # grazes an edge
+        ([-2, 0, 4], [2, 0, 4], None, None, None),
+        ([0, 0, 0], [0.5, 0.5, 0.5], None, None, None),  # both ends inside
+        ([-0.5, 0, 0], [2, 0, 0], 0.6, [1, 0, 0], [1, 0, 0]),
+    ]
+    starts = [c[0] for c in cases]
+    ends = [c[1] for c in cases]
+    hits = box.intersect_segments(starts, ends)
+    expected = [c for c in cases if c[2] is not None]
+    assert_hits(
+        hits,
+        [c[2] is not None for c in cases],
+        t=[c[2] for c in expected],
+        point=[c[3] for c in expected],
+        normal=[c[4] for c in expected],
+    )
+
+
+def test_box_rotated_closed_forms():
+    # the box's local x axis is world y, local y is world -x: world = center + R @ local
+    rotation = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    box = geom.Box([10, 0, 0], [1, 2, 3], rotation)
+    # world (10, 1.5, 0) is local (1.5, 0, 0): 0.5 outside the local +x face (world +y)
+    np.testing.assert_allclose(box.signed_distance([10, 1.5, 0]), 0.5, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(box.normal([10, 1.5, 0]), [0, 1, 0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(box.signed_distance([11.5, 0, 0]), -0.5, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(box.closest_point([11.5, 0, 0]).point, [12, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(box.bounds(), [[8, -1, -3], [12, 1, 3]], rtol=0, atol=1e-13)
+    hits = box.intersect_segments([20, 0, 0], [0, 0, 0])
+    assert hits.hit and hits.t == pytest.approx(0.4, abs=1e-15)
+    np.testing.assert_allclose(hits.normal, [1, 0, 0], atol=1e-15)
+    # a slightly non-orthonormal rotation is accepted and made exactly orthonormal
+    tilted = geom.Box([0, 0, 0], [1, 1, 1], np.eye(3) + 1e-12)
+    np.testing.assert_allclose(tilted.rotation.T @ tilted.rotation, np.eye(3), atol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------
+# Cylinder
+# ---------------------------------------------------------------------------------------
+
+
+def test_cylinder_closed_forms():
+    cylinder = geom.Cylinder([0, 0, -1], [0, 0, 1], 1)
+    points = np.array(
+        [
+            [0, 0, 0],  # centre, on the axis: the cap and side are equidistant -> end cap
+            [0.5, 0, 0],
+            [2, 0, 0],
+            [2, 0, 2],  # outside the rim: direction from the rim
+            [0, 0, 3],
+            [1, 0, 1],  # on the rim
+            [0, 0, 1],  # on the end cap
+            [1, 0, 0],  # on the side
+            [0.2, 0, 0.9],
+            [0, 0, -0.5],  # on the axis, nearer the start cap
+            [0, 0.3, -0.95],
+        ]
+    )
+    np.testing.assert_allclose(
+        cylinder.signed_distance(points),
+        [-1, -0.5, 1, SQRT2, 2, 0, 0, 0, -0.1, -0.5, -0.05],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_array_equal(
+        cylinder.contains(points), [1, 1, 0, 0, 0, 0, 0, 0, 1, 1, 1]
+    )
+    closest = cylinder.closest_point(points)
+    np.testing.assert_allclose(
+        closest.point,
+        [[0, 0, 1], [1, 0, 0], [1, 0, 0], [1, 0, 1], [0, 0, 1], [1, 0, 1], [0, 0, 1], [1, 0, 0],
+         [0.2, 0, 1], [0, 0, -1], [0, 0.3, -1]],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_allclose(
+        cylinder.normal(points),
+        [[0, 0, 1], [1, 0, 0], [1, 0, 0], [1 / SQRT2, 0, 1 / SQRT2], [0, 0, 1],
+         [1 / SQRT2, 0, 1 / SQRT2], [0, 0, 1], [1, 0, 0], [0, 0, 1], [0, 0, -1], [0, 0, -1]],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_allclose(cylinder.bounds(), [[-1, -1, -1], [1, 1, 1]], rtol=0, atol=1e-14)
+    # on the axis of a long cylinder the side is nearest: the documented radial direction v1
+    long = geom.Cylinder([0, 0, -3], [0, 0, 3], 1)
+    v1 = long.frame[:, 0]
+    np.testing.assert_array_equal(v1, [0, 1, 0])  # z x e_x, e_x being least aligned with z
+    np.testing.assert_allclose(long.normal([0, 0, 0.5]), v1, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(long.closest_point([0, 0, 0.5]).point, v1 + [0, 0, 0.5], atol=1e-15)
+    assert long.signed_distance([0, 0, 0.5]) == -1
+    # a tilted cylinder: axis along (1, 1, 0)/sqrt2, radius 0.5
+    tilted = geom.Cylinder([0, 0, 0], [2, 2, 0], 0.5)
+    np.testing.assert_allclose(tilted.signed_distance([1, 1, 2]), 1.5, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(tilted.signed_distance([3, 3, 0]), SQRT2, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(tilted.normal([3, 3, 0]), [1 / SQRT2, 1 / SQRT2, 0], atol=1e-15)
+    np.testing.assert_allclose(
+        tilted.bounds(),
+        [[-0.5 / SQRT2, -0.5 / SQRT2, -0.5], [2 + 0.5 / SQRT2, 2 + 0.5 / SQRT2, 0.5]],
+        rtol=0, atol=1e-14,
+    )
+
+
+def test_cylinder_segments():
+    cylinder = geom.Cylinder([0, 0, -1], [0, 0, 1], 1)
+    rim = [1 / SQRT2, 0, 1 / SQRT2]
+    cases = [
+        ([-3, 0, 0], [3, 0, 0], 1 / 3, [-1, 0, 0], [-1, 0, 0]),
+        ([0, 0, 0], [0, 0, 5], 0.2, [0, 0, 1], [0, 0, 1]),  # exit through the cap
+        ([0, 0, 0], [0, 4, 0], 0.25, [0, 1, 0], [0, 1, 0]),  # exit through the side
+        ([1, 0, 0], [2, 0, 0], 0, [1, 0, 0], [1, 0, 0]),  # starts on the side
+        ([1, 0, 0], [1, 0, 0.5], None, None, None),  # slides along the side
+        ([1, 0, -2], [1, 0, 2], 0.25, [1, 0, -1], [1 / SQRT2, 0, -1 / SQRT2]),  # along a ruling
+        ([0.5, 0, 1], [3, 0, 1], 0.2, [1, 0, 1], rim),  # slides in the cap to the rim
+        ([0.5, 0, 1], [0.6, 0, 1], None, None, None),  # slides within the cap
+        ([2, 0, 1], [0, 0, 1], 0.5, [1, 0, 1], rim),  # in the cap plane, hits the rim
+        ([3, 0, 3], [-1, 0, -1], 0.5, [1, 0, 1], rim),  # through the rim
+        ([0, 0, 3], [0, 0, -3], 1 / 3, [0, 0, 1], [0, 0, 1]),  # along the axis
+        ([0, 0, 1], [0, 0, 1], 0, [0, 0, 1], [0, 0, 1]),  # zero length on the cap
+        ([0, 0, 0.5], [0, 0, 0.5], None, None, None),
+        ([0, 2, 0], [0, 2, 3], None, None, None),
+        ([0, 0, 0], [0.1, 0.1, 0.1], None, None, None),
+        ([0, -1, -3], [0, 1, 1], 0.5, [0, 0, -1], [0, 0, -1]),
+    ]
+    hits = cylinder.intersect_segments([c[0] for c in cases], [c[1] for c in cases])
+    expected = [c for c in cases if c[2] is not None]
+    assert_hits(
+        hits,
+        [c[2] is not None for c in cases],
+        t=[c[2] for c in expected],
+        point=[c[3] for c in expected],
+        normal=[c[4] for c in expected],
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Capsule
+# ---------------------------------------------------------------------------------------
+
+
+def test_capsule_closed_forms():
+    capsule = geom.Capsule([0, 0, -1], [0, 0, 1], 1)
+    v1 = capsule.frame[:, 0]
+    points = np.array(
+        [[0, 0, 0], [0.5, 0, 0], [3, 0, 0], [0, 0, 3], [0, 3, 4 / 3 * 3 + 1], [0, 0, 1.5],
+         [1, 0, 0.5], [0, 0, 2], [0.6, 0, 1.8]]
+    )
+    # [0, 3, 5]: offset (0, 3, 4) from the end point (0, 0, 1): distance 5
+    np.testing.assert_allclose(
+        capsule.signed_distance(points), [-1, -0.5, 2, 1, 4, -0.5, 0, 0, 0], rtol=0, atol=1e-15
+    )
+    np.testing.assert_array_equal(capsule.contains(points), [1, 1, 0, 0, 0, 1, 0, 0, 0])
+    closest = capsule.closest_point(points)
+    np.testing.assert_allclose(
+        closest.point,
+        [v1, [1, 0, 0], [1, 0, 0], [0, 0, 2], [0, 0.6, 1.8], [0, 0, 2], [1, 0, 0.5], [0, 0, 2],
+         [0.6, 0, 1.8]],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_allclose(
+        capsule.normal(points),
+        [v1, [1, 0, 0], [1, 0, 0], [0, 0, 1], [0, 0.6, 0.8], [0, 0, 1], [1, 0, 0], [0, 0, 1],
+         [0.6, 0, 0.8]],
+        rtol=0, atol=1e-15,
+    )
+    np.testing.assert_allclose(capsule.bounds(), [[-1, -1, -2], [1, 1, 2]], rtol=0, atol=1e-14)
+    # start == end is a sphere
+    ball = geom.Capsule([1, 2, 3], [1, 2, 3], 2)
+    sphere = geom.Sphere([1, 2, 3], 2)
+    probe = np.array([[1, 2, 3], [4, 6, 3], [1, 2, 4], [0, 0, 0]])
+    np.testing.assert_allclose(ball.signed_distance(probe), sphere.signed_distance(probe))
+    np.testing.assert_allclose(ball.normal(probe[1:]), sphere.normal(probe[1:]), atol=1e-15)
+    starts, ends = probe, probe[::-1] + 0.25
+    a, b = ball.intersect_segments(starts, ends), sphere.intersect_segments(starts, ends)
+    np.testing.assert_array_equal(a.hit, b.hit)
+    np.testing.assert_allclose(a.t[a.hit], b.t[b.hit], atol=1e-15)
+
+
+def test_capsule_segments():
+    capsule = geom.Capsule([0, 0, -1], [0, 0, 1], 1)
+    cases = [
+        ([-3, 0, 0], [3, 0, 0], 1 / 3, [-1, 0, 0], [-1, 0, 0]),
+        ([0, 0, 0], [0, 0, 4], 0.5, [0, 0, 2], [0, 0, 1]),  # exit through the end ball
+        ([0, 0, 5], [0, 0, -5], 0.3, [0, 0, 2], [0, 0, 1]),  # along the axis
+        ([1, 0, -3], [1, 0, 3], 1 / 3, [1, 0, -1], [1, 0, 0]),  # tangent along a ruling line
+        ([1, 0, 0], [3, 0, 0], 0, [1, 0, 0], [1, 0, 0]),  # starts on the surface
+        ([1, 0, 0], [1, 0, 0.5], 0, [1, 0, 0], [1, 0, 0]),  # starts on, moves along the side
+        ([0, 0, 2], [0, 0, 2], 0, [0, 0, 2], [0, 0, 1]),  # zero length on the surface
+        ([0.6, 0, 4], [0.6, 0, 1], 2.2 / 3, [0.6, 0, 1.8], [0.6, 0, 0.8]),
+        ([2, 0, 0], [2, 5, 5], None, None, None),
+        ([0, 0.2, 0], [0, 0.2, 1.5], None, None, None),
+    ]
+    hits = capsule.intersect_segments([c[0] for c in cases], [c[1] for c in cases])
+    expected = [c for c in cases if c[2] is not None]
+    assert_hits(
+        hits,
+        [c[2] is not None for c in cases],
+        t=[c[2] for c in expected],
+        point=[c[3] for c in expected],
+        normal=[c[4] for c in expected],
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Bad input
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "build, name",
+    [
+        (lambda: geom.Plane([0, 0, 0], [0, 0, 0]), "normal"),
+        (lambda: geom.Plane([0, 0, np.nan], [0, 0, 1]), "point"),
+        (lambda: geom.Plane([0, 0], [0, 0, 1]), "point"),
+        (lambda: geom.Plane("abc", [0, 0, 1]), "point"),
+        (lambda: geom.Plane([0, 0, 0], [0, np.inf, 1]), "normal"),
+        (lambda: geom.Sphere([0, 0, 0], -1), "radius"),
+        (lambda: geom.Sphere([0, 0, 0], 0), "radius"),
+        (lambda: geom.Sphere([0, 0, 0], np.nan), "radius"),
+        (lambda: geom.Sphere([0, 0, 0], "1"), "radius"),
+        (lambda: geom.Sphere([0, 0, 0], [1, 2]), "radius"),
+        (lambda: geom.Sphere([[0, 0, 0]], 1), "center"),
+        (lambda: geom.Box([0, 0, 0], [1, 0, 1]), "half_extents"),
+        (lambda: geom.Box([0, 0, 0], [1, -1, 1]), "half_extents"),
+        (lambda: geom.Box([0, 0, 0], [1, 1]), "half_extents"),
+        (lambda: geom.Box([0, 0, np.inf], [1, 1, 1]), "center"),
+        (lambda: geom.Box([0, 0, 0], [1, 1, 1], np.eye(3) * 2), "rotation"),
+        (lambda: geom.Box([0, 0, 0], [1, 1, 1], np.diag([1.0, 1.0, -1.0])), "rotation"),
+        (lambda: geom.Box([0, 0, 0], [1, 1, 1], np.eye(2)), "rotation"),
+        (lambda: geom.Box([0, 0, 0], [1, 1, 1], "eye"), "rotation"),
+        (lambda: geom.Box([0, 0, 0], [1, 1, 1], np.full((3, 3), np.nan)), "rotation"),
+        (lambda: geom.Cylinder([0, 0, 0], [0, 0, 0], 1), "start and end"),
+        (lambda: geom.Cylinder([0, 0, 0], [0, 0, 1], 0), "radius"),
+        (lambda: geom.Cylinder([0, 0, 0], [0, 0, np.nan], 1), "end"),
+        (lambda: geom.Capsule([0, 0, 0], [0, 0, 1], -2), "radius"),
+        (lambda: geom.Capsule([0, 0], [0, 0, 1], 1), "start"),
+        (lambda: geom.Capsule([0, 0, 0], [0, 0, 1], np.inf), "radius"),
+    ],
+)
+def test_bad_parameters(build, name):
+    with pytest.raises(ValueError, match=name):
+        build()
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_bad_points(kind, rng):
+    shape = make_shape(kind, rng)
+    for method in (shape.contains, shape.signed_distance, shape.closest_point, shape.normal):
+        for bad in ([[0, np.nan, 0]], [[0, 0, np.inf]], np.zeros((2, 2)), "abc", [[1, 2, 3, 4]]):
+            with pytest.raises(ValueError, match="points"):
+                method(bad)
+    with pytest.raises(ValueError, match="starts"):
+        shape.intersect_segments([[np.nan, 0, 0]], [[0, 0, 0]])
+    with pytest.raises(ValueError, match="ends"):
+        shape.intersect_segments([[0, 0, 0]], "xyz")
+    with pytest.raises(ValueError, match="same number of rows"):
+        shape.intersect_segments(np.zeros((2, 3)), np.zeros((3, 3)))
+
+
+def test_tiny_axes_do_not_underflow():
+    cylinder = geom.Cylinder([0, 0, 0], [0, 0, 1e-300], 1e-300)
+    assert cylinder.half_length == pytest.approx(0.5e-300)
+    np.testing.assert_allclose(cylinder.frame[:, 2], [0, 0, 1])
+    capsule = geom.Capsule([0, 0, 0], [3e-310, 4e-310, 0], 1.0)
+    assert capsule.signed_distance([0, 0, 2]) == pytest.approx(1.0)
+    assert np.all(np.isfinite(capsule.normal([0, 0, 0])))
+
+# ---------------------------------------------------------------------------------------
 # Properties shared by every primitive (DESIGN.md, "Correctness")
 # ---------------------------------------------------------------------------------------
 
@@ -186,7 +517,6 @@ def sample_points(shape, rng, n=200):
     return np.concatenate([spread, near, on_surface])
 
 
-KINDS = ["plane", "sphere", "box", "cylinder", "capsule"]
 SEEDS = st.integers(0, 2**32 - 1)
 TOL = 1e-12  # absolute: shapes and points have coordinates of order 1 to 10
 
