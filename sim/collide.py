@@ -22,7 +22,8 @@ The remaining paths are tested again (they may hit another part of the surface
 or another collider), a bounded number of times (:data:`MAX_BOUNCES`); a
 particle still colliding after that stays at its last contact point (outside).
 Particles that start a step inside a shape are first pushed out along the
-normal (their whole step translated with them).
+normal (to the margin), and their step's displacement and velocity get the
+collision response there.
 
 Guarantee: after ``sim.step`` no particle is inside any collider
 (``contains`` is False), provided the colliders do not overlap each other
@@ -185,7 +186,9 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
             if inside.any():
                 index = np.flatnonzero(inside)
                 placed, normals = _push_out(c, starts[index])
-                x[index] += placed - starts[index]
+                displacement = _respond(x[index] - starts[index], normals, c.restitution,
+                                        c.friction)
+                x[index] = placed + displacement
                 starts[index] = placed
                 v[index] = _respond(v[index], normals, c.restitution, c.friction)
     # Follow each path through up to MAX_BOUNCES crossings.
@@ -210,7 +213,7 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
         hit = best >= 0
         x[active[~hit]] = ends[~hit]
         if not hit.any():
-            active = active[:0]
+            active, begins = active[:0], begins[:0]
             break
         active, begins, ends = active[hit], begins[hit], ends[hit]
         best_t, best, point, normal = best_t[hit], best[hit], point[hit], normal[hit]
