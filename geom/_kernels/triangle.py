@@ -1,0 +1,263 @@
+"""Point-triangle and segment-triangle kernels (scalar, for use inside other kernels).
+
+- ``closest_point_triangle(p, a, b, c) -> (qx, qy, qz, u, v, w, d2)``
+- ``segment_triangle_hit(s, e, a, b, c) -> (hit, t, u, v, w)``
+- ``segment_triangle_crossing(s, e, a, b, c, ia, ib, ic) -> int``
+
+All points are float64 arrays of shape (3,). Barycentric coordinates ``(u, v, w)`` weigh
+``(a, b, c)``: ``q = u*a + v*b + w*c``. None of them allocates (the exact predicate fallback,
+taken only for near-degenerate input, uses a small scratch buffer).
+
+Symbolic indices: ``segment_triangle_crossing`` gives the segment's start the index
+``START_INDEX = 2**62`` and its end ``END_INDEX = 2**62 + 1``, larger than any vertex index,
+so in Simulation of Simplicity the end points move less than any vertex.
+"""
+
+import math
+
+from geom._jit import njit
+from geom._kernels.predicates import orient3d, orient3d_sos, orient3d_value
+
+__all__ = [
+    "closest_point_triangle",
+    "closest_point_segment",
+    "segment_triangle_hit",
+    "segment_triangle_crossing",
+    "START_INDEX",
+    "END_INDEX",
+]
+
+START_INDEX = 2**62
+END_INDEX = 2**62 + 1
+
+# Below this value of sin^2 of the triangle's sharpest-angle measure |n|^2 / (|e0|^2 |e1|^2),
+# the plane solve is too ill-conditioned to trust alone and the edges are compared as well.
+_WELL_CONDITIONED = 1e-8
+
+
+@njit(inline="always")
+def closest_point_segment(px, py, pz, xx, xy, xz, yx, yy, yz):
+    """Closest point of the segment x-y to p: ``(t, qx, qy, qz, d2)``, q = x + t (y - x).
+
+    ``t`` is clamped to [0, 1]; at the clamped ends ``q`` is exactly ``x`` or ``y``. A
+    zero-length segment gives ``t = 0``.
+    """
+    dx = yx - xx
+    dy = yy - xy
+    dz = yz - xz
+    length2 = dx * dx + dy * dy + dz * dz
+    t = 0.0
+    if length2 > 0.0:
+        t = ((px - xx) * dx + (py - xy) * dy + (pz - xz) * dz) / length2
+    if t <= 0.0:
+        t = 0.0
+        qx, qy, qz = xx, xy, xz
+    elif t >= 1.0:
+        t = 1.0
+        qx, qy, qz = yx, yy, yz
+    else:
+        qx = xx + t * dx
+        qy = xy + t * dy
+        qz = xz + t * dz
+    rx = px - qx
+    ry = py - qy
+    rz = pz - qz
+    return t, qx, qy, qz, rx * rx + ry * ry + rz * rz
+
+
+@njit
+def closest_point_triangle(p, a, b, c):
+    """Closest point of the closed triangle a, b, c to p.
+
+    Parameters
+    ----------
+    p, a, b, c : (3,) float64
+
+    Returns
+    -------
+    qx, qy, qz : float
+        The closest point q.
+    u, v, w : float
+        Its barycentric coordinates (q = u a + v b + w c); exactly 0 on the sides the point
+        was clipped to (u = 0 on edge bc, v = 0 on edge ca, w = 0 on edge ab).
+    d2 : float
+        ``|p - q|**2``.
+
+    Notes
+    -----
+    Method: the barycentric coordinates (v, w) of p's projection onto the plane solve the
+    2x2 least-squares normal equations ``[e0.e0 e0.e1; e0.e1 e1.e1] (v, w) = (e0.r, e1.r)``
+    with e0 = b - a, e1 = c - a, r = p - a. They are solved by Cramer's rule, evaluating the
+    determinant as ``|e0 x e1|**2`` and the numerators as ``(r x e1).n`` and ``(e0 x r).n``
+    (Lagrange's identity), which avoids the cancellation of ``(e0.e0)(e1.e1) - (e0.e1)**2``.
+    If the projection is inside the triangle it is the answer; otherwise the closest point
+    lies on the boundary and is the best of the three clamped edge projections. A zero-area
+    triangle (a segment or a point) goes straight to the edges, so nothing is ever NaN.
+
+    For a sliver (``|e0 x e1|**2 < 1e-8 |e0|**2 |e1|**2``) the plane solve is
+    ill-conditioned; its point is still inside the triangle up to rounding, and the edges are
+    compared too. Every candidate is a point of the triangle, so the distance is never below
+    the true one by more than rounding; for slivers thinner than about 1e-8 of their length
+    it can exceed it by up to about 1e-8 of the triangle's size.
+    """
+    ax, ay, az = a[0], a[1], a[2]
+    bx, by, bz = b[0], b[1], b[2]
+    cx, cy, cz = c[0], c[1], c[2]
+    px, py, pz = p[0], p[1], p[2]
+    e0x, e0y, e0z = bx - ax, by - ay, bz - az
+    e1x, e1y, e1z = cx - ax, cy - ay, cz - az
+    rx, ry, rz = px - ax, py - ay, pz - az
+    nx = e0y * e1z - e0z * e1y
+    ny = e0z * e1x - e0x * e1z
+    nz = e0x * e1y - e0y * e1x
+    nn = nx * nx + ny * ny + nz * nz
+
+    best_d2 = math.inf
+    bqx = bqy = bqz = 0.0
+    bu = bv = bw = 0.0
+    if nn > 0.0:
+        # (r x e1) . n and (e0 x r) . n
+        v = (
+            (ry * e1z - rz * e1y) * nx + (rz * e1x - rx * e1z) * ny + (rx * e1y - ry * e1x) * nz
+        ) / nn
+        w = (
+            (e0y * rz - e0z * ry) * nx + (e0z * rx - e0x * rz) * ny + (e0x * ry - e0y * rx) * nz
+        ) / nn
+        if v >= 0.0 and w >= 0.0 and v + w <= 1.0:
+            u = max(1.0 - v - w, 0.0)
+            bqx = ax + v * e0x + w * e1x
+            bqy = ay + v * e0y + w * e1y
+            bqz = az + v * e0z + w * e1z
+            dx, dy, dz = px - bqx, py - bqy, pz - bqz
+            best_d2 = dx * dx + dy * dy + dz * dz
+            bu, bv, bw = u, v, w
+            e0e0 = e0x * e0x + e0y * e0y + e0z * e0z
+            e1e1 = e1x * e1x + e1y * e1y + e1z * e1z
+            if nn >= _WELL_CONDITIONED * e0e0 * e1e1:
+                return bqx, bqy, bqz, bu, bv, bw, best_d2
+
+    # boundary: edges ab (w = 0), bc (u = 0), ca (v = 0)
+    t, qx, qy, qz, d2 = closest_point_segment(px, py, pz, ax, ay, az, bx, by, bz)
+    if d2 < best_d2:
+        best_d2, bqx, bqy, bqz, bu, bv, bw = d2, qx, qy, qz, 1.0 - t, t, 0.0
+    t, qx, qy, qz, d2 = closest_point_segment(px, py, pz, bx, by, bz, cx, cy, cz)
+    if d2 < best_d2:
+        best_d2, bqx, bqy, bqz, bu, bv, bw = d2, qx, qy, qz, 0.0, 1.0 - t, t
+    t, qx, qy, qz, d2 = closest_point_segment(px, py, pz, cx, cy, cz, ax, ay, az)
+    if d2 < best_d2:
+        best_d2, bqx, bqy, bqz, bu, bv, bw = d2, qx, qy, qz, t, 0.0, 1.0 - t
+    return bqx, bqy, bqz, bu, bv, bw, best_d2
+
+
+@njit(inline="always")
+def _weight(sign, value):
+    """A float volume made consistent with its exact sign (0 when the sign is 0)."""
+    if sign == 0:
+        return 0.0
+    if sign > 0:
+        return max(value, 0.0)
+    return min(value, 0.0)
+
+
+@njit
+def segment_triangle_hit(s, e, a, b, c):
+    """Where the segment s-e meets the closed triangle a, b, c.
+
+    Parameters
+    ----------
+    s, e, a, b, c : (3,) float64
+
+    Returns
+    -------
+    hit : bool
+        True when the segment meets the closed triangle (edges, vertices and the end points
+        count), decided exactly from orient3d signs; a segment lying in the triangle's plane
+        (including a zero-length one on it, and any segment for a zero-area triangle) does
+        not hit.
+    t : float
+        Segment parameter in [0, 1] of the meeting point (exactly 0 when s lies on the
+        triangle, exactly 1 when e does); ``inf`` on a miss.
+    u, v, w : float
+        Barycentric coordinates of the meeting point (exact zeros on edges and vertices the
+        segment passes through); NaN on a miss.
+
+    Notes
+    -----
+    Two orient3d signs of s and e against the plane of a, b, c decide that the segment
+    reaches the plane; the three signs of orient3d(s, e, x, y) over the edges x-y decide that
+    its line passes through the closed triangle (all >= 0 or all <= 0). The value of t is
+    ``Vs / (Vs - Ve)`` from the floating-point volumes, clamped to [0, 1], and the
+    barycentric coordinates are the three edge volumes normalised: both are accurate to
+    rounding relative to the volumes, while the hit decision itself is exact.
+    """
+    side_s = orient3d(a, b, c, s)
+    side_e = orient3d(a, b, c, e)
+    if side_s == side_e:  # same side, or both in the plane
+        return False, math.inf, math.nan, math.nan, math.nan
+    sab = orient3d(s, e, a, b)
+    sbc = orient3d(s, e, b, c)
+    sca = orient3d(s, e, c, a)
+    if not ((sab >= 0 and sbc >= 0 and sca >= 0) or (sab <= 0 and sbc <= 0 and sca <= 0)):
+        return False, math.inf, math.nan, math.nan, math.nan
+    if side_s == 0:
+        t = 0.0
+    elif side_e == 0:
+        t = 1.0
+    else:
+        vs = orient3d_value(a, b, c, s)
+        ve = orient3d_value(a, b, c, e)
+        denominator = vs - ve
+        t = vs / denominator if denominator != 0.0 else 0.5
+        t = min(max(t, 0.0), 1.0)
+    # barycentric weights of a, b, c: the volumes over the opposite edges
+    wa = _weight(sbc, orient3d_value(s, e, b, c))
+    wb = _weight(sca, orient3d_value(s, e, c, a))
+    wc = _weight(sab, orient3d_value(s, e, a, b))
+    total = wa + wb + wc
+    if total == 0.0:  # every volume below float resolution: share among the nonzero signs
+        wa, wb, wc = abs(sbc) * 1.0, abs(sca) * 1.0, abs(sab) * 1.0
+        total = wa + wb + wc
+    return True, t, wa / total, wb / total, wc / total
+
+
+@njit
+def segment_triangle_crossing(s, e, a, b, c, ia, ib, ic):
+    """Symbolic (Simulation of Simplicity) crossing of the segment s-e with triangle a, b, c.
+
+    Parameters
+    ----------
+    s, e, a, b, c : (3,) float64
+    ia, ib, ic : int
+        Vertex indices of a, b, c (below ``START_INDEX``). A triangle with a repeated index
+        has zero area even symbolically and is never crossed.
+
+    Returns
+    -------
+    int
+        0 when the perturbed segment misses the perturbed triangle; +1 when it goes from the
+        side the normal (b-a) x (c-a) points to, to the other side; -1 the other way.
+
+    Notes
+    -----
+    s and e carry the indices ``START_INDEX`` and ``END_INDEX`` (larger than every vertex
+    index). Every decision is an orient3d_sos sign of points with fixed indices, and
+    orient3d_sos is antisymmetric, so two faces sharing an edge or a vertex see one
+    consistent perturbed configuration: summed over a closed, consistently oriented mesh,
+    the crossings count every passage exactly once, including through shared edges and
+    vertices, and the sum is the difference of winding numbers of s and e.
+    """
+    if ia == ib or ib == ic or ic == ia:
+        return 0
+    side_s = orient3d_sos(a, ia, b, ib, c, ic, s, START_INDEX)
+    side_e = orient3d_sos(a, ia, b, ib, c, ic, e, END_INDEX)
+    if side_s == side_e:
+        return 0
+    sab = orient3d_sos(s, START_INDEX, e, END_INDEX, a, ia, b, ib)
+    sbc = orient3d_sos(s, START_INDEX, e, END_INDEX, b, ib, c, ic)
+    if sab != sbc:
+        return 0
+    sca = orient3d_sos(s, START_INDEX, e, END_INDEX, c, ic, a, ia)
+    if sca != sab:
+        return 0
+    # orient3d(a, b, c, p) = -(p - a) . n: negative on the side n points to
+    return side_e
