@@ -1,0 +1,483 @@
+"""Numba kernels of :mod:`geom.levelset`: trilinear interpolation on a node grid.
+
+Grid conventions: ``values (nx, ny, nz) float64`` C-contiguous, node ``(i, j, k)``
+at ``origin + spacing * (i, j, k)``; ``origin (3,)`` and ``spacing (3,)`` float64.
+Cell ``(i, j, k)`` spans nodes ``i..i+1``, ``j..j+1``, ``k..k+1``; its flat index is
+``(i * (ny - 1) + j) * (nz - 1) + k``.
+
+Outside the grid box the value is the interpolant at the nearest point of the
+box plus the distance to the box (continuous, and its gradient is that of the
+sum).
+"""
+
+import numpy as np
+
+from geom._jit import njit, pjit, prange
+
+# Direction used where the gradient vanishes (must match geom.levelset).
+FALLBACK = (0.0, 0.0, 1.0)
+
+
+@njit
+def _axis(coordinate, origin, spacing, count):
+    """Cell, fraction in [0, 1] and excess (world units beyond the box) along one axis."""
+    u = (coordinate - origin) / spacing
+    last = count - 1
+    if u <= 0.0:
+        return 0, 0.0, min(coordinate - origin, 0.0)
+    if u >= last:
+        return count - 2, 1.0, max(coordinate - (origin + last * spacing), 0.0)
+    cell = min(int(np.floor(u)), count - 2)
+    return cell, u - cell, 0.0
+
+
+@njit
+def _trilinear(values, i, j, k, fx, fy, fz):
+    c00 = values[i, j, k] * (1.0 - fx) + values[i + 1, j, k] * fx
+    c01 = values[i, j, k + 1] * (1.0 - fx) + values[i + 1, j, k + 1] * fx
+    c10 = values[i, j + 1, k] * (1.0 - fx) + values[i + 1, j + 1, k] * fx
+    c11 = values[i, j + 1, k + 1] * (1.0 - fx) + values[i + 1, j + 1, k + 1] * fx
+    c0 = c00 * (1.0 - fy) + c10 * fy
+    c1 = c01 * (1.0 - fy) + c11 * fy
+    return c0 * (1.0 - fz) + c1 * fz
+
+
+@njit
+def _cell_gradient(values, i, j, k, fx, fy, fz, hx, hy, hz):
+    """Gradient of the trilinear interpolant of cell (i, j, k), world units."""
+    v000 = values[i, j, k]
+    v100 = values[i + 1, j, k]
+    v010 = values[i, j + 1, k]
+    v110 = values[i + 1, j + 1, k]
+    v001 = values[i, j, k + 1]
+    v101 = values[i + 1, j, k + 1]
+    v011 = values[i, j + 1, k + 1]
+    v111 = values[i + 1, j + 1, k + 1]
+    gx = ((v100 - v000) * (1 - fy) * (1 - fz) + (v110 - v010) * fy * (1 - fz)
+          + (v101 - v001) * (1 - fy) * fz + (v111 - v011) * fy * fz) / hx
+    gy = ((v010 - v000) * (1 - fx) * (1 - fz) + (v110 - v100) * fx * (1 - fz)
+          + (v011 - v001) * (1 - fx) * fz + (v111 - v101) * fx * fz) / hy
+    gz = ((v001 - v000) * (1 - fx) * (1 - fy) + (v101 - v100) * fx * (1 - fy)
+          + (v011 - v010) * (1 - fx) * fy + (v111 - v110) * fx * fy) / hz
+    return gx, gy, gz
+
+
+@njit
+def value_gradient(values, origin, spacing, x, y, z, want_gradient):
+    """Value and gradient of the extended interpolant at one point.
+
+    Returns ``(value, gx, gy, gz, cell)``; ``cell`` is the flat index of the cell
+    used, -1 when the point is outside the grid box. The gradient is zero when
+    ``want_gradient`` is False.
+    """
+    nx, ny, nz = values.shape
+    i, fx, ex = _axis(x, origin[0], spacing[0], nx)
+    j, fy, ey = _axis(y, origin[1], spacing[1], ny)
+    k, fz, ez = _axis(z, origin[2], spacing[2], nz)
+    value = _trilinear(values, i, j, k, fx, fy, fz)
+    outside = ex * ex + ey * ey + ez * ez
+    cell = (i * (ny - 1) + j) * (nz - 1) + k
+    excess = 0.0
+    if outside > 0.0:
+        excess = np.sqrt(outside)
+        value += excess
+        cell = -1
+    gx = gy = gz = 0.0
+    if want_gradient:
+        gx, gy, gz = _cell_gradient(values, i, j, k, fx, fy, fz, spacing[0], spacing[1],
+                                    spacing[2])
+        if excess > 0.0:
+            # a clamped axis does not move the clamped point: only the distance term
+            if ex != 0.0:
+                gx = ex / excess
+            if ey != 0.0:
+                gy = ey / excess
+            if ez != 0.0:
+                gz = ez / excess
+    return value, gx, gy, gz, cell
+
+
+@pjit
+def evaluate(values, origin, spacing, points, out):
+    """``out[p]`` = extended interpolant at ``points[p]``; ``points (n, 3)``, ``out (n,)``."""
+    for p in prange(points.shape[0]):
+        out[p] = value_gradient(values, origin, spacing, points[p, 0], points[p, 1],
+                                points[p, 2], False)[0]
+
+
+@pjit
+def evaluate_contains(values, origin, spacing, points, out):
+    """``out[p]`` = interpolant < 0 at ``points[p]``; ``out (n,)`` bool."""
+    for p in prange(points.shape[0]):
+        out[p] = value_gradient(values, origin, spacing, points[p, 0], points[p, 1],
+                                points[p, 2], False)[0] < 0.0
+
+
+@njit
+def _normalise(gx, gy, gz):
+    scale = max(abs(gx), abs(gy), abs(gz))
+    if scale == 0.0:
+        return FALLBACK
+    gx, gy, gz = gx / scale, gy / scale, gz / scale
+    norm = np.sqrt(gx * gx + gy * gy + gz * gz)
+    return gx / norm, gy / norm, gz / norm
+
+
+@pjit
+def evaluate_normal(values, origin, spacing, points, out):
+    """``out[p]`` = unit gradient of the extended interpolant; ``out (n, 3)``."""
+    for p in prange(points.shape[0]):
+        _, gx, gy, gz, _ = value_gradient(values, origin, spacing, points[p, 0], points[p, 1],
+                                          points[p, 2], True)
+        out[p, 0], out[p, 1], out[p, 2] = _normalise(gx, gy, gz)
+
+
+@pjit
+def closest_points(values, origin, spacing, points, max_iterations, out_points, out_cells):
+    """Newton projection ``q <- q - phi grad phi / |grad phi|^2`` onto the zero set.
+
+    Stops when a step is below 1e-12 of the smallest spacing or after
+    ``max_iterations``. ``out_cells[p]`` is the cell holding the result, -1 when
+    it is outside the grid box or Newton did not reach ``|phi| <= 1e-9 h``.
+    """
+    h = min(spacing[0], min(spacing[1], spacing[2]))
+    for p in prange(points.shape[0]):
+        qx, qy, qz = points[p, 0], points[p, 1], points[p, 2]
+        cell = -1
+        value = 0.0
+        for _ in range(max_iterations):
+            value, gx, gy, gz, cell = value_gradient(values, origin, spacing, qx, qy, qz, True)
+            if value == 0.0:
+                break
+            g2 = gx * gx + gy * gy + gz * gz
+            if g2 == 0.0:
+                qz += 1e-3 * h  # flat spot: move along FALLBACK and try again
+                continue
+            sx, sy, sz = value * gx / g2, value * gy / g2, value * gz / g2
+            qx, qy, qz = qx - sx, qy - sy, qz - sz
+            if sx * sx + sy * sy + sz * sz <= (1e-12 * h) ** 2:
+                value, gx, gy, gz, cell = value_gradient(values, origin, spacing, qx, qy, qz,
+                                                         False)
+                break
+        if abs(value) > 1e-9 * h:
+            cell = -1
+        out_points[p, 0], out_points[p, 1], out_points[p, 2] = qx, qy, qz
+        out_cells[p] = cell
+
+
+@njit
+def _cubic(c0, c1, c2, c3, s):
+    return ((c3 * s + c2) * s + c1) * s + c0
+
+
+@njit
+def _first_root_in_cell(c0, c1, c2, c3):
+    """First s in [0, 1] with cubic(s) <= 0, given the cubic's coefficients; -1 if none.
+
+    The derivative's roots (a quadratic, Numerical Recipes 5.6 stable form) split
+    [0, 1] into monotone pieces; the first piece whose far end is <= 0 holds
+    the root, found by bisection to the last bit.
+    """
+    if c0 <= 0.0:
+        return 0.0
+    # critical points of c0 + c1 s + c2 s^2 + c3 s^3: 3 c3 s^2 + 2 c2 s + c1 = 0
+    a, b, c = 3.0 * c3, 2.0 * c2, c1
+    r1 = 2.0
+    r2 = 2.0
+    if a != 0.0:
+        disc = b * b - 4.0 * a * c
+        if disc >= 0.0:
+            q = -0.5 * (b + np.copysign(np.sqrt(disc), b))
+            if q != 0.0:
+                r1 = q / a
+                r2 = c / q
+            else:
+                r1 = 0.0
+                r2 = 0.0
+    elif b != 0.0:
+        r1 = -c / b
+    if r1 > r2:
+        r1, r2 = r2, r1
+    ends = (r1, r2, 1.0)
+    lo = 0.0
+    for piece in range(3):
+        hi = ends[piece]
+        if hi <= lo or hi > 1.0:
+            if piece < 2:
+                continue
+            hi = 1.0
+        if _cubic(c0, c1, c2, c3, hi) <= 0.0:
+            # bisect on [lo, hi]: positive at lo, <= 0 at hi
+            for _ in range(200):
+                mid = 0.5 * (lo + hi)
+                if mid <= lo or mid >= hi:
+                    break
+                if _cubic(c0, c1, c2, c3, mid) <= 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            return hi
+        lo = hi
+    return -1.0
+
+
+@njit
+def _segment_first_crossing(values, origin, spacing, sx, sy, sz, dx, dy, dz):
+    """First crossing of one segment: ``(t, cell, gx, gy, gz)``; ``t = inf`` on a miss.
+
+    Cells are walked in order along the segment (Amanatides & Woo 1987, "A fast
+    voxel traversal algorithm", Eurographics), each boundary parameter computed
+    afresh from its integer index (no accumulated error). In each cell the
+    interpolant along the segment is a cubic in the local parameter, solved by
+    :func:`_first_root_in_cell`; cells whose eight node values all have the
+    start's sign strictly are skipped (the interpolant is a convex combination).
+    """
+    shape = values.shape
+    start_value, gx, gy, gz, cell = value_gradient(values, origin, spacing, sx, sy, sz, True)
+    if start_value == 0.0:
+        return 0.0, cell, gx, gy, gz
+    sigma = 1.0 if start_value > 0.0 else -1.0
+    # segment in grid units: u(t) = u0 + t du
+    u0 = np.empty(3)
+    du = np.empty(3)
+    u0[0] = (sx - origin[0]) / spacing[0]
+    u0[1] = (sy - origin[1]) / spacing[1]
+    u0[2] = (sz - origin[2]) / spacing[2]
+    du[0] = dx / spacing[0]
+    du[1] = dy / spacing[1]
+    du[2] = dz / spacing[2]
+    t_in, t_out = 0.0, 1.0
+    for a in range(3):
+        last = shape[a] - 1.0
+        if du[a] == 0.0:
+            if u0[a] < 0.0 or u0[a] > last:
+                return np.inf, -1, 0.0, 0.0, 0.0
+        else:
+            ta = (0.0 - u0[a]) / du[a]
+            tb = (last - u0[a]) / du[a]
+            if ta > tb:
+                ta, tb = tb, ta
+            t_in = max(t_in, ta)
+            t_out = min(t_out, tb)
+    if t_in > t_out:
+        return np.inf, -1, 0.0, 0.0, 0.0
+    index = np.empty(3, dtype=np.int64)
+    step = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        u = u0[a] + t_in * du[a]
+        cell_a = int(np.floor(u))
+        if du[a] < 0.0 and u == cell_a:
+            cell_a -= 1  # on a node plane going down: the lower cell
+        index[a] = min(max(cell_a, 0), shape[a] - 2)
+        step[a] = 1 if du[a] > 0.0 else (-1 if du[a] < 0.0 else 0)
+    t_cur = t_in
+    for _ in range(shape[0] + shape[1] + shape[2] + 3):
+        # parameter where the segment leaves the current cell along each axis
+        t_next = t_out
+        leave = -1
+        for a in range(3):
+            if step[a] != 0:
+                boundary = index[a] + (1 if step[a] > 0 else 0)
+                ta = (boundary - u0[a]) / du[a]
+                if ta < t_next:
+                    t_next = ta
+                    leave = a
+        t_end = max(t_next, t_cur)
+        i, j, k = index[0], index[1], index[2]
+        skip = True
+        for di in range(2):
+            for dj in range(2):
+                for dk in range(2):
+                    if sigma * values[i + di, j + dj, k + dk] <= 0.0:
+                        skip = False
+        if not skip:
+            # local coordinates at both ends of the piece, the cubic in s in [0, 1]
+            xa = u0[0] + t_cur * du[0] - i
+            ya = u0[1] + t_cur * du[1] - j
+            za = u0[2] + t_cur * du[2] - k
+            ex = (u0[0] + t_end * du[0] - i) - xa
+            ey = (u0[1] + t_end * du[1] - j) - ya
+            ez = (u0[2] + t_end * du[2] - k) - za
+            v000 = values[i, j, k]
+            v100 = values[i + 1, j, k]
+            v010 = values[i, j + 1, k]
+            v110 = values[i + 1, j + 1, k]
+            v001 = values[i, j, k + 1]
+            v101 = values[i + 1, j, k + 1]
+            v011 = values[i, j + 1, k + 1]
+            v111 = values[i + 1, j + 1, k + 1]
+            # phi = a0 + a1 x + a2 y + a3 z + a4 xy + a5 xz + a6 yz + a7 xyz
+            a0 = v000
+            a1 = v100 - v000
+            a2 = v010 - v000
+            a3 = v001 - v000
+            a4 = v110 - v100 - v010 + v000
+            a5 = v101 - v100 - v001 + v000
+            a6 = v011 - v010 - v001 + v000
+            a7 = v111 - v110 - v101 - v011 + v100 + v010 + v001 - v000
+            # substitute x = xa + s ex, y = ya + s ey, z = za + s ez
+            c0 = (a0 + a1 * xa + a2 * ya + a3 * za + a4 * xa * ya + a5 * xa * za
+                  + a6 * ya * za + a7 * xa * ya * za)
+            c1 = (a1 * ex + a2 * ey + a3 * ez + a4 * (xa * ey + ex * ya)
+                  + a5 * (xa * ez + ex * za) + a6 * (ya * ez + ey * za)
+                  + a7 * (ex * ya * za + xa * ey * za + xa * ya * ez))
+            c2 = (a4 * ex * ey + a5 * ex * ez + a6 * ey * ez
+                  + a7 * (ex * ey * za + ex * ya * ez + xa * ey * ez))
+            c3 = a7 * ex * ey * ez
+            s = _first_root_in_cell(sigma * c0, sigma * c1, sigma * c2, sigma * c3)
+            if s >= 0.0:
+                t = t_cur + s * (t_end - t_cur)
+                fx = min(max(xa + s * ex, 0.0), 1.0)
+                fy = min(max(ya + s * ey, 0.0), 1.0)
+                fz = min(max(za + s * ez, 0.0), 1.0)
+                gx, gy, gz = _cell_gradient(values, i, j, k, fx, fy, fz, spacing[0],
+                                            spacing[1], spacing[2])
+                cell = (i * (shape[1] - 1) + j) * (shape[2] - 1) + k
+                return t, cell, gx, gy, gz
+        if leave < 0 or t_next >= t_out:
+            break
+        index[leave] += step[leave]
+        if index[leave] < 0 or index[leave] > shape[leave] - 2:
+            break
+        t_cur = t_end
+    return np.inf, -1, 0.0, 0.0, 0.0
+
+
+@pjit
+def first_crossings(values, origin, spacing, starts, ends, out_t, out_cell, out_normal):
+    """First crossing of each segment with the interpolated zero set.
+
+    ``starts, ends (n, 3)``; ``out_t (n,)`` (inf on a miss), ``out_cell (n,)`` intp,
+    ``out_normal (n, 3)`` (unit gradient of the interpolant at the crossing).
+    """
+    for p in prange(starts.shape[0]):
+        t, cell, gx, gy, gz = _segment_first_crossing(
+            values, origin, spacing, starts[p, 0], starts[p, 1], starts[p, 2],
+            ends[p, 0] - starts[p, 0], ends[p, 1] - starts[p, 1], ends[p, 2] - starts[p, 2])
+        out_t[p] = t
+        out_cell[p] = cell
+        nx, ny, nz = _normalise(gx, gy, gz)
+        out_normal[p, 0], out_normal[p, 1], out_normal[p, 2] = nx, ny, nz
+
+
+@njit
+def _eikonal_update(a, ha, b, hb, c, hc):
+    """Upwind solution of |grad u| = 1 from neighbour values a, b, c with spacings.
+
+    Zhao 2005, "A fast sweeping method for Eikonal equations", Math. Comp. 74,
+    eq. (2.3)-(2.4), with a per-axis spacing: sort the neighbours, take the
+    one-sided solution u = a1 + h1, and add dimensions while u exceeds the next
+    neighbour: sum_m ((u - a_m) / h_m)^2 = 1.
+    """
+    # sort the three (value, spacing) pairs by value
+    if a > b:
+        a, b, ha, hb = b, a, hb, ha
+    if b > c:
+        b, c, hb, hc = c, b, hc, hb
+    if a > b:
+        a, b, ha, hb = b, a, hb, ha
+    u = a + ha
+    if u <= b:
+        return u
+    # two dimensions
+    wa, wb = 1.0 / (ha * ha), 1.0 / (hb * hb)
+    qa = wa + wb
+    qb = a * wa + b * wb
+    qc = a * a * wa + b * b * wb - 1.0
+    u = (qb + np.sqrt(max(qb * qb - qa * qc, 0.0))) / qa
+    if u <= c:
+        return u
+    wc = 1.0 / (hc * hc)
+    qa += wc
+    qb += c * wc
+    qc += c * c * wc
+    return (qb + np.sqrt(max(qb * qb - qa * qc, 0.0))) / qa
+
+
+@njit
+def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
+    """Unsigned distance to the zero set of ``phi (nx, ny, nz)`` by fast sweeping.
+
+    Nodes next to a sign change keep the distance to the interface located
+    linearly along the grid edges (per axis ``h phi_i / (phi_i - phi_j)``, the
+    nearest on each side, combined as the distance to the plane through those
+    points: ``1 / sqrt(sum_axes 1 / d_a^2)``); they are never changed. Every
+    other node is swept in the 8 orders of Zhao 2005 until no value changes by
+    more than ``tolerance`` in a round of sweeps (or ``max_rounds`` rounds).
+    Returns ``(distance (nx, ny, nz), rounds)``; distances stay inf when phi
+    has no sign change.
+    """
+    nx, ny, nz = phi.shape
+    distance = np.full((nx, ny, nz), np.inf)
+    fixed = np.zeros((nx, ny, nz), dtype=np.bool_)
+    spacing = (hx, hy, hz)
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                value = phi[i, j, k]
+                if value == 0.0:
+                    distance[i, j, k] = 0.0
+                    fixed[i, j, k] = True
+                    continue
+                inverse = 0.0
+                for a in range(3):
+                    best = np.inf
+                    for side in (-1, 1):
+                        ii, jj, kk = i, j, k
+                        if a == 0:
+                            ii += side
+                        elif a == 1:
+                            jj += side
+                        else:
+                            kk += side
+                        if ii < 0 or jj < 0 or kk < 0 or ii >= nx or jj >= ny or kk >= nz:
+                            continue
+                        other = phi[ii, jj, kk]
+                        if (value > 0.0) != (other > 0.0) or other == 0.0:
+                            best = min(best, spacing[a] * value / (value - other))
+                    if best < np.inf:
+                        inverse += 1.0 / (best * best)
+                if inverse > 0.0:
+                    distance[i, j, k] = 1.0 / np.sqrt(inverse)
+                    fixed[i, j, k] = True
+    rounds = 0
+    for _ in range(max_rounds):
+        rounds += 1
+        change = 0.0
+        for order in range(8):
+            i0, i1, di = (0, nx, 1) if order & 1 == 0 else (nx - 1, -1, -1)
+            j0, j1, dj = (0, ny, 1) if order & 2 == 0 else (ny - 1, -1, -1)
+            k0, k1, dk = (0, nz, 1) if order & 4 == 0 else (nz - 1, -1, -1)
+            for i in range(i0, i1, di):
+                for j in range(j0, j1, dj):
+                    for k in range(k0, k1, dk):
+                        if fixed[i, j, k]:
+                            continue
+                        a = np.inf
+                        if i > 0:
+                            a = distance[i - 1, j, k]
+                        if i < nx - 1:
+                            a = min(a, distance[i + 1, j, k])
+                        b = np.inf
+                        if j > 0:
+                            b = distance[i, j - 1, k]
+                        if j < ny - 1:
+                            b = min(b, distance[i, j + 1, k])
+                        c = np.inf
+                        if k > 0:
+                            c = distance[i, j, k - 1]
+                        if k < nz - 1:
+                            c = min(c, distance[i, j, k + 1])
+                        if a == np.inf and b == np.inf and c == np.inf:
+                            continue
+                        u = _eikonal_update(a, hx, b, hy, c, hz)
+                        old = distance[i, j, k]
+                        if u < old:
+                            distance[i, j, k] = u
+                            if old == np.inf:
+                                change = np.inf
+                            else:
+                                change = max(change, old - u)
+        if change <= tolerance:
+            break
+    return distance, rounds

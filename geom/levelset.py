@@ -1,0 +1,207 @@
+"""Level sets: signed distances sampled on a regular grid, trilinear in between."""
+
+import numpy as np
+
+from ._array import as_array, as_vector
+from ._kernels import levelset as kernels
+from .results import ClosestPoints, SegmentHits
+from .shape import Shape
+
+__all__ = ["LevelSet"]
+
+# Direction used where the interpolant's gradient vanishes.
+FALLBACK_NORMAL = np.array(kernels.FALLBACK)
+
+# Nodes per call of a shape's signed_distance in from_shape.
+_CHUNK = 1 << 20
+
+
+def _as_spacing(spacing):
+    scalar = np.ndim(spacing) == 0
+    array = as_array(spacing, "spacing")
+    if scalar:
+        array = np.full(3, float(array.reshape(-1)[0]))
+    if array.shape != (3,):
+        raise ValueError(f"spacing must be a scalar or 3 values, got shape {array.shape}")
+    if not np.all(array > 0):
+        raise ValueError(f"spacing must be positive, got {array.tolist()}")
+    return np.ascontiguousarray(array)
+
+
+class LevelSet(Shape):
+    """A solid given by signed distances on grid nodes (negative inside).
+
+    Parameters
+    ----------
+    values : array_like (nx, ny, nz) float64
+        ``values[i, j, k]`` at ``origin + spacing * (i, j, k)``; at least 2 nodes
+        per axis, finite.
+    origin : array_like (3,) float64
+        Position of node ``(0, 0, 0)``.
+    spacing : float or array_like (3,) float64
+        Node spacing, positive (one value for every axis or one per axis).
+
+    Attributes
+    ----------
+    values : (nx, ny, nz) float64, origin : (3,) float64, spacing : (3,) float64
+    distance_is_exact : bool
+        False: the value is the trilinear interpolant of the node values.
+
+    Notes
+    -----
+    Inside the grid box every query uses the trilinear interpolant ``phi``:
+    ``signed_distance`` is ``phi`` (a distance only as far as the node values
+    are; second-order accurate for a smooth distance function), ``contains`` is
+    ``phi < 0``, ``normal`` is ``grad phi / |grad phi|`` in world units (on a
+    cell face the gradient of the cell above it along that axis;
+    ``FALLBACK_NORMAL = (0, 0, 1)`` where the gradient vanishes).
+
+    Outside the box the value is ``phi(c) + |x - c|`` with ``c`` the nearest
+    point of the box: continuous, and when ``phi(c) >= 0`` an upper bound on the
+    distance to the zero set when ``phi`` is one (triangle inequality). Give the
+    grid a margin of positive values around the shape (``from_shape`` with
+    bounds larger than the shape) so that everything outside is outside.
+
+    ``closest_point`` projects by Newton's method on ``phi`` (at most 50 steps):
+    the point lies on the interpolated zero set; it is the closest point to
+    first order (``x - phi grad phi / |grad phi|^2``, exact for a planar
+    interface). ``index`` is the flat cell index ``(i (ny-1) + j) (nz-1) + k`` of
+    the cell holding it, -1 when Newton ended outside the grid box or off the
+    zero set (e.g. a grid with no sign change: then the point is meaningless).
+
+    ``intersect_segments`` walks the cells along each segment (Amanatides & Woo
+    1987) and solves the interpolant's restriction to the segment, a cubic, in
+    each cell (monotone pieces between the derivative's roots, bisection), so
+    no crossing of the interpolated surface inside the box is skipped; a double
+    root (tangent touch) counts only when the cubic reaches 0 in floating
+    point. Only the part of a segment inside the grid box is searched: a
+    segment starting outside with a positive value that enters where the node
+    values are negative hits at the box face. ``index`` is the cell crossed.
+    """
+
+    distance_is_exact = False
+
+    def __init__(self, values, origin, spacing):
+        values = as_array(values, "values", ndim=3)
+        if min(values.shape) < 2:
+            raise ValueError(f"values needs at least 2 nodes per axis, got shape {values.shape}")
+        self.values = values
+        self.origin = as_vector(origin, "origin")
+        self.spacing = _as_spacing(spacing)
+
+    @classmethod
+    def from_shape(cls, shape, bounds, spacing):
+        """Sample ``shape.signed_distance`` on the nodes of a grid covering ``bounds``.
+
+        Parameters
+        ----------
+        shape : geom.Shape
+        bounds : array_like (2, 3)
+            Lower and upper corner; the grid starts at the lower corner and has
+            ``ceil((upper - lower) / spacing) + 1`` nodes per axis (at least 2), so
+            it covers the box.
+        spacing : float or array_like (3,)
+
+        Returns
+        -------
+        LevelSet
+        """
+        if not isinstance(shape, Shape):
+            raise ValueError(f"shape must be a geom.Shape, got {type(shape).__name__}")
+        box = as_array(bounds, "bounds")
+        if box.shape != (2, 3):
+            raise ValueError(f"bounds must be (lower, upper) of shape (2, 3), got {box.shape}")
+        if np.any(box[1] < box[0]):
+            raise ValueError(f"bounds lower corner must not exceed the upper, got {box.tolist()}")
+        step = _as_spacing(spacing)
+        counts = np.maximum(2, np.ceil((box[1] - box[0]) / step * (1 - 1e-12)).astype(int) + 1)
+        axes = [box[0, a] + step[a] * np.arange(counts[a]) for a in range(3)]
+        values = np.empty(tuple(counts))
+        flat = values.reshape(-1)
+        plane = counts[1] * counts[2]
+        yz = np.stack(np.meshgrid(axes[1], axes[2], indexing="ij"), axis=-1).reshape(-1, 2)
+        per_chunk = max(1, _CHUNK // plane)
+        for i0 in range(0, counts[0], per_chunk):
+            i1 = min(counts[0], i0 + per_chunk)
+            nodes = np.empty((i1 - i0, plane, 3))
+            nodes[..., 0] = axes[0][i0:i1, None]
+            nodes[..., 1:] = yz[None]
+            flat[i0 * plane:i1 * plane] = shape.signed_distance(nodes.reshape(-1, 3))
+        return cls(values, box[0], step)
+
+    @property
+    def shape(self):
+        """Node counts ``(nx, ny, nz)``."""
+        return self.values.shape
+
+    def bounds(self):
+        return np.stack([self.origin, self.origin + self.spacing * (np.array(self.shape) - 1)])
+
+    def _signed_distance(self, points):
+        out = np.empty(points.shape[0])
+        kernels.evaluate(self.values, self.origin, self.spacing, points, out)
+        return out
+
+    def _contains(self, points):
+        out = np.empty(points.shape[0], dtype=bool)
+        kernels.evaluate_contains(self.values, self.origin, self.spacing, points, out)
+        return out
+
+    def _normal(self, points):
+        out = np.empty((points.shape[0], 3))
+        kernels.evaluate_normal(self.values, self.origin, self.spacing, points, out)
+        return out
+
+    def _closest_point(self, points):
+        q = np.empty_like(points)
+        cells = np.empty(points.shape[0], dtype=np.intp)
+        kernels.closest_points(self.values, self.origin, self.spacing, points, 50, q, cells)
+        return ClosestPoints(q, np.linalg.norm(points - q, axis=1), cells)
+
+    def _intersect_segments(self, starts, ends):
+        n = starts.shape[0]
+        t = np.empty(n)
+        cells = np.empty(n, dtype=np.intp)
+        normals = np.empty((n, 3))
+        kernels.first_crossings(self.values, self.origin, self.spacing, starts, ends, t, cells,
+                                normals)
+        result = SegmentHits.misses(n)
+        hit = np.isfinite(t)
+        result.hit[:] = hit
+        result.t[hit] = t[hit]
+        result.point[hit] = starts[hit] + t[hit, None] * (ends[hit] - starts[hit])
+        result.normal[hit] = normals[hit]
+        result.index[hit] = cells[hit]
+        return result
+
+    def reinitialize(self, max_rounds=20, tolerance=None):
+        """A new level set with ``|grad phi| = 1`` and (nearly) the same zero set.
+
+        Fast sweeping (Zhao 2005, "A fast sweeping method for Eikonal
+        equations", Math. Comp. 74): nodes with a neighbour of the other sign
+        get the distance to the interface located linearly along the grid
+        edges (and are kept fixed); the rest are swept in 8 orders until the
+        largest change in a round is below ``tolerance`` (default
+        ``1e-9 * min(spacing)``) or after ``max_rounds`` rounds. First-order
+        accurate away from the interface.
+
+        Returns
+        -------
+        LevelSet
+            A new level set (``self`` is unchanged); a copy when the values have
+            no sign change (nothing to measure the distance to).
+
+        Notes
+        -----
+        The zero set moves only through the interface nodes' new values: exact
+        for a planar interface, a small fraction of a cell for a curved one
+        resolved by the grid (measured < 0.1 cell in the tests).
+        """
+        if tolerance is None:
+            tolerance = 1e-9 * float(self.spacing.min())
+        distance, _ = kernels.reinitialize(self.values, *map(float, self.spacing),
+                                           int(max_rounds), float(tolerance))
+        if not np.all(np.isfinite(distance)):
+            return LevelSet(self.values.copy(), self.origin.copy(), self.spacing.copy())
+        return LevelSet(np.where(self.values < 0, -distance, distance), self.origin.copy(),
+                        self.spacing.copy())
