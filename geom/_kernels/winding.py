@@ -1,0 +1,635 @@
+"""Generalized winding numbers of triangle meshes, exact and hierarchical.
+
+The generalized winding number of a triangle mesh at a point ``p`` is the sum
+over its faces of the signed solid angle each face subtends at ``p``, divided
+by 4 pi (Jacobson, Kavan & Sorkine-Hornung 2013, "Robust inside-outside
+segmentation using generalized winding numbers"). It is 1 inside and 0 outside
+a closed, outward oriented surface, and varies smoothly (jumping by 1 across
+the surface) for open meshes, soups and meshes with holes.
+
+How the mesh module calls it (plain Python, validated float64 / intp arrays)::
+
+    from geom._kernels.winding import build_winding_data, evaluate_winding
+
+    data = build_winding_data(vertices, faces, tree)   # once per mesh; a tuple of arrays
+    w = evaluate_winding(points, vertices, faces, tree, data, beta=2.0)      # (n,) float64
+    w, bound = evaluate_winding(points, vertices, faces, tree, data, beta=2.0,
+                                return_bound=True)     # plus (n,) float64 error bounds
+    w = evaluate_winding(points, vertices, faces, None, None, beta=None)   # exact, no tree
+
+where ``vertices`` is (v, 3) float64, ``faces`` (m, 3) intp, ``points`` (n, 3)
+float64 and ``tree`` the :class:`geom.AABBTree` of the faces' bounding boxes
+(item ``i`` of the tree is face ``i``; only its attributes ``node_left``,
+``node_right``, ``node_start``, ``node_count`` and ``order`` are read, so any
+object with those flat arrays works). ``data`` holds only numpy arrays and an
+int, so it pickles cheaply; ``beta=None`` or ``inf`` sums every face exactly
+(no tree needed: ``tree`` and ``data`` may then be None).
+
+Kernels (numba, callable from other kernels):
+
+- :func:`triangle_half_solid_angle` -- one face, exact formula.
+- :func:`winding_precompute` -- per tree node: area-weighted normal sum,
+  area-weighted centroid, radius, total area.
+- :func:`winding_numbers` -- hierarchical evaluation, parallel over points.
+- :func:`winding_numbers_exact` -- brute force over every face, parallel over points.
+
+Notes
+-----
+Exact face term. The solid angle of triangle (A, B, C) seen from ``p`` is
+``2 atan2(det[a, b, c], |a||b||c| + (a.b)|c| + (a.c)|b| + (b.c)|a|)`` with
+``a = A - p`` etc. (Van Oosterom & Strackee 1983, "The solid angle of a plane
+triangle", IEEE Trans. Biomed. Eng. 30(2)); it is positive when ``p`` lies on
+the side opposite to the face normal ``(B-A) x (C-A)`` (inside an outward
+oriented solid). A face whose determinant evaluates to exactly 0 (``p`` in its
+plane, ``p`` at one of its vertices) or with two equal corners contributes 0:
+that is the principal value on the face itself (the mean of the two one-sided
+limits), so a point on a closed surface gets about 1/2, and degenerate faces
+never give NaN. The zero test is on the floating-point determinant: for a point
+exactly on a face or an edge whose rounded determinant is not 0, that face
+contributes an arbitrary finite value in [-1/2, 1/2] (the winding number is
+discontinuous there, so no value is right). A zero-area face with three distinct
+collinear corners contributes its rounding noise, tiny except for points on its
+line (finite there too). Away from the surface the error of each face term is a
+few ulps times the conditioning of the determinant.
+
+Far field (Barill, Dickson, Schmidt, Levin & Jacobson 2018, "Fast winding
+numbers for soups and clouds", ACM TOG 37(4), section 3). The exact term of a
+cluster of faces is the integral of ``K(x - p) . n dA`` over its surface, with
+``K(y) = y / (4 pi |y|^3) = -grad G(y)``, ``G(y) = 1 / (4 pi |y|)``. A tree node
+with centroid ``c`` (area-weighted), radius ``r`` (every vertex of its faces lies
+within ``r`` of ``c``) and distance ``d = |c - p| > beta r`` is replaced by the
+Taylor expansion of ``K(x - p)`` about ``x = c`` integrated term by term:
+
+1. the dipole ``K(c - p) . N`` with ``N = sum_f area_f n_f``;
+2. plus ``DK(c - p) : M`` with ``M = integral n (x - c)^T dA``;
+3. plus ``D^2 K(c - p) : S / 2`` with ``S = integral n (x - c)(x - c)^T dA``
+
+(``expansion`` = 1, 2 or 3; 3 is the default and is what Barill et al. and
+libigl call "order 2"; the moments are exact for flat triangles). Error bound:
+the Taylor remainder after ``t`` terms at a point ``x`` of the cluster is at most
+``|x - c|^t / t! * max |D^(t+1) G|`` on the ball, and ``|D^q (1/|y|)| <= q! / |y|^(q+1)``
+(the directional derivatives of ``1/|y|`` are ``q! P_q(cos theta) / |y|^(q+1)`` and
+Legendre polynomials are bounded by 1), so each approximated cluster is off by at most
+
+    ``area * (t + 1) r^t / (4 pi (d - r)^(t + 2))``
+
+(``area r / (2 pi (d - r)^3)`` for the dipole), ``area`` being the cluster's total
+unsigned area. :func:`winding_numbers` sums this over the clusters it
+approximates and returns it per point: a certified bound in exact arithmetic on
+``|hierarchical - exact|`` (floating-point rounding, of order 1e-15 per term,
+comes on top). It is a worst case (no cancellation between faces, every point at
+distance ``r``): on a smooth sphere at ``beta = 2`` it is about 1000 times the
+observed error, which is then about 1e-3 (0.005 at worst, right next to the
+surface). ``beta`` must exceed 1 (the query point must lie outside the cluster's
+ball); larger is more accurate and slower; ``beta = inf`` is exact.
+"""
+
+import math
+
+import numpy as np
+
+from geom._jit import njit, pjit, prange
+
+__all__ = [
+    "triangle_half_solid_angle",
+    "winding_precompute",
+    "winding_numbers",
+    "winding_numbers_exact",
+    "tree_depth",
+    "build_winding_data",
+    "evaluate_winding",
+]
+
+_FOUR_PI = 4.0 * math.pi
+_TWO_PI = 2.0 * math.pi
+_CHUNK = 64  # points per parallel work item
+
+
+@njit
+def triangle_half_solid_angle(px, py, pz, vertices, ia, ib, ic):
+    """Half the signed solid angle of triangle (ia, ib, ic) seen from p.
+
+    Van Oosterom & Strackee 1983: ``tan(Omega / 2) = det[a, b, c] / (|a||b||c|
+    + (a.b)|c| + (a.c)|b| + (b.c)|a|)`` with ``a = A - p``, ``b = B - p``,
+    ``c = C - p``; ``atan2`` picks the right branch. Returns ``Omega / 2`` in
+    (-pi, pi]; divide the sum over faces by ``2 pi`` for the winding number.
+
+    Parameters
+    ----------
+    px, py, pz : float
+        The query point.
+    vertices : (v, 3) float64
+    ia, ib, ic : int
+        Rows of ``vertices`` (the face, in its orientation).
+
+    Returns
+    -------
+    float
+        0.0 exactly when the determinant rounds to 0 (``p`` in the face's plane or
+        at a vertex) or the face has two equal corners: never NaN.
+    """
+    ax = vertices[ia, 0] - px
+    ay = vertices[ia, 1] - py
+    az = vertices[ia, 2] - pz
+    bx = vertices[ib, 0] - px
+    by = vertices[ib, 1] - py
+    bz = vertices[ib, 2] - pz
+    cx = vertices[ic, 0] - px
+    cy = vertices[ic, 1] - py
+    cz = vertices[ic, 2] - pz
+    # a . (b x c): exactly 0 when any of a, b, c is the zero vector (p at a vertex)
+    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    if det == 0.0:
+        return 0.0
+    if ((ax == bx and ay == by and az == bz) or (bx == cx and by == cy and bz == cz)
+            or (ax == cx and ay == cy and az == cz)):
+        return 0.0  # a repeated vertex: zero area (its rounded det need not be 0)
+    la = math.sqrt(ax * ax + ay * ay + az * az)
+    lb = math.sqrt(bx * bx + by * by + bz * bz)
+    lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+    denom = (
+        la * lb * lc
+        + (ax * bx + ay * by + az * bz) * lc
+        + (ax * cx + ay * cy + az * cz) * lb
+        + (bx * cx + by * cy + bz * cz) * la
+    )
+    return math.atan2(det, denom)
+
+
+@njit
+def tree_depth(node_left, node_right):
+    """Number of levels of a flat binary tree (1 for a lone root leaf, 0 if empty).
+
+    Parameters
+    ----------
+    node_left, node_right : (k,) intp
+        Children of each node, -1 for a leaf; node 0 is the root.
+    """
+    if node_left.shape[0] == 0:
+        return 0
+    stack = np.empty(node_left.shape[0], dtype=np.intp)
+    depth = np.empty(node_left.shape[0], dtype=np.intp)
+    stack[0] = 0
+    depth[0] = 1
+    top = 1
+    deepest = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        level = depth[node]
+        if level > deepest:
+            deepest = level
+        if node_left[node] >= 0:
+            depth[node_left[node]] = level + 1
+            depth[node_right[node]] = level + 1
+            stack[top] = node_left[node]
+            stack[top + 1] = node_right[node]
+            top += 2
+    return deepest
+
+
+@njit
+def _preorder(node_left, node_right):
+    """Nodes reachable from the root, every parent before its children: (k,) intp."""
+    count = node_left.shape[0]
+    result = np.empty(count, dtype=np.intp)
+    stack = np.empty(count, dtype=np.intp)
+    stack[0] = 0
+    top = 1
+    visited = 0
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        result[visited] = node
+        visited += 1
+        if node_left[node] >= 0:
+            stack[top] = node_right[node]
+            stack[top + 1] = node_left[node]
+            top += 2
+    return result[:visited]
+
+
+@pjit
+def _face_moments(vertices, faces):
+    """Per face: area vector 0.5 (B-A) x (C-A) (m,3), area (m,), centroid (m,3)."""
+    m = faces.shape[0]
+    area_vectors = np.empty((m, 3))
+    areas = np.empty(m)
+    centroids = np.empty((m, 3))
+    for f in prange(m):
+        ia, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
+        ux = vertices[ib, 0] - vertices[ia, 0]
+        uy = vertices[ib, 1] - vertices[ia, 1]
+        uz = vertices[ib, 2] - vertices[ia, 2]
+        vx = vertices[ic, 0] - vertices[ia, 0]
+        vy = vertices[ic, 1] - vertices[ia, 1]
+        vz = vertices[ic, 2] - vertices[ia, 2]
+        nx = 0.5 * (uy * vz - uz * vy)
+        ny = 0.5 * (uz * vx - ux * vz)
+        nz = 0.5 * (ux * vy - uy * vx)
+        area_vectors[f, 0] = nx
+        area_vectors[f, 1] = ny
+        area_vectors[f, 2] = nz
+        areas[f] = math.sqrt(nx * nx + ny * ny + nz * nz)
+        for k in range(3):
+            centroids[f, k] = (vertices[ia, k] + vertices[ib, k] + vertices[ic, k]) / 3.0
+    return area_vectors, areas, centroids
+
+
+@pjit
+def _node_radii(vertices, faces, node_left, node_right, node_start, node_count, order,
+                node_centroids, max_depth):
+    """Per node: the largest distance from its centroid to a vertex of its faces."""
+    k = node_left.shape[0]
+    radii = np.zeros(k)
+    for node in prange(k):
+        cx = node_centroids[node, 0]
+        cy = node_centroids[node, 1]
+        cz = node_centroids[node, 2]
+        stack = np.empty(max_depth + 1, dtype=np.intp)
+        stack[0] = node
+        top = 1
+        r2 = 0.0
+        while top > 0:
+            top -= 1
+            current = stack[top]
+            if node_left[current] >= 0:
+                stack[top] = node_left[current]
+                stack[top + 1] = node_right[current]
+                top += 2
+                continue
+            for slot in range(node_start[current], node_start[current] + node_count[current]):
+                face = order[slot]
+                for corner in range(3):
+                    v = faces[face, corner]
+                    dx = vertices[v, 0] - cx
+                    dy = vertices[v, 1] - cy
+                    dz = vertices[v, 2] - cz
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 > r2:
+                        r2 = d2
+        radii[node] = math.sqrt(r2)
+    return radii
+
+
+@njit
+def winding_precompute(vertices, faces, node_left, node_right, node_start, node_count, order):
+    """Cluster moments of every tree node, bottom-up (Barill et al. 2018, section 3.2).
+
+    Parameters
+    ----------
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+    node_left, node_right : (k,) intp
+        Children of each node, -1 for a leaf; node 0 is the root.
+    node_start, node_count : (k,) intp
+        A leaf's faces are ``order[node_start:node_start + node_count]``.
+    order : (m,) intp
+        Face indices in leaf order.
+
+    Returns
+    -------
+    normal_sums : (k, 3) float64
+        ``sum_f N_f`` over the node's faces, ``N_f = 0.5 (B-A) x (C-A)`` (area times
+        unit normal).
+    centroids : (k, 3) float64
+        ``c``: area-weighted mean of the faces' centroids (the plain mean when the
+        node's total area is 0).
+    radii : (k,) float64
+        Largest distance from ``c`` to a vertex of the node's faces.
+    areas : (k,) float64
+        Total (unsigned) area of the node's faces.
+    first_moments : (k, 3, 3) float64
+        ``M[i, j] = integral over the faces of n_i (x - c)_j dA``.
+    second_moments : (k, 3, 3, 3) float64
+        ``S[i, j, l] = integral over the faces of n_i (x - c)_j (x - c)_l dA``.
+    max_depth : int
+        Number of levels of the tree (sizes traversal stacks).
+
+    Notes
+    -----
+    Over one flat triangle with corners ``v_0, v_1, v_2`` relative to ``c`` and
+    ``s = v_0 + v_1 + v_2``: ``integral (x - c) dA = area s / 3`` and
+    ``integral (x - c)(x - c)^T dA = area (sum_q v_q v_q^T + s s^T) / 12`` (the
+    second moment of a triangle, e.g. Eberly, "Polyhedral mass properties", 2002).
+    A parent shifts its children's moments by ``delta = c_child - c``:
+    ``M = M' + N' delta^T`` and ``S_ijl = S'_ijl + M'_ij delta_l + M'_il delta_j
+    + N'_i delta_j delta_l``.
+    """
+    k = node_left.shape[0]
+    normal_sums = np.zeros((k, 3))
+    centroids = np.zeros((k, 3))
+    areas = np.zeros(k)
+    first_moments = np.zeros((k, 3, 3))
+    second_moments = np.zeros((k, 3, 3, 3))
+    if k == 0:
+        return normal_sums, centroids, np.zeros(0), areas, first_moments, second_moments, 0
+    area_vectors, face_areas, face_centroids = _face_moments(vertices, faces)
+    weighted_sums = np.zeros((k, 3))  # sum of area * face centroid
+    plain_sums = np.zeros((k, 3))  # sum of face centroids (fallback for zero area)
+    face_counts = np.zeros(k, dtype=np.intp)
+    nodes = _preorder(node_left, node_right)
+    for position in range(nodes.shape[0] - 1, -1, -1):  # children before parents
+        node = nodes[position]
+        left = node_left[node]
+        if left >= 0:
+            right = node_right[node]
+            areas[node] = areas[left] + areas[right]
+            face_counts[node] = face_counts[left] + face_counts[right]
+            for axis in range(3):
+                normal_sums[node, axis] = normal_sums[left, axis] + normal_sums[right, axis]
+                weighted_sums[node, axis] = weighted_sums[left, axis] + weighted_sums[right, axis]
+                plain_sums[node, axis] = plain_sums[left, axis] + plain_sums[right, axis]
+        else:
+            for slot in range(node_start[node], node_start[node] + node_count[node]):
+                face = order[slot]
+                areas[node] += face_areas[face]
+                face_counts[node] += 1
+                for axis in range(3):
+                    normal_sums[node, axis] += area_vectors[face, axis]
+                    weighted_sums[node, axis] += face_areas[face] * face_centroids[face, axis]
+                    plain_sums[node, axis] += face_centroids[face, axis]
+    for node in range(k):
+        for axis in range(3):
+            if areas[node] > 0.0:
+                centroids[node, axis] = weighted_sums[node, axis] / areas[node]
+            elif face_counts[node] > 0:
+                centroids[node, axis] = plain_sums[node, axis] / face_counts[node]
+    corners = np.empty((3, 3))
+    total = np.empty(3)
+    delta = np.empty(3)
+    for position in range(nodes.shape[0] - 1, -1, -1):
+        node = nodes[position]
+        left = node_left[node]
+        if left >= 0:
+            for child in (left, node_right[node]):
+                for j in range(3):
+                    delta[j] = centroids[child, j] - centroids[node, j]
+                for i in range(3):
+                    for j in range(3):
+                        first_moments[node, i, j] += (
+                            first_moments[child, i, j] + normal_sums[child, i] * delta[j]
+                        )
+                        for q in range(3):
+                            second_moments[node, i, j, q] += (
+                                second_moments[child, i, j, q]
+                                + first_moments[child, i, j] * delta[q]
+                                + first_moments[child, i, q] * delta[j]
+                                + normal_sums[child, i] * delta[j] * delta[q]
+                            )
+        else:
+            for slot in range(node_start[node], node_start[node] + node_count[node]):
+                face = order[slot]
+                for corner in range(3):
+                    for j in range(3):
+                        corners[corner, j] = vertices[faces[face, corner], j] - centroids[node, j]
+                for j in range(3):
+                    total[j] = corners[0, j] + corners[1, j] + corners[2, j]
+                for i in range(3):
+                    normal = area_vectors[face, i]  # = area * n_i
+                    for j in range(3):
+                        first_moments[node, i, j] += normal * total[j] / 3.0
+                        for q in range(3):
+                            spread = total[j] * total[q]
+                            for corner in range(3):
+                                spread += corners[corner, j] * corners[corner, q]
+                            second_moments[node, i, j, q] += normal * spread / 12.0
+    max_depth = tree_depth(node_left, node_right)
+    radii = _node_radii(vertices, faces, node_left, node_right, node_start, node_count, order,
+                        centroids, max_depth)
+    return normal_sums, centroids, radii, areas, first_moments, second_moments, max_depth
+
+
+@njit
+def _winding_one(px, py, pz, vertices, faces, node_left, node_right, node_start, node_count,
+                 order, normal_sums, centroids, radii, areas, first_moments, second_moments,
+                 beta, expansion, stack):
+    """Hierarchical winding number and its far-field error bound at one point."""
+    half_angles = 0.0  # sum of Omega / 2 over exactly evaluated faces
+    far = 0.0  # 4 pi times the far-field terms
+    bound = 0.0  # 2 pi times the error bound
+    y = np.empty(3)
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        y[0] = centroids[node, 0] - px
+        y[1] = centroids[node, 1] - py
+        y[2] = centroids[node, 2] - pz
+        d2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
+        distance = math.sqrt(d2)
+        radius = radii[node]
+        if distance > beta * radius:
+            # Barill et al. 2018, eq. (7)-(9): Taylor expansion about the centroid c of
+            # K(x - p) = (x - p) / |x - p|^3 = K(y + h), y = c - p, h = x - c, integrated
+            # against n dA. Term 1 (dipole): K(y) . N.
+            d3 = d2 * distance
+            far += (y[0] * normal_sums[node, 0] + y[1] * normal_sums[node, 1]
+                    + y[2] * normal_sums[node, 2]) / d3
+            gap = distance - radius
+            # Remainder after t terms: area * r^t / t! * |D^(t+1) G| with
+            # |D^q (1/|y|)| <= q! / |y|^(q+1) (Legendre polynomials are bounded by 1);
+            # accumulated times 2 pi (the final division by 2 pi gives the bound).
+            if expansion == 1:
+                bound += areas[node] * radius / (gap * gap * gap)
+                continue
+            # Term 2: sum_ij dK_i/dy_j M_ij, dK_i/dy_j = (delta_ij - 3 y_i y_j / |y|^2) / |y|^3
+            trace = first_moments[node, 0, 0] + first_moments[node, 1, 1] + first_moments[
+                node, 2, 2]
+            quad = 0.0
+            for i in range(3):
+                for j in range(3):
+                    quad += y[i] * first_moments[node, i, j] * y[j]
+            far += (trace - 3.0 * quad / d2) / d3
+            if expansion == 2:
+                bound += 1.5 * areas[node] * radius * radius / (gap * gap * gap * gap)
+                continue
+            # Term 3: 1/2 sum_ijl d2K_i/dy_j dy_l S_ijl with d2K_i/dy_j dy_l =
+            # 15 y_i y_j y_l / |y|^7 - 3 (delta_ij y_l + delta_il y_j + delta_jl y_i) / |y|^5
+            cubic = 0.0
+            traces = 0.0
+            for i in range(3):
+                for j in range(3):
+                    yij = y[i] * y[j]
+                    for q in range(3):
+                        cubic += second_moments[node, i, j, q] * yij * y[q]
+                    # S is symmetric in its last two indices: S_iil y_l and S_ili y_l agree
+                    traces += (2.0 * second_moments[node, i, i, j] * y[j]
+                               + second_moments[node, j, i, i] * y[j])
+            far += 0.5 * (15.0 * cubic / d2 - 3.0 * traces) / (d3 * d2)
+            bound += 2.0 * areas[node] * radius * radius * radius / (gap * gap * gap * gap * gap)
+        elif node_left[node] >= 0:
+            stack[top] = node_left[node]
+            stack[top + 1] = node_right[node]
+            top += 2
+        else:
+            for slot in range(node_start[node], node_start[node] + node_count[node]):
+                face = order[slot]
+                half_angles += triangle_half_solid_angle(
+                    px, py, pz, vertices, faces[face, 0], faces[face, 1], faces[face, 2]
+                )
+    return half_angles / _TWO_PI + far / _FOUR_PI, bound / _TWO_PI
+
+
+@pjit
+def winding_numbers(points, vertices, faces, node_left, node_right, node_start, node_count,
+                    order, normal_sums, centroids, radii, areas, first_moments, second_moments,
+                    max_depth, beta, expansion):
+    """Hierarchical generalized winding numbers (Barill et al. 2018), parallel over points.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+    node_left, node_right, node_start, node_count : (k,) intp
+        The AABBTree's flat layout over the faces (root 0, leaves have children -1).
+    order : (m,) intp
+    normal_sums, centroids, radii, areas, first_moments, second_moments, max_depth
+        The output of :func:`winding_precompute` for this tree.
+    beta : float
+        Accuracy: a cluster is approximated when ``|centroid - p| > beta * radius``;
+        must exceed 1 (``inf`` evaluates every face exactly).
+    expansion : int
+        Terms of the far-field Taylor expansion: 1 the dipole alone, 2 plus the
+        first-moment term, 3 plus the second-moment term (Barill et al.'s and
+        libigl's "order 2").
+
+    Returns
+    -------
+    winding : (n,) float64
+    bound : (n,) float64
+        Upper bound on ``|winding - exact winding|`` from the far-field
+        approximations (see the module Notes); 0 where nothing was approximated.
+    """
+    n = points.shape[0]
+    winding = np.zeros(n)
+    bound = np.zeros(n)
+    if node_left.shape[0] == 0:
+        return winding, bound
+    chunks = (n + _CHUNK - 1) // _CHUNK
+    for chunk in prange(chunks):
+        stack = np.empty(max_depth + 1, dtype=np.intp)
+        for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
+            winding[i], bound[i] = _winding_one(
+                points[i, 0], points[i, 1], points[i, 2], vertices, faces, node_left,
+                node_right, node_start, node_count, order, normal_sums, centroids, radii,
+                areas, first_moments, second_moments, beta, expansion, stack,
+            )
+    return winding, bound
+
+
+@pjit
+def winding_numbers_exact(points, vertices, faces):
+    """Generalized winding numbers summed over every face (Jacobson et al. 2013).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+
+    Returns
+    -------
+    (n,) float64
+        ``sum_f Omega_f(p) / (4 pi)``; the reference for the hierarchical version.
+    """
+    n = points.shape[0]
+    winding = np.zeros(n)
+    for i in prange(n):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        total = 0.0
+        for f in range(faces.shape[0]):
+            total += triangle_half_solid_angle(
+                px, py, pz, vertices, faces[f, 0], faces[f, 1], faces[f, 2]
+            )
+        winding[i] = total / _TWO_PI
+    return winding
+
+
+def _tree_arrays(tree):
+    return (
+        np.ascontiguousarray(tree.node_left, dtype=np.intp),
+        np.ascontiguousarray(tree.node_right, dtype=np.intp),
+        np.ascontiguousarray(tree.node_start, dtype=np.intp),
+        np.ascontiguousarray(tree.node_count, dtype=np.intp),
+        np.ascontiguousarray(tree.order, dtype=np.intp),
+    )
+
+
+def build_winding_data(vertices, faces, tree):
+    """Cluster moments for :func:`evaluate_winding` (call once per mesh).
+
+    Parameters
+    ----------
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+    tree : AABBTree
+        Built over the faces' boxes (item i = face i); only its flat node arrays are read.
+
+    Returns
+    -------
+    tuple
+        ``(normal_sums (k,3), centroids (k,3), radii (k,), areas (k,), moments (k,3,3),
+        max_depth int)``: plain numpy arrays and an int (pickles cheaply).
+    """
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.intp)
+    return winding_precompute(vertices, faces, *_tree_arrays(tree))
+
+
+def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound=False,
+                     expansion=3):
+    """Generalized winding numbers of a triangle mesh at many points.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+    tree : AABBTree or None
+        The tree ``data`` was built from (unused when ``beta`` is None or inf).
+    data : tuple or None
+        The output of :func:`build_winding_data` (unused when ``beta`` is None or inf).
+    beta : float or None
+        Accuracy parameter (Barill et al. 2018 use 2): clusters farther than
+        ``beta`` times their radius are replaced by their dipole. Must be > 1;
+        None or inf sums every face exactly.
+    return_bound : bool
+        Also return the per-point bound on the far-field error.
+    expansion : int
+        Terms of the far-field expansion: 2 (default) the dipole plus its first-moment
+        correction, 1 the dipole alone.
+
+    Returns
+    -------
+    winding : (n,) float64
+    bound : (n,) float64, only if ``return_bound``
+        ``|winding - exact| <= bound`` up to floating-point rounding.
+
+    Raises
+    ------
+    ValueError
+        If ``beta`` is not None, inf or a number greater than 1, or ``expansion`` is not
+        1 or 2.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.intp)
+    if beta is not None:
+        beta = float(beta)
+        if not beta > 1.0:
+            raise ValueError(f"beta must be greater than 1 (or None/inf for exact), got {beta}")
+    if beta is None or math.isinf(beta):
+        winding = winding_numbers_exact(points, vertices, faces)
+        bound = np.zeros(points.shape[0])
+    else:
+        if expansion not in (1, 2, 3):
+            raise ValueError(f"expansion must be 1, 2 or 3, got {expansion!r}")
+        winding, bound = winding_numbers(
+            points, vertices, faces, *_tree_arrays(tree), *data, beta, int(expansion)
+        )
+    if return_bound:
+        return winding, bound
+    return winding
