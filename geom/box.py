@@ -8,8 +8,12 @@ from ._kernels.primitives import (
     convex_first_hit,
     orthonormal_rotation,
     pad_bounds,
+    row_max,
+    row_min,
     row_norms,
     slab_interval,
+    to_local,
+    to_world,
     unit_rows,
 )
 from .results import ClosestPoints, SegmentHits
@@ -81,10 +85,10 @@ class Box(Shape):
     # ---- local coordinates --------------------------------------------------------
 
     def _local(self, points):
-        return (points - self.center) @ self.rotation
+        return to_local(points, self.center, self.rotation)
 
     def _world(self, local):
-        return self.center + local @ self.rotation.T
+        return to_world(local, self.rotation, self.center)
 
     def _excess(self, local):
         """``|local| - half_extents`` (n, 3): positive outside a slab, 0 on its faces."""
@@ -92,13 +96,13 @@ class Box(Shape):
 
     def _local_signed_distance(self, local):
         excess = self._excess(local)
-        largest = np.max(excess, axis=1)
+        largest = row_max(excess)
         outside = row_norms(np.maximum(excess, 0.0))
         return np.where(largest > 0.0, outside, largest)
 
     def _local_normal(self, local):
         excess = self._excess(local)
-        largest = np.max(excess, axis=1)
+        largest = row_max(excess)
         signs = np.where(local >= 0.0, 1.0, -1.0)
         # inside: the nearest face, first in the order x, y, z on ties
         weights = np.zeros_like(local)
@@ -115,14 +119,14 @@ class Box(Shape):
         return self._local_signed_distance(self._local(points))
 
     def _normal(self, points):
-        return self._local_normal(self._local(points)) @ self.rotation.T
+        return to_world(self._local_normal(self._local(points)), self.rotation)
 
     def _closest_point(self, points):
         local = self._local(points)
         excess = self._excess(local)
         distances = np.abs(self._local_signed_distance(local))
         surface = np.clip(local, -self.half_extents, self.half_extents)
-        inside = np.max(excess, axis=1) < 0.0
+        inside = row_max(excess) < 0.0
         rows = np.flatnonzero(inside)
         nearest = np.argmax(excess[rows], axis=1)
         signs = np.where(local[rows, nearest] >= 0.0, 1.0, -1.0)
@@ -139,7 +143,7 @@ class Box(Shape):
             low[:, axis], high[:, axis] = slab_interval(
                 local_starts[:, axis], directions[:, axis], self.half_extents[axis]
             )
-        entry, leave = np.max(low, axis=1), np.min(high, axis=1)
+        entry, leave = row_max(low), row_min(high)
         start_excess = self._excess(local_starts)
         start_distances = self._local_signed_distance(local_starts)
         parallel = directions == 0.0
@@ -169,7 +173,7 @@ class Box(Shape):
         result.hit[rows] = True
         result.t[rows] = t[rows]
         result.point[rows] = starts[rows] + t[rows, None] * (ends[rows] - starts[rows])
-        result.normal[rows] = normals @ self.rotation.T
+        result.normal[rows] = to_world(normals, self.rotation)
         return result
 
     def bounds(self):

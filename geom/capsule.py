@@ -9,6 +9,8 @@ from ._kernels.primitives import (
     pad_bounds,
     row_norms,
     slab_interval,
+    to_local,
+    to_world,
     unit_rows,
 )
 from .cylinder import axis_frame
@@ -66,7 +68,7 @@ class Capsule(Shape):
 
     def _offsets(self, points):
         """Local offsets ``x - q`` (n, 3) from the closest axis point ``q``."""
-        local = (points - self.middle) @ self.frame
+        local = to_local(points, self.middle, self.frame)
         local[:, 2] -= np.clip(local[:, 2], -self.half_length, self.half_length)
         return local
 
@@ -74,19 +76,19 @@ class Capsule(Shape):
         return row_norms(self._offsets(points)) - self.radius
 
     def _normal(self, points):
-        return unit_rows(self._offsets(points), np.array([1.0, 0.0, 0.0])) @ self.frame.T
+        return to_world(unit_rows(self._offsets(points), np.array([1.0, 0.0, 0.0])), self.frame)
 
     def _closest_point(self, points):
         offsets = self._offsets(points)
         distances = np.abs(row_norms(offsets) - self.radius)
         directions = unit_rows(offsets, np.array([1.0, 0.0, 0.0]))
-        surface = points + (self.radius * directions - offsets) @ self.frame.T
+        surface = points + to_world(self.radius * directions - offsets, self.frame)
         return ClosestPoints(surface, distances, np.full(len(points), -1, np.intp))
 
     def _intersect_segments(self, starts, ends):
         n = starts.shape[0]
-        local_starts = (starts - self.middle) @ self.frame
-        directions = (ends - self.middle) @ self.frame - local_starts
+        local_starts = to_local(starts, self.middle, self.frame)
+        directions = to_local(ends, self.middle, self.frame) - local_starts
         radial_in, radial_out = ball_interval(
             local_starts[:, :2], directions[:, :2], self.radius
         )

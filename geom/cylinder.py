@@ -9,8 +9,11 @@ from ._kernels.primitives import (
     convex_first_hit,
     pad_bounds,
     perpendicular_frame,
+    row_max,
     row_norms,
     slab_interval,
+    to_local,
+    to_world,
     unit_rows,
 )
 from .results import ClosestPoints, SegmentHits
@@ -105,7 +108,7 @@ class Cylinder(Shape):
     # ---- local coordinates --------------------------------------------------------
 
     def _local(self, points):
-        return (points - self.middle) @ self.frame
+        return to_local(points, self.middle, self.frame)
 
     def _excess(self, local):
         """``(dr, dz)`` (n, 2): radial and axial excess, positive outside, 0 on the surface."""
@@ -115,7 +118,7 @@ class Cylinder(Shape):
 
     @staticmethod
     def _signed_from_excess(excess):
-        largest = np.max(excess, axis=1)
+        largest = row_max(excess)
         return np.where(largest > 0.0, row_norms(np.maximum(excess, 0.0)), largest)
 
     def _radial_units(self, local):
@@ -124,7 +127,7 @@ class Cylinder(Shape):
         return unit_rows(radial, np.array([1.0, 0.0, 0.0]))
 
     def _local_normal(self, local, excess):
-        largest = np.max(excess, axis=1)
+        largest = row_max(excess)
         # inside: the nearest of side (column 0) and cap (column 1), the cap on ties
         weights = np.zeros_like(excess)
         weights[np.arange(len(local)), np.where(excess[:, 1] >= excess[:, 0], 1, 0)] = 1.0
@@ -151,7 +154,7 @@ class Cylinder(Shape):
 
     def _normal(self, points):
         local = self._local(points)
-        return self._local_normal(local, self._excess(local)) @ self.frame.T
+        return to_world(self._local_normal(local, self._excess(local)), self.frame)
 
     def _closest_point(self, points):
         local = self._local(points)
@@ -162,12 +165,12 @@ class Cylinder(Shape):
         beyond_side = excess[:, 0] > 0.0
         surface[beyond_side, :2] = self.radius * radial[beyond_side, :2]
         surface[:, 2] = np.clip(local[:, 2], -self.half_length, self.half_length)
-        inside = np.max(excess, axis=1) < 0.0
+        inside = row_max(excess) < 0.0
         to_cap = inside & (excess[:, 1] >= excess[:, 0])
         to_side = inside & ~to_cap
         surface[to_cap, 2] = self._cap_signs(local[to_cap]) * self.half_length
         surface[to_side, :2] = self.radius * radial[to_side, :2]
-        world = self.middle + surface @ self.frame.T
+        world = to_world(surface, self.frame, self.middle)
         return ClosestPoints(world, distances, np.full(len(points), -1, np.intp))
 
     def _intersect_segments(self, starts, ends):
@@ -230,7 +233,7 @@ class Cylinder(Shape):
         result.hit[rows] = True
         result.t[rows] = th
         result.point[rows] = starts[rows] + th[:, None] * (ends[rows] - starts[rows])
-        result.normal[rows] = normals @ self.frame.T
+        result.normal[rows] = to_world(normals, self.frame)
         return result
 
     def bounds(self):

@@ -3,7 +3,7 @@
 import numpy as np
 
 from ._array import as_vector
-from ._kernels.primitives import unit_vector
+from ._kernels.primitives import row_dots, unit_vector
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
@@ -48,7 +48,7 @@ class Plane(Shape):
         self.unit_normal = unit_vector(as_vector(normal, "normal"), "normal")
 
     def _signed_distance(self, points):
-        return (points - self.point) @ self.unit_normal
+        return row_dots(points - self.point, self.unit_normal[None, :])
 
     def _closest_point(self, points):
         distances = self._signed_distance(points)

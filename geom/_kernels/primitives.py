@@ -21,6 +21,11 @@ import numpy as np
 
 __all__ = [
     "row_norms",
+    "row_dots",
+    "row_max",
+    "row_min",
+    "to_local",
+    "to_world",
     "unit_rows",
     "unit_vector",
     "perpendicular_frame",
@@ -41,18 +46,73 @@ START, ENTRY, LEAVE = 0, 1, 2
 def row_norms(vectors):
     """Euclidean norms of the rows of ``vectors (n, k)`` without overflow or underflow.
 
-    ``numpy.hypot`` scales internally, so coordinates near 1e200 or 1e-200 still give
-    the correctly rounded-ish norm where ``sqrt(sum(v**2))`` would give inf or 0.
+    ``sqrt(sum(v**2))`` for most rows; rows whose sum of squares overflows or falls
+    below the normal range (coordinates beyond about 1e154 or below 1e-154) are redone
+    with ``numpy.hypot``, which scales internally.
 
     Returns
     -------
     (n,) float64
     """
-    vectors = np.asarray(vectors, dtype=np.float64)
-    norms = np.abs(vectors[:, 0])
-    for column in range(1, vectors.shape[1]):
-        norms = np.hypot(norms, vectors[:, column])
+    with np.errstate(over="ignore", under="ignore"):
+        squares = row_dots(vectors, vectors)
+    norms = np.sqrt(squares)
+    tiny = np.flatnonzero(squares < 1e-290)
+    unsafe = np.concatenate(
+        [np.flatnonzero(~(squares < 1e300)), tiny[np.any(vectors[tiny] != 0.0, axis=1)]]
+    )
+    if unsafe.size:
+        rows = vectors[unsafe]
+        exact = np.abs(rows[:, 0])
+        for column in range(1, vectors.shape[1]):
+            exact = np.hypot(exact, rows[:, column])
+        norms[unsafe] = exact
     return norms
+
+
+def row_dots(a, b):
+    """Row-wise dot products of ``a`` and ``b`` (n, k), written out column by column."""
+    dots = a[:, 0] * b[:, 0]
+    for column in range(1, a.shape[1]):
+        dots += a[:, column] * b[:, column]
+    return dots
+
+
+def row_max(values):
+    """Row maxima of ``values (n, k)`` for small ``k`` (faster than ``max(axis=1)``)."""
+    largest = values[:, 0].copy()
+    for column in range(1, values.shape[1]):
+        np.maximum(largest, values[:, column], out=largest)
+    return largest
+
+
+def row_min(values):
+    """Row minima of ``values (n, k)`` for small ``k``."""
+    smallest = values[:, 0].copy()
+    for column in range(1, values.shape[1]):
+        np.minimum(smallest, values[:, column], out=smallest)
+    return smallest
+
+
+def to_local(points, origin, frame):
+    """``(points - origin) @ frame`` (n, 3) as three column sums.
+
+    Written out instead of a matrix product so that it never goes through a
+    multi-threaded BLAS (slow on a loaded machine) and rounds the same way for every
+    query of a shape.
+    """
+    offsets = points - origin
+    return (
+        offsets[:, 0:1] * frame[0] + offsets[:, 1:2] * frame[1] + offsets[:, 2:3] * frame[2]
+    )
+
+
+def to_world(local, frame, origin=None):
+    """``origin + local @ frame.T`` (n, 3) (directions when ``origin`` is None)."""
+    world = local[:, 0:1] * frame[:, 0] + local[:, 1:2] * frame[:, 1] + local[:, 2:3] * frame[:, 2]
+    if origin is not None:
+        world += origin
+    return world
 
 
 def unit_rows(vectors, fallback):
@@ -168,8 +228,8 @@ def ball_interval(offsets, directions, radius):
         The interval; ``(-inf, inf)`` for a zero direction whose start is in the ball,
         ``(inf, -inf)`` when the line misses.
     """
-    a = np.einsum("ij,ij->i", directions, directions)
-    b = np.einsum("ij,ij->i", offsets, directions)
+    a = row_dots(directions, directions)
+    b = row_dots(offsets, directions)
     offset_norms = row_norms(offsets)
     c = (offset_norms - radius) * (offset_norms + radius)
     moving = a > 0.0
