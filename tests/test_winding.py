@@ -9,6 +9,7 @@ identities for open meshes, and the exact brute-force sum for the hierarchical e
 
 import math
 import pickle
+from fractions import Fraction
 
 import manifold3d
 import numpy as np
@@ -166,6 +167,27 @@ def test_points_on_the_triangle_give_zero_not_nan():
     # just above and below the middle: the one-sided limits +-1/2
     side = exact(np.array([[0.5, 0.5, -1e-9], [0.5, 0.5, 1e-9]]), vertices, faces)
     np.testing.assert_allclose(side, [0.5, -0.5], atol=1e-8)
+
+
+def test_sign_of_each_face_term_is_exact(rng):
+    # points rounded onto the plane of a triangle (inside it, on its edges, beyond it): the
+    # face term must have the exact sign of det[A-p, B-p, C-p] (computed with Fractions) and
+    # be exactly 0 when that determinant is 0
+    signs_seen = set()
+    for _ in range(40):
+        corners = rng.normal(size=(3, 3))
+        a, b, c = corners
+        for s, t in rng.uniform(-0.5, 1.2, size=(25, 2)):
+            for p in (a + s * (b - a) + t * (c - a), a + s * (b - a), (a + c) / 2):
+                exact_rows = [[Fraction(q[k]) - Fraction(p[k]) for k in range(3)]
+                              for q in corners]
+                (ax, ay, az), (bx, by, bz), (cx, cy, cz) = exact_rows
+                det = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+                expected = (det > 0) - (det < 0)
+                term = triangle_half_solid_angle(p[0], p[1], p[2], corners, 0, 1, 2)
+                assert np.sign(term) == expected, (corners, p)
+                signs_seen.add(expected)
+    assert signs_seen == {-1, 0, 1}
 
 
 def test_degenerate_faces_contribute_nothing(rng):

@@ -40,17 +40,17 @@ Exact face term. The solid angle of triangle (A, B, C) seen from ``p`` is
 ``a = A - p`` etc. (Van Oosterom & Strackee 1983, "The solid angle of a plane
 triangle", IEEE Trans. Biomed. Eng. 30(2)); it is positive when ``p`` lies on
 the side opposite to the face normal ``(B-A) x (C-A)`` (inside an outward
-oriented solid). A face whose determinant evaluates to exactly 0 (``p`` in its
-plane, ``p`` at one of its vertices) or with two equal corners contributes 0:
-that is the principal value on the face itself (the mean of the two one-sided
-limits), so a point on a closed surface gets about 1/2, and degenerate faces
-never give NaN. The zero test is on the floating-point determinant: for a point
-exactly on a face or an edge whose rounded determinant is not 0, that face
-contributes an arbitrary finite value in [-1/2, 1/2] (the winding number is
-discontinuous there, so no value is right). A zero-area face with three distinct
-collinear corners contributes its rounding noise, tiny except for points on its
-line (finite there too). Away from the surface the error of each face term is a
-few ulps times the conditioning of the determinant.
+oriented solid). The sign of the determinant is exact: when its rounded value is
+too small to be sure of (below ``1e-14 |a||b||c|``, a conservative bound on its
+rounding error), :func:`geom._kernels.predicates.orient3d_xyz` decides it. A face
+whose exact determinant is 0 (``p`` in its plane, on its edges or at a corner, and
+every zero-area face: collinear or repeated corners) contributes exactly 0: that is
+the principal value on the face (the mean of the two one-sided limits), so a point
+on a closed surface gets the fraction of the sphere of directions pointing into the
+solid (1/2 on a face, 1/4 on a cube's edge, 1/8 at its corner, up to rounding of
+the other faces' terms), and degenerate faces never give NaN or noise. Away from
+the surface the error of each face term is a few ulps times the conditioning of
+the determinant (near a face, its relative error grows like 1/distance).
 
 Far field (Barill, Dickson, Schmidt, Levin & Jacobson 2018, "Fast winding
 numbers for soups and clouds", ACM TOG 37(4), section 3). The exact term of a
@@ -89,6 +89,7 @@ import math
 import numpy as np
 
 from geom._jit import njit, pjit, prange
+from geom._kernels.predicates import orient3d_xyz
 
 __all__ = [
     "triangle_half_solid_angle",
@@ -103,6 +104,13 @@ __all__ = [
 _FOUR_PI = 4.0 * math.pi
 _TWO_PI = 2.0 * math.pi
 _CHUNK = 64  # points per parallel work item
+# Rounding error of a.(b x c) from the rounded differences a = A - p, ...: at most about
+# 8 eps (|a_x| (|b_y c_z| + |b_z c_y|) + ...) (as Shewchuk's o3derrboundA = 7 eps + O(eps^2)
+# for the same kind of expression), and each bracket is at most |b||c| (Cauchy-Schwarz), so
+# below 24 eps |a||b||c| ~ 2.7e-15 |a||b||c| the rounded sign may be wrong; 1e-14 leaves a margin
+# and the exact predicate decides there.
+_DET_FILTER = 1e-14
+_TINY = 1e-300  # a nonzero stand-in when the rounded determinant is 0 but the exact one is not
 
 
 @njit
@@ -125,8 +133,8 @@ def triangle_half_solid_angle(px, py, pz, vertices, ia, ib, ic):
     Returns
     -------
     float
-        0.0 exactly when the determinant rounds to 0 (``p`` in the face's plane or
-        at a vertex) or the face has two equal corners: never NaN.
+        0.0 exactly when the exact determinant is 0 (``p`` in the face's plane or at
+        a corner, or a zero-area face): never NaN.
     """
     ax = vertices[ia, 0] - px
     ay = vertices[ia, 1] - py
@@ -137,16 +145,22 @@ def triangle_half_solid_angle(px, py, pz, vertices, ia, ib, ic):
     cx = vertices[ic, 0] - px
     cy = vertices[ic, 1] - py
     cz = vertices[ic, 2] - pz
-    # a . (b x c): exactly 0 when any of a, b, c is the zero vector (p at a vertex)
     det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-    if det == 0.0:
-        return 0.0
-    if ((ax == bx and ay == by and az == bz) or (bx == cx and by == cy and bz == cz)
-            or (ax == cx and ay == cy and az == cz)):
-        return 0.0  # a repeated vertex: zero area (its rounded det need not be 0)
     la = math.sqrt(ax * ax + ay * ay + az * az)
     lb = math.sqrt(bx * bx + by * by + bz * bz)
     lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+    if abs(det) <= _DET_FILTER * (la * lb * lc):
+        # the rounded sign may be wrong: take the exact one (Shewchuk's orient3d of the
+        # corners and p is the sign of this very determinant)
+        sign = orient3d_xyz(
+            vertices[ia, 0], vertices[ia, 1], vertices[ia, 2],
+            vertices[ib, 0], vertices[ib, 1], vertices[ib, 2],
+            vertices[ic, 0], vertices[ic, 1], vertices[ic, 2],
+            px, py, pz,
+        )
+        if sign == 0:
+            return 0.0  # p in the face's plane, at a corner, or a zero-area face
+        det = sign * max(abs(det), _TINY)
     denom = (
         la * lb * lc
         + (ax * bx + ay * by + az * bz) * lc
