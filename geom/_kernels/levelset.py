@@ -18,20 +18,20 @@ from geom._jit import njit, pjit, prange
 FALLBACK = (0.0, 0.0, 1.0)
 
 
-@njit
+@njit(inline="always")
 def _axis(coordinate, origin, spacing, count):
     """Cell, fraction in [0, 1] and excess (world units beyond the box) along one axis."""
     u = (coordinate - origin) / spacing
-    last = count - 1
-    if u <= 0.0:
-        return 0, 0.0, min(coordinate - origin, 0.0)
-    if u >= last:
-        return count - 2, 1.0, max(coordinate - (origin + last * spacing), 0.0)
-    cell = min(int(np.floor(u)), count - 2)
-    return cell, u - cell, 0.0
+    last = count - 1.0
+    clamped = min(max(u, 0.0), last)
+    cell = min(int(clamped), count - 2)  # clamped >= 0: int() is floor
+    excess = 0.0
+    if u != clamped:
+        excess = coordinate - (origin + clamped * spacing)
+    return cell, clamped - cell, excess
 
 
-@njit
+@njit(inline="always")
 def _trilinear(values, i, j, k, fx, fy, fz):
     c00 = values[i, j, k] * (1.0 - fx) + values[i + 1, j, k] * fx
     c01 = values[i, j, k + 1] * (1.0 - fx) + values[i + 1, j, k + 1] * fx
@@ -97,20 +97,32 @@ def value_gradient(values, origin, spacing, x, y, z, want_gradient):
     return value, gx, gy, gz, cell
 
 
+@njit(inline="always")
+def value(values, origin, spacing, x, y, z):
+    """The extended interpolant at one point (the value of :func:`value_gradient`)."""
+    nx, ny, nz = values.shape
+    i, fx, ex = _axis(x, origin[0], spacing[0], nx)
+    j, fy, ey = _axis(y, origin[1], spacing[1], ny)
+    k, fz, ez = _axis(z, origin[2], spacing[2], nz)
+    result = _trilinear(values, i, j, k, fx, fy, fz)
+    outside = ex * ex + ey * ey + ez * ez
+    if outside > 0.0:
+        result += np.sqrt(outside)
+    return result
+
+
 @pjit
 def evaluate(values, origin, spacing, points, out):
     """``out[p]`` = extended interpolant at ``points[p]``; ``points (n, 3)``, ``out (n,)``."""
     for p in prange(points.shape[0]):
-        out[p] = value_gradient(values, origin, spacing, points[p, 0], points[p, 1],
-                                points[p, 2], False)[0]
+        out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2])
 
 
 @pjit
 def evaluate_contains(values, origin, spacing, points, out):
     """``out[p]`` = interpolant < 0 at ``points[p]``; ``out (n,)`` bool."""
     for p in prange(points.shape[0]):
-        out[p] = value_gradient(values, origin, spacing, points[p, 0], points[p, 1],
-                                points[p, 2], False)[0] < 0.0
+        out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2]) < 0.0
 
 
 @njit
