@@ -10,8 +10,10 @@ Scalar kernels callable from other kernels:
   coordinates as scalars.
 - ``orient3d_sos(a, ia, b, ib, c, ic, d, id) -> int`` in {-1, 1}: orient3d with ties broken
   by Simulation of Simplicity (Edelsbrunner & Muecke 1990) on distinct integer indices.
-- ``orient3d_value(a, b, c, d) -> float``: the plain floating-point determinant (for
-  interpolation weights, never for decisions).
+- ``orient3d_value(a, b, c, d) -> float``: the plain floating-point determinant, and
+  ``orient3d_accurate(a, b, c, d) -> float``: the determinant to a relative error of about
+  2**-40 (the exact expansion, rounded, where the filter is not that sure); both for
+  interpolation weights, never for decisions.
 
 Method (Shewchuk, "Adaptive Precision Floating-Point Arithmetic and Fast Robust Geometric
 Predicates", Discrete Comput. Geom. 18, 1997): the determinant is evaluated in floating
@@ -46,6 +48,7 @@ __all__ = [
     "orient3d_xyz",
     "orient3d_sos",
     "orient3d_value",
+    "orient3d_accurate",
     "SOS_TERMS",
 ]
 
@@ -316,6 +319,7 @@ def orient2d(ax, ay, bx, by, cx, cy):
 
 @njit
 def _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """Exact sign of the determinant, and its value rounded (to a few ulps)."""
     ex = _axis_exponent(ax, bx, cx, dx)
     ey = _axis_exponent(ay, by, cy, dy)
     ez = _axis_exponent(az, bz, cz, dz)
@@ -366,7 +370,10 @@ def _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
         for i in range(nlen):
             total[i] = total_next[i]
         total_len = nlen
-    return _expansion_sign(total_len, total)
+    value = 0.0
+    for i in range(total_len):  # nonoverlapping, increasing: summing upwards is accurate
+        value += total[i]
+    return _expansion_sign(total_len, total), math.ldexp(value, ex + ey + ez)
 
 
 @njit(inline="always")
@@ -408,7 +415,7 @@ def orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
         return 1
     if -det > errbound:
         return -1
-    return _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+    return _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
 
 
 @njit
@@ -422,6 +429,26 @@ def orient3d(a, b, c, d):
         above), -1 above, 0 when the four points are coplanar.
     """
     return orient3d_xyz(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2])
+
+
+# relative accuracy that orient3d_accurate guarantees before it falls back to the exact sum
+_ACCURATE = 2.0**-40
+
+
+@njit
+def orient3d_accurate(a, b, c, d):
+    """``det[a-d, b-d, c-d]`` to a relative error of about 2**-40 or better.
+
+    The floating-point value is returned when its error bound allows; otherwise the exact
+    expansion is computed and rounded (a few ulps). Exactly 0 only for coplanar points.
+    For interpolation weights (e.g. where a segment crosses a sliver's plane).
+    """
+    ax, ay, az, bx, by, bz = a[0], a[1], a[2], b[0], b[1], b[2]
+    cx, cy, cz, dx, dy, dz = c[0], c[1], c[2], d[0], d[1], d[2]
+    det, errbound = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+    if errbound <= _ACCURATE * abs(det):
+        return det
+    return _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[1]
 
 
 @njit

@@ -16,10 +16,11 @@ so in Simulation of Simplicity the end points move less than any vertex.
 import math
 
 from geom._jit import njit
-from geom._kernels.predicates import orient3d, orient3d_sos, orient3d_value
+from geom._kernels.predicates import orient3d, orient3d_accurate, orient3d_sos
 
 __all__ = [
     "closest_point_triangle",
+    "closest_point_triangle_xyz",
     "closest_point_segment",
     "segment_triangle_hit",
     "segment_triangle_crossing",
@@ -69,9 +70,19 @@ def closest_point_segment(px, py, pz, xx, xy, xz, yx, yy, yz):
 def closest_point_triangle(p, a, b, c):
     """Closest point of the closed triangle a, b, c to p.
 
+    See :func:`closest_point_triangle_xyz` (the same with p given as three scalars).
+    """
+    return closest_point_triangle_xyz(p[0], p[1], p[2], a, b, c)
+
+
+@njit
+def closest_point_triangle_xyz(px, py, pz, a, b, c):
+    """Closest point of the closed triangle a, b, c to the point (px, py, pz).
+
     Parameters
     ----------
-    p, a, b, c : (3,) float64
+    px, py, pz : float
+    a, b, c : (3,) float64
 
     Returns
     -------
@@ -103,7 +114,6 @@ def closest_point_triangle(p, a, b, c):
     ax, ay, az = a[0], a[1], a[2]
     bx, by, bz = b[0], b[1], b[2]
     cx, cy, cz = c[0], c[1], c[2]
-    px, py, pz = p[0], p[1], p[2]
     e0x, e0y, e0z = bx - ax, by - ay, bz - az
     e1x, e1y, e1z = cx - ax, cy - ay, cz - az
     rx, ry, rz = px - ax, py - ay, pz - az
@@ -186,9 +196,13 @@ def segment_triangle_hit(s, e, a, b, c):
     Two orient3d signs of s and e against the plane of a, b, c decide that the segment
     reaches the plane; the three signs of orient3d(s, e, x, y) over the edges x-y decide that
     its line passes through the closed triangle (all >= 0 or all <= 0). The value of t is
-    ``Vs / (Vs - Ve)`` from the floating-point volumes, clamped to [0, 1], and the
-    barycentric coordinates are the three edge volumes normalised: both are accurate to
-    rounding relative to the volumes, while the hit decision itself is exact.
+    ``Vs / (Vs - Ve)`` from the signed volumes of s and e, clamped to [0, 1], and the
+    barycentric coordinates are the three edge volumes normalised. The volumes come from
+    ``orient3d_accurate`` (relative error about 2**-40 or better, exact expansion where the
+    float value is not that sure, as for slivers, whose plane is ill-conditioned), so t and
+    the coordinates are accurate while the hit decision itself is exact. Through an edge or
+    a vertex (exact zero signs) the coordinates are exact zeros there and the position along
+    the edge comes from projecting the meeting point onto it.
     """
     side_s = orient3d(a, b, c, s)
     side_e = orient3d(a, b, c, e)
@@ -204,17 +218,36 @@ def segment_triangle_hit(s, e, a, b, c):
     elif side_e == 0:
         t = 1.0
     else:
-        vs = orient3d_value(a, b, c, s)
-        ve = orient3d_value(a, b, c, e)
+        vs = orient3d_accurate(a, b, c, s)
+        ve = orient3d_accurate(a, b, c, e)
         denominator = vs - ve
         t = vs / denominator if denominator != 0.0 else 0.5
         t = min(max(t, 0.0), 1.0)
-    # barycentric weights of a, b, c: the volumes over the opposite edges
-    wa = _weight(sbc, orient3d_value(s, e, b, c))
-    wb = _weight(sca, orient3d_value(s, e, c, a))
-    wc = _weight(sab, orient3d_value(s, e, a, b))
+    x = s[0] + t * (e[0] - s[0])
+    y = s[1] + t * (e[1] - s[1])
+    z = s[2] + t * (e[2] - s[2])
+    if sab == 0 and sbc == 0:  # through a vertex: two edge lines meet only there
+        wa, wb, wc = 0.0, 1.0, 0.0
+    elif sbc == 0 and sca == 0:
+        wa, wb, wc = 0.0, 0.0, 1.0
+    elif sca == 0 and sab == 0:
+        wa, wb, wc = 1.0, 0.0, 0.0
+    elif sab == 0:  # through an edge: the position along it
+        te = closest_point_segment(x, y, z, a[0], a[1], a[2], b[0], b[1], b[2])[0]
+        wa, wb, wc = 1.0 - te, te, 0.0
+    elif sbc == 0:
+        te = closest_point_segment(x, y, z, b[0], b[1], b[2], c[0], c[1], c[2])[0]
+        wa, wb, wc = 0.0, 1.0 - te, te
+    elif sca == 0:
+        te = closest_point_segment(x, y, z, c[0], c[1], c[2], a[0], a[1], a[2])[0]
+        wa, wb, wc = te, 0.0, 1.0 - te
+    else:
+        # the volumes over the opposite edges (Pluecker coordinates of the line)
+        wa = _weight(sbc, orient3d_accurate(s, e, b, c))
+        wb = _weight(sca, orient3d_accurate(s, e, c, a))
+        wc = _weight(sab, orient3d_accurate(s, e, a, b))
     total = wa + wb + wc
-    if total == 0.0:  # every volume below float resolution: share among the nonzero signs
+    if total == 0.0:  # every weight below float resolution: share among the nonzero signs
         wa, wb, wc = abs(sbc) * 1.0, abs(sca) * 1.0, abs(sab) * 1.0
         total = wa + wb + wc
     return True, t, wa / total, wb / total, wc / total
