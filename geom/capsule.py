@@ -4,17 +4,11 @@ import numpy as np
 
 from ._array import as_positive, as_vector
 from ._kernels.primitives import (
-    ball_interval,
-    convex_first_hit,
     pad_bounds,
-    row_norms,
-    slab_interval,
-    to_local,
-    to_world,
-    unit_rows,
+    point_query,
+    segment_query,
 )
 from .cylinder import axis_frame
-from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
 __all__ = ["Capsule"]
@@ -66,60 +60,22 @@ class Capsule(Shape):
             self.start, self.end, allow_point=True
         )
 
-    def _offsets(self, points):
-        """Local offsets ``x - q`` (n, 3) from the closest axis point ``q``."""
-        local = to_local(points, self.middle, self.frame)
-        local[:, 2] -= np.clip(local[:, 2], -self.half_length, self.half_length)
-        return local
+    # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
+
+    def _parameters(self):
+        return (self.middle, self.frame, self.radius, self.half_length)
 
     def _signed_distance(self, points):
-        return row_norms(self._offsets(points)) - self.radius
-
-    def _normal(self, points):
-        return to_world(unit_rows(self._offsets(points), np.array([1.0, 0.0, 0.0])), self.frame)
+        return point_query("capsule_points", points, self._parameters(), "distance")
 
     def _closest_point(self, points):
-        offsets = self._offsets(points)
-        distances = np.abs(row_norms(offsets) - self.radius)
-        directions = unit_rows(offsets, np.array([1.0, 0.0, 0.0]))
-        surface = points + to_world(self.radius * directions - offsets, self.frame)
-        return ClosestPoints(surface, distances, np.full(len(points), -1, np.intp))
+        return point_query("capsule_points", points, self._parameters(), "closest")
+
+    def _normal(self, points):
+        return point_query("capsule_points", points, self._parameters(), "normal")
 
     def _intersect_segments(self, starts, ends):
-        n = starts.shape[0]
-        local_starts = to_local(starts, self.middle, self.frame)
-        directions = to_local(ends, self.middle, self.frame) - local_starts
-        radial_in, radial_out = ball_interval(
-            local_starts[:, :2], directions[:, :2], self.radius
-        )
-        axial_in, axial_out = slab_interval(
-            local_starts[:, 2], directions[:, 2], self.half_length
-        )
-        cylinder_in = np.maximum(radial_in, axial_in)
-        cylinder_out = np.minimum(radial_out, axial_out)
-        empty = cylinder_in > cylinder_out
-        cylinder_in[empty], cylinder_out[empty] = np.inf, -np.inf
-        entry, leave = cylinder_in, cylinder_out
-        for cap in (-self.half_length, self.half_length):
-            offsets = local_starts.copy()
-            offsets[:, 2] -= cap
-            ball_in, ball_out = ball_interval(offsets, directions, self.radius)
-            entry, leave = np.minimum(entry, ball_in), np.maximum(leave, ball_out)
-        hit, t, _ = convex_first_hit(
-            self._signed_distance(starts),
-            self._signed_distance(ends),
-            entry,
-            leave,
-            np.zeros(n, dtype=bool),
-        )
-        result = SegmentHits.misses(n)
-        points = starts[hit] + t[hit, None] * (ends[hit] - starts[hit])
-        result.hit[hit] = True
-        result.t[hit] = t[hit]
-        result.point[hit] = points
-        if points.shape[0]:
-            result.normal[hit] = self._normal(points)
-        return result
+        return segment_query("capsule_segments", starts, ends, self._parameters())
 
     def bounds(self):
         lower = np.minimum(self.start, self.end) - self.radius

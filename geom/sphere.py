@@ -4,19 +4,15 @@ import numpy as np
 
 from ._array import as_positive, as_vector
 from ._kernels.primitives import (
-    ball_interval,
-    convex_first_hit,
     pad_bounds,
-    row_norms,
-    unit_rows,
+    point_query,
+    segment_query,
 )
-from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
 __all__ = ["Sphere"]
 
-# Deterministic direction used at the centre, where the distance has no gradient.
-CENTRE_DIRECTION = np.array([1.0, 0.0, 0.0])
+_IDENTITY = np.eye(3)
 
 
 class Sphere(Shape):
@@ -51,35 +47,24 @@ class Sphere(Shape):
         self.center = as_vector(center, "center")
         self.radius = as_positive(radius, "radius")
 
-    def _signed_distance(self, points):
-        return row_norms(points - self.center) - self.radius
+    # ---- queries: a sphere is a capsule whose axis is a point (identity frame, half
+    # length 0), so it runs the capsule kernels of geom/_kernels/primitives.py; the
+    # capsule's axis direction v1 is then +x.
 
-    def _normal(self, points):
-        return unit_rows(points - self.center, CENTRE_DIRECTION)
+    def _parameters(self):
+        return (self.center, _IDENTITY, self.radius, 0.0)
+
+    def _signed_distance(self, points):
+        return point_query("capsule_points", points, self._parameters(), "distance")
 
     def _closest_point(self, points):
-        offsets = points - self.center
-        distances = np.abs(row_norms(offsets) - self.radius)
-        surface = self.center + self.radius * unit_rows(offsets, CENTRE_DIRECTION)
-        return ClosestPoints(surface, distances, np.full(len(points), -1, np.intp))
+        return point_query("capsule_points", points, self._parameters(), "closest")
+
+    def _normal(self, points):
+        return point_query("capsule_points", points, self._parameters(), "normal")
 
     def _intersect_segments(self, starts, ends):
-        directions = ends - starts
-        entry, leave = ball_interval(starts - self.center, directions, self.radius)
-        hit, t, _ = convex_first_hit(
-            self._signed_distance(starts),
-            self._signed_distance(ends),
-            entry,
-            leave,
-            np.zeros(starts.shape[0], dtype=bool),
-        )
-        result = SegmentHits.misses(starts.shape[0])
-        points = starts[hit] + t[hit, None] * directions[hit]
-        result.hit[hit] = True
-        result.t[hit] = t[hit]
-        result.point[hit] = points
-        result.normal[hit] = self._normal(points) if points.shape[0] else points
-        return result
+        return segment_query("capsule_segments", starts, ends, self._parameters())
 
     def bounds(self):
         return pad_bounds(self.center - self.radius, self.center + self.radius)

@@ -1,140 +1,620 @@
-"""Closed forms shared by the analytic primitives (Plane, Sphere, Box, Cylinder, Capsule).
+"""Kernels of the analytic primitives (Sphere, Box, Cylinder, Capsule; Plane is NumPy).
 
-These are vectorised NumPy functions over ``(n, k)`` float64 arrays rather than numba
-kernels: every query of a primitive is a handful of arithmetic operations per point, so
-NumPy's whole-array operations are already memory bound and a compiled loop would only
-add compile time (measured: see the primitives report). Nothing here validates input; the
-public classes do that once.
+Every query of a primitive is a few dozen floating-point operations per point, so the
+batched loops are numba kernels (one fused pass, no temporaries; ``prange`` over chunks of
+``CHUNK`` points, each chunk with its own small scratch arrays). The scalar ``@njit``
+helpers below (``norm3``, ``ball_interval``, ``slab_interval``, ``first_hit``) are the
+closed forms shared by all of them. A Sphere is a Capsule whose axis is a point (identity
+frame, half length 0), so it runs the capsule kernels.
 
 Conventions
 -----------
 A *local frame* is a ``(3, 3)`` float64 matrix ``frame`` whose columns are orthonormal
-axes in world coordinates: ``world = origin + frame @ local``, so a batch converts as
-``local = (points - origin) @ frame`` and ``world = origin + local @ frame.T``.
+axes in world coordinates: ``world = origin + frame @ local`` and
+``local = frame.T @ (world - origin)``.
 
 A *line interval* ``(entry, leave)`` is the range of segment parameters ``t`` (the line
 ``start + t * (end - start)``, unbounded in ``t``) where the line lies in a closed convex
 solid; an empty interval is ``entry = inf, leave = -inf``.
+
+The point kernels write ``distances[i]`` always, ``closest[i]`` when ``want_closest`` and
+``normals[i]`` when ``want_normal`` (pass ``(0, 3)`` arrays for the unwanted ones). The
+segment kernels write ``hit, t, point, normal`` with the miss sentinels (False, inf, NaN).
+
+Also here: the small NumPy set-up helpers the classes use in their constructors.
+
+Notes
+-----
+Coordinates must stay below about 1e150 in magnitude (squares of differences must not
+overflow); ``norm3`` itself rescales, so distances of tiny or huge vectors are accurate.
 """
+
+import math
+import types
 
 import numpy as np
 
+from .._jit import njit, pjit, prange
+
 __all__ = [
-    "row_norms",
-    "row_dots",
-    "row_max",
-    "row_min",
-    "to_local",
-    "to_world",
-    "unit_rows",
-    "unit_vector",
-    "perpendicular_frame",
-    "orthonormal_rotation",
-    "ball_interval",
-    "slab_interval",
-    "convex_first_hit",
-    "pad_bounds",
     "START",
     "ENTRY",
     "LEAVE",
+    "norm3",
+    "ball_interval",
+    "slab_interval",
+    "first_hit",
+    "box_points",
+    "box_segments",
+    "cylinder_points",
+    "cylinder_segments",
+    "capsule_points",
+    "capsule_segments",
+    "row_dots",
+    "unit_vector",
+    "perpendicular_frame",
+    "orthonormal_rotation",
+    "pad_bounds",
 ]
 
-# kinds of first crossing returned by convex_first_hit
+# kinds of first crossing returned by first_hit
 START, ENTRY, LEAVE = 0, 1, 2
+CHUNK = 2048
+INF = np.inf
 
 
-def row_norms(vectors):
-    """Euclidean norms of the rows of ``vectors (n, k)`` without overflow or underflow.
+# ---- scalar closed forms ------------------------------------------------------------
 
-    ``sqrt(sum(v**2))`` for most rows; rows whose sum of squares overflows or falls
-    below the normal range (coordinates beyond about 1e154 or below 1e-154) are redone
-    with ``numpy.hypot``, which scales internally.
+
+@njit
+def norm3(x, y, z):
+    """``sqrt(x^2 + y^2 + z^2)``, rescaled when the sum would overflow or underflow."""
+    s = x * x + y * y + z * z
+    if s >= 1e-290 and s < 1e300:
+        return math.sqrt(s)
+    scale = max(abs(x), abs(y), abs(z))
+    if scale == 0.0:
+        return 0.0
+    x, y, z = x / scale, y / scale, z / scale
+    return scale * math.sqrt(x * x + y * y + z * z)
+
+
+@njit
+def ball_interval(mx, my, mz, dx, dy, dz, radius):
+    """Line interval of the closed ball ``|x| <= radius``; the line is ``m + t d``.
+
+    With ``mz = dz = 0`` on the radial coordinates this is an infinite cylinder.
+
+    The quadratic ``a t^2 + 2 b t + c = 0`` (``a = d.d``, ``b = m.d``,
+    ``c = m.m - r^2``) is solved in the cancellation-free forms of Haines, Guenther and
+    Akenine-Moeller, "Precision Improvements for Ray/Sphere Intersection" (Ray Tracing
+    Gems, 2019, ch. 7): ``c = (|m| - r)(|m| + r)`` and ``b^2 - a c = a (r - |l|)(r + |l|)``
+    with ``l = m - (b / a) d`` the line's point nearest the centre. The roots use the
+    stable pair ``q = -(b + sign(b) sqrt(disc))``, ``t1 = q / a``, ``t2 = c / q`` (Press et
+    al., Numerical Recipes, 3rd ed., section 5.6), so neither root suffers cancellation
+    and a start on the sphere (``c = 0``) gives the root 0 exactly.
 
     Returns
     -------
-    (n,) float64
+    entry, leave : float
+        ``(-inf, inf)`` for a zero direction whose start is in the ball, ``(inf, -inf)``
+        when the line misses.
     """
-    with np.errstate(over="ignore", under="ignore"):
-        squares = row_dots(vectors, vectors)
-    norms = np.sqrt(squares)
-    tiny = np.flatnonzero(squares < 1e-290)
-    unsafe = np.concatenate(
-        [np.flatnonzero(~(squares < 1e300)), tiny[np.any(vectors[tiny] != 0.0, axis=1)]]
-    )
-    if unsafe.size:
-        rows = vectors[unsafe]
-        exact = np.abs(rows[:, 0])
-        for column in range(1, vectors.shape[1]):
-            exact = np.hypot(exact, rows[:, column])
-        norms[unsafe] = exact
-    return norms
+    a = dx * dx + dy * dy + dz * dz
+    b = mx * dx + my * dy + mz * dz
+    offset = norm3(mx, my, mz)
+    if a == 0.0:
+        if offset <= radius:
+            return -INF, INF
+        return INF, -INF
+    c = (offset - radius) * (offset + radius)
+    f = b / a
+    nearest = norm3(mx - f * dx, my - f * dy, mz - f * dz)
+    disc = a * (radius - nearest) * (radius + nearest)
+    if disc < 0.0:
+        return INF, -INF
+    q = -(b + math.copysign(math.sqrt(disc), b))
+    t1 = q / a
+    t2 = c / q if q != 0.0 else t1
+    return min(t1, t2), max(t1, t2)
 
 
-def row_dots(a, b):
-    """Row-wise dot products of ``a`` and ``b`` (n, k), written out column by column."""
-    dots = a[:, 0] * b[:, 0]
-    for column in range(1, a.shape[1]):
-        dots += a[:, column] * b[:, column]
-    return dots
+@njit
+def slab_interval(start, direction, half_width):
+    """Line interval of the closed slab ``|x| <= half_width`` along one coordinate.
 
-
-def row_max(values):
-    """Row maxima of ``values (n, k)`` for small ``k`` (faster than ``max(axis=1)``)."""
-    largest = values[:, 0].copy()
-    for column in range(1, values.shape[1]):
-        np.maximum(largest, values[:, column], out=largest)
-    return largest
-
-
-def row_min(values):
-    """Row minima of ``values (n, k)`` for small ``k``."""
-    smallest = values[:, 0].copy()
-    for column in range(1, values.shape[1]):
-        np.minimum(smallest, values[:, column], out=smallest)
-    return smallest
-
-
-def to_local(points, origin, frame):
-    """``(points - origin) @ frame`` (n, 3) as three column sums.
-
-    Written out instead of a matrix product so that it never goes through a
-    multi-threaded BLAS (slow on a loaded machine) and rounds the same way for every
-    query of a shape.
+    ``(-inf, inf)`` for a line parallel to the slab inside it (its boundary included),
+    ``(inf, -inf)`` for one parallel outside it. The signs are exact: ``half_width -
+    start`` and the division keep their true signs in floating point.
     """
-    offsets = points - origin
-    return (
-        offsets[:, 0:1] * frame[0] + offsets[:, 1:2] * frame[1] + offsets[:, 2:3] * frame[2]
-    )
+    if direction == 0.0:
+        if abs(start) <= half_width:
+            return -INF, INF
+        return INF, -INF
+    to_low = (-half_width - start) / direction
+    to_high = (half_width - start) / direction
+    return min(to_low, to_high), max(to_low, to_high)
 
 
-def to_world(local, frame, origin=None):
-    """``origin + local @ frame.T`` (n, 3) (directions when ``origin`` is None)."""
-    world = local[:, 0:1] * frame[:, 0] + local[:, 1:2] * frame[:, 1] + local[:, 2:3] * frame[:, 2]
-    if origin is not None:
-        world += origin
-    return world
-
-
-def unit_rows(vectors, fallback):
-    """Rows of ``vectors (n, 3)`` scaled to unit length; zero rows become ``fallback``.
+@njit
+def first_hit(start_distance, end_distance, entry, leave, slides):
+    """First crossing of a segment with the surface of a closed convex solid.
 
     Parameters
     ----------
-    vectors : (n, 3) float64
-    fallback : (3,) or (n, 3) float64
-        Unit vector(s) used where a row is exactly zero.
+    start_distance, end_distance : float
+        Signed distances of the start and end (negative inside).
+    entry, leave : float
+        The line interval of the solid.
+    slides : bool
+        The segment has nonzero length, starts on the surface and lies in the plane of
+        every flat face its start touches: it does not hit at ``t = 0`` (DESIGN.md, "What
+        counts as a hit") but where it leaves the solid, if within the segment.
 
     Returns
     -------
-    (n, 3) float64, never NaN for finite input.
+    kind : int
+        ``START`` (the start lies on the surface: t = 0), ``ENTRY`` or ``LEAVE`` (the
+        line's entry into or exit from the solid), -1 on a miss.
+    t : float
+        In [0, 1] on a hit, inf on a miss.
+
+    Notes
+    -----
+    End points that differ in being strictly inside always give a hit, and so does a
+    segment from outside to an end on the surface: ``t`` is clipped to [0, 1] so that
+    rounding in the interval can never turn such a crossing into a miss. Both ends
+    strictly inside cannot cross the surface of a convex solid. Segments with both
+    ends outside hit when the computed interval meets [0, 1] (tangent touches of curved
+    surfaces are decided by rounding).
     """
-    norms = row_norms(vectors)
-    zero = norms == 0.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        units = vectors / np.where(zero, 1.0, norms)[:, None]
-    if np.any(zero):
-        units[zero] = np.broadcast_to(fallback, vectors.shape)[zero]
-    return units
+    if start_distance == 0.0:
+        if not slides:
+            return START, 0.0
+        if entry <= leave and leave <= 1.0:
+            return LEAVE, max(leave, 0.0)
+        return -1, INF
+    if start_distance < 0.0:
+        if end_distance >= 0.0:
+            return LEAVE, min(max(leave, 0.0), 1.0)
+        return -1, INF
+    if end_distance <= 0.0 or (entry <= leave and entry <= 1.0 and leave >= 0.0):
+        return ENTRY, min(max(entry, 0.0), 1.0)
+    return -1, INF
+
+
+@njit
+def _to_local(point, origin, frame, out):
+    dx = point[0] - origin[0]
+    dy = point[1] - origin[1]
+    dz = point[2] - origin[2]
+    for k in range(3):
+        out[k] = dx * frame[0, k] + dy * frame[1, k] + dz * frame[2, k]
+
+
+@njit
+def _write_world_point(local, frame, origin, out):
+    for k in range(3):
+        out[k] = origin[k] + (
+            local[0] * frame[k, 0] + local[1] * frame[k, 1] + local[2] * frame[k, 2]
+        )
+
+
+@njit
+def _write_world_unit(x, y, z, fallback_x, fallback_y, fallback_z, frame, out):
+    """Write ``frame @ unit(x, y, z)`` (the fallback, a unit vector, for a zero vector)."""
+    length = norm3(x, y, z)
+    if length == 0.0:
+        x, y, z = fallback_x, fallback_y, fallback_z
+    else:
+        x, y, z = x / length, y / length, z / length
+    for k in range(3):
+        out[k] = frame[k, 0] * x + frame[k, 1] * y + frame[k, 2] * z
+
+
+@njit
+def _write_segment_point(start, end, t, out):
+    for k in range(3):
+        out[k] = start[k] + t * (end[k] - start[k])
+
+
+@njit
+def _write_miss(hit, t, point, normal, i):
+    hit[i] = False
+    t[i] = INF
+    for k in range(3):
+        point[i, k] = np.nan
+        normal[i, k] = np.nan
+
+
+@njit
+def _sign(x):
+    return 1.0 if x >= 0.0 else -1.0
+
+
+# ---- compiling the batched kernels ----------------------------------------------------
+
+# Below this many rows a kernel runs serially: launching numba's thread pool costs far more
+# than the work for small batches (measured 30 ms per call on a loaded 2-core machine).
+PARALLEL_MIN_ROWS = 20000
+
+
+def _serial_and_parallel(function):
+    """Compile ``function`` twice: serially (``prange`` acts as ``range``) and in parallel.
+
+    The serial twin is a copy of the function under another qualified name, so the two
+    get separate on-disk cache entries (numba's cache key does not include the flags).
+    """
+    twin = types.FunctionType(
+        function.__code__, function.__globals__, function.__name__ + "_serial",
+        function.__defaults__, function.__closure__,
+    )
+    twin.__qualname__ = function.__qualname__ + "_serial"
+    twin.__doc__ = function.__doc__
+    return njit(twin), pjit(function)
+
+
+
+# ---- box ------------------------------------------------------------------------------
+
+
+@njit
+def _box_local_distance(local, half):
+    e0 = abs(local[0]) - half[0]
+    e1 = abs(local[1]) - half[1]
+    e2 = abs(local[2]) - half[2]
+    largest = max(e0, max(e1, e2))
+    if largest > 0.0:
+        return norm3(max(e0, 0.0), max(e1, 0.0), max(e2, 0.0))
+    return largest
+
+
+@njit
+def _box_nearest_face(local, half):
+    """Axis of the face nearest an inside point: first of x, y, z on ties."""
+    best = 0
+    largest = abs(local[0]) - half[0]
+    for k in range(1, 3):
+        excess = abs(local[k]) - half[k]
+        if excess > largest:
+            best, largest = k, excess
+    return best
+
+
+@njit
+def _box_local_normal(local, half, weights):
+    """Write the unnormalised gradient direction of the box distance at ``local``."""
+    largest = _box_local_distance(local, half)
+    for k in range(3):
+        excess = abs(local[k]) - half[k]
+        if largest > 0.0:
+            weights[k] = local[k] - min(max(local[k], -half[k]), half[k])
+        elif largest == 0.0:
+            weights[k] = _sign(local[k]) if excess == 0.0 else 0.0
+        else:
+            weights[k] = 0.0
+    if largest < 0.0:
+        k = _box_nearest_face(local, half)
+        weights[k] = _sign(local[k])
+
+
+def box_points(points, center, rotation, half, want_closest, want_normal, distances, closest,
+               normals):
+    """Signed distance, closest surface point and normal of a box (see :class:`geom.Box`)."""
+    n = points.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        local = np.empty(3)
+        scratch = np.empty(3)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _to_local(points[i], center, rotation, local)
+            distance = _box_local_distance(local, half)
+            distances[i] = distance
+            if want_closest:
+                for k in range(3):
+                    scratch[k] = min(max(local[k], -half[k]), half[k])
+                if distance < 0.0:
+                    k = _box_nearest_face(local, half)
+                    scratch[k] = _sign(local[k]) * half[k]
+                _write_world_point(scratch, rotation, center, closest[i])
+            if want_normal:
+                _box_local_normal(local, half, scratch)
+                _write_world_unit(scratch[0], scratch[1], scratch[2], 1.0, 0.0, 0.0,
+                                  rotation, normals[i])
+
+
+def box_segments(starts, ends, center, rotation, half, hit, t, point, normal):
+    """First crossings of segments with a box (slab test in local coordinates)."""
+    n = starts.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        local_start = np.empty(3)
+        local_end = np.empty(3)
+        direction = np.empty(3)
+        low = np.empty(3)
+        high = np.empty(3)
+        weights = np.empty(3)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _to_local(starts[i], center, rotation, local_start)
+            _to_local(ends[i], center, rotation, local_end)
+            entry, leave = -INF, INF
+            moving = False
+            for k in range(3):
+                direction[k] = local_end[k] - local_start[k]
+                low[k], high[k] = slab_interval(local_start[k], direction[k], half[k])
+                entry = max(entry, low[k])
+                leave = min(leave, high[k])
+                moving = moving or direction[k] != 0.0
+            start_distance = _box_local_distance(local_start, half)
+            slides = start_distance == 0.0 and moving
+            for k in range(3):
+                if abs(local_start[k]) - half[k] == 0.0 and direction[k] != 0.0:
+                    slides = False  # crosses a face it touches
+            kind, ti = first_hit(start_distance, _box_local_distance(local_end, half), entry,
+                                 leave, slides)
+            if kind < 0:
+                _write_miss(hit, t, point, normal, i)
+                continue
+            # faces touched at the hit: those whose slab boundary is reached at t (entering
+            # or leaving the slab: a segment grazing an edge does both), plus the faces whose
+            # plane the whole segment lies in; at t = 0, the faces the start touches
+            total = 0.0
+            for k in range(3):
+                touching = abs(local_start[k]) - half[k] == 0.0
+                weights[k] = 0.0
+                if kind == START or direction[k] == 0.0:
+                    if touching:
+                        weights[k] = _sign(local_start[k])
+                else:
+                    toward = 1.0 if direction[k] > 0.0 else -1.0
+                    if low[k] == ti:
+                        weights[k] -= toward
+                    if high[k] == ti:
+                        weights[k] += toward
+                total += abs(weights[k])
+            if total == 0.0:  # rounding moved t off every slab boundary: use the hit point
+                for k in range(3):
+                    local_end[k] = local_start[k] + ti * direction[k]
+                _box_local_normal(local_end, half, weights)
+            hit[i] = True
+            t[i] = ti
+            _write_segment_point(starts[i], ends[i], ti, point[i])
+            _write_world_unit(weights[0], weights[1], weights[2], 1.0, 0.0, 0.0, rotation,
+                              normal[i])
+
+
+# ---- cylinder -------------------------------------------------------------------------
+
+
+@njit
+def _cylinder_excess(local, radius, half_length):
+    """``(dr, dz)``: radial and axial excess, positive outside, 0 on the surface."""
+    return norm3(local[0], local[1], 0.0) - radius, abs(local[2]) - half_length
+
+
+@njit
+def _cylinder_distance(radial, axial):
+    largest = max(radial, axial)
+    if largest > 0.0:
+        return norm3(max(radial, 0.0), max(axial, 0.0), 0.0)
+    return largest
+
+
+@njit
+def _radial_unit(local):
+    """Unit radial direction ``(ux, uy)`` in local coordinates; ``v1 = (1, 0)`` on the axis."""
+    rho = norm3(local[0], local[1], 0.0)
+    if rho == 0.0:
+        return 1.0, 0.0
+    return local[0] / rho, local[1] / rho
+
+
+@njit
+def _cylinder_local_normal(local, radius, half_length):
+    """Unnormalised gradient direction of the cylinder distance at ``local``."""
+    radial, axial = _cylinder_excess(local, radius, half_length)
+    largest = max(radial, axial)
+    if largest > 0.0:
+        side, cap = max(radial, 0.0), max(axial, 0.0)
+    elif largest == 0.0:
+        side = 1.0 if radial == 0.0 else 0.0
+        cap = 1.0 if axial == 0.0 else 0.0
+    elif axial >= radial:  # inside: the cap on ties
+        side, cap = 0.0, 1.0
+    else:
+        side, cap = 1.0, 0.0
+    ux, uy = _radial_unit(local)
+    return side * ux, side * uy, cap * _sign(local[2])
+
+
+def cylinder_points(points, middle, frame, radius, half_length, want_closest, want_normal,
+                    distances, closest, normals):
+    """Signed distance, closest surface point and normal of a capped cylinder."""
+    n = points.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        local = np.empty(3)
+        surface = np.empty(3)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _to_local(points[i], middle, frame, local)
+            radial, axial = _cylinder_excess(local, radius, half_length)
+            distance = _cylinder_distance(radial, axial)
+            distances[i] = distance
+            if want_closest:
+                ux, uy = _radial_unit(local)
+                surface[0], surface[1] = local[0], local[1]
+                surface[2] = min(max(local[2], -half_length), half_length)
+                if radial > 0.0 or (distance < 0.0 and axial < radial):
+                    surface[0], surface[1] = radius * ux, radius * uy
+                elif distance < 0.0:
+                    surface[2] = _sign(local[2]) * half_length
+                _write_world_point(surface, frame, middle, closest[i])
+            if want_normal:
+                x, y, z = _cylinder_local_normal(local, radius, half_length)
+                _write_world_unit(x, y, z, 0.0, 0.0, 1.0, frame, normals[i])
+
+
+def cylinder_segments(starts, ends, middle, frame, radius, half_length, hit, t, point, normal):
+    """First crossings of segments with a capped cylinder (radial quadratic and cap slab)."""
+    n = starts.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        local_start = np.empty(3)
+        local_end = np.empty(3)
+        direction = np.empty(3)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _to_local(starts[i], middle, frame, local_start)
+            _to_local(ends[i], middle, frame, local_end)
+            for k in range(3):
+                direction[k] = local_end[k] - local_start[k]
+            radial_in, radial_out = ball_interval(
+                local_start[0], local_start[1], 0.0, direction[0], direction[1], 0.0, radius
+            )
+            axial_in, axial_out = slab_interval(local_start[2], direction[2], half_length)
+            entry, leave = max(radial_in, axial_in), min(radial_out, axial_out)
+            radial0, axial0 = _cylinder_excess(local_start, radius, half_length)
+            start_distance = _cylinder_distance(radial0, axial0)
+            radial1, axial1 = _cylinder_excess(local_end, radius, half_length)
+            # a zero radial direction is parallel to the side, a zero axial one to the caps
+            along_side = direction[0] == 0.0 and direction[1] == 0.0
+            along_caps = direction[2] == 0.0
+            on_side, on_cap = radial0 == 0.0, axial0 == 0.0
+            slides = (start_distance == 0.0 and not (along_side and along_caps)
+                      and (along_side or not on_side) and (along_caps or not on_cap))
+            kind, ti = first_hit(start_distance, _cylinder_distance(radial1, axial1), entry,
+                                 leave, slides)
+            if kind < 0:
+                _write_miss(hit, t, point, normal, i)
+                continue
+            # parts touched at the hit: those whose interval boundary is reached at t (a
+            # segment grazing the rim enters one and leaves the other there), plus the parts
+            # the whole segment lies in; at t = 0, the parts the start touches
+            toward = 1.0 if direction[2] > 0.0 else -1.0
+            cap_sign = _sign(local_start[2])
+            if kind == START:
+                side, cap = on_side, on_cap
+            else:
+                side = (along_side and on_side) or (
+                    not along_side and (radial_in == ti or radial_out == ti))
+                entering_cap = not along_caps and axial_in == ti
+                leaving_cap = not along_caps and axial_out == ti
+                cap = (along_caps and on_cap) or entering_cap or leaving_cap
+                if not (along_caps and on_cap):
+                    cap_sign = -toward if entering_cap else toward
+            for k in range(3):
+                local_end[k] = local_start[k] + ti * direction[k]  # the hit, local
+            if side or cap:
+                ux, uy = _radial_unit(local_end)
+                side_weight = 1.0 if side else 0.0
+                x, y = side_weight * ux, side_weight * uy
+                z = cap_sign if cap else 0.0
+            else:  # rounding moved t off every boundary: use the hit point's normal
+                x, y, z = _cylinder_local_normal(local_end, radius, half_length)
+            hit[i] = True
+            t[i] = ti
+            _write_segment_point(starts[i], ends[i], ti, point[i])
+            _write_world_unit(x, y, z, 0.0, 0.0, 1.0, frame, normal[i])
+
+
+# ---- capsule (and sphere) -------------------------------------------------------------
+
+
+@njit
+def _capsule_offset(local, half_length):
+    """Local offset from the nearest axis point (Ericson, Real-Time Collision Detection,
+    5.1.2: clamp the axial coordinate to the segment)."""
+    return local[0], local[1], local[2] - min(max(local[2], -half_length), half_length)
+
+
+def capsule_points(points, middle, frame, radius, half_length, want_closest, want_normal,
+                   distances, closest, normals):
+    """Signed distance, closest surface point and normal of a capsule (or a sphere)."""
+    n = points.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        local = np.empty(3)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _to_local(points[i], middle, frame, local)
+            x, y, z = _capsule_offset(local, half_length)
+            length = norm3(x, y, z)
+            distances[i] = length - radius
+            if want_normal or want_closest:
+                if length == 0.0:
+                    ux, uy, uz = 1.0, 0.0, 0.0  # on the axis: v1
+                else:
+                    ux, uy, uz = x / length, y / length, z / length
+                if want_normal:
+                    _write_world_unit(ux, uy, uz, 1.0, 0.0, 0.0, frame, normals[i])
+                if want_closest:
+                    # closest = point + frame @ (radius * u - offset)
+                    dx, dy, dz = radius * ux - x, radius * uy - y, radius * uz - z
+                    for k in range(3):
+                        closest[i, k] = points[i, k] + (
+                            frame[k, 0] * dx + frame[k, 1] * dy + frame[k, 2] * dz)
+
+
+@njit
+def _capsule_distance(local, radius, half_length):
+    x, y, z = _capsule_offset(local, half_length)
+    return norm3(x, y, z) - radius
+
+
+def capsule_segments(starts, ends, middle, frame, radius, half_length, hit, t, point, normal):
+    """First crossings of segments with a capsule: hull of the finite cylinder's and the
+    two end balls' line intervals (the capsule is their convex union)."""
+    n = starts.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        local_start = np.empty(3)
+        local_end = np.empty(3)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _to_local(starts[i], middle, frame, local_start)
+            _to_local(ends[i], middle, frame, local_end)
+            dx = local_end[0] - local_start[0]
+            dy = local_end[1] - local_start[1]
+            dz = local_end[2] - local_start[2]
+            sx, sy, sz = local_start[0], local_start[1], local_start[2]
+            radial_in, radial_out = ball_interval(sx, sy, 0.0, dx, dy, 0.0, radius)
+            axial_in, axial_out = slab_interval(sz, dz, half_length)
+            entry, leave = max(radial_in, axial_in), min(radial_out, axial_out)
+            if entry > leave:
+                entry, leave = INF, -INF
+            for cap in (-half_length, half_length):
+                ball_in, ball_out = ball_interval(sx, sy, sz - cap, dx, dy, dz, radius)
+                entry, leave = min(entry, ball_in), max(leave, ball_out)
+            kind, ti = first_hit(
+                _capsule_distance(local_start, radius, half_length),
+                _capsule_distance(local_end, radius, half_length),
+                entry, leave, False,
+            )
+            if kind < 0:
+                _write_miss(hit, t, point, normal, i)
+                continue
+            hit[i] = True
+            t[i] = ti
+            _write_segment_point(starts[i], ends[i], ti, point[i])
+            # the normal at the hit point (smooth surface)
+            _to_local(point[i], middle, frame, local_end)
+            x, y, z = _capsule_offset(local_end, half_length)
+            _write_world_unit(x, y, z, 1.0, 0.0, 0.0, frame, normal[i])
+
+
+KERNELS = {
+    name: _serial_and_parallel(function)
+    for name, function in [
+        ("box_points", box_points),
+        ("box_segments", box_segments),
+        ("cylinder_points", cylinder_points),
+        ("cylinder_segments", cylinder_segments),
+        ("capsule_points", capsule_points),
+        ("capsule_segments", capsule_segments),
+    ]
+}
+
+
+# ---- NumPy set-up helpers used by the classes -----------------------------------------
+
+
+def row_dots(a, b):
+    """Row-wise dot products of ``a (n, k)`` and ``b (n, k)`` (or ``(1, k)``), by columns."""
+    dots = a[:, 0] * b[:, 0]
+    for column in range(1, a.shape[1]):
+        dots = dots + a[:, column] * b[:, column]
+    return dots
 
 
 def unit_vector(vector, name):
@@ -167,7 +647,7 @@ def perpendicular_frame(axis):
     first /= np.sqrt(first @ first)
     second = np.cross(axis, first)
     second /= np.sqrt(second @ second)
-    return np.column_stack([first, second, axis])
+    return np.ascontiguousarray(np.column_stack([first, second, axis]))
 
 
 def orthonormal_rotation(rotation, name, tolerance=1e-9):
@@ -198,146 +678,6 @@ def orthonormal_rotation(rotation, name, tolerance=1e-9):
     return np.ascontiguousarray(u @ vt)
 
 
-def ball_interval(offsets, directions, radius):
-    """Line interval of a closed ball ``|x| <= radius`` (in any dimension ``k``).
-
-    The line is ``offsets + t * directions`` (the start relative to the centre). For
-    ``k = 2`` applied to the radial coordinates this is an infinite cylinder.
-
-    The quadratic ``a t^2 + 2 b t + c = 0`` with ``a = d.d``, ``b = m.d``,
-    ``c = m.m - r^2`` is solved in the cancellation-free forms of Haines, Guenther and
-    Akenine-Moeller, "Precision Improvements for Ray/Sphere Intersection" (Ray Tracing
-    Gems, 2019, ch. 7): ``c = (|m| - r)(|m| + r)`` and the discriminant
-    ``b^2 - a c = a (r - |l|)(r + |l|)`` with ``l = m - (b / a) d`` the offset of the
-    line's point nearest the centre. The roots then use the stable pair
-    ``q = -(b + sign(b) sqrt(disc))``, ``t1 = q / a``, ``t2 = c / q`` (Press et al.,
-    Numerical Recipes, 3rd ed., section 5.6), so neither root suffers cancellation and a
-    start on the sphere (``c = 0``) gives the root 0 exactly.
-
-    Parameters
-    ----------
-    offsets : (n, k) float64
-        Line starts minus the centre.
-    directions : (n, k) float64
-        ``end - start`` (not normalised; may be zero).
-    radius : float
-
-    Returns
-    -------
-    entry, leave : (n,) float64
-        The interval; ``(-inf, inf)`` for a zero direction whose start is in the ball,
-        ``(inf, -inf)`` when the line misses.
-    """
-    a = row_dots(directions, directions)
-    b = row_dots(offsets, directions)
-    offset_norms = row_norms(offsets)
-    c = (offset_norms - radius) * (offset_norms + radius)
-    moving = a > 0.0
-    safe_a = np.where(moving, a, 1.0)
-    nearest = offsets - (b / safe_a)[:, None] * directions
-    nearest_norms = row_norms(nearest)
-    disc = a * (radius - nearest_norms) * (radius + nearest_norms)
-    crosses = moving & (disc >= 0.0)
-    root = np.sqrt(np.where(crosses, disc, 0.0))
-    q = -(b + np.copysign(root, b))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = q / safe_a
-        t2 = np.where(q != 0.0, c / np.where(q != 0.0, q, 1.0), t1)
-    entry = np.where(crosses, np.minimum(t1, t2), np.inf)
-    leave = np.where(crosses, np.maximum(t1, t2), -np.inf)
-    still_inside = ~moving & (offset_norms <= radius)
-    entry[still_inside] = -np.inf
-    leave[still_inside] = np.inf
-    return entry, leave
-
-
-def slab_interval(starts, directions, half_width):
-    """Line interval of the closed slab ``|x| <= half_width`` along one coordinate.
-
-    Parameters
-    ----------
-    starts, directions : (n,) float64
-        The coordinate of the start and of ``end - start``.
-    half_width : float or (n,) float64
-
-    Returns
-    -------
-    low, high : (n,) float64
-        Parameters where the line enters and leaves the slab; ``(-inf, inf)`` for a
-        line parallel to the slab inside it (its boundary included), ``(inf, -inf)``
-        for one parallel outside it. The signs are exact: ``half_width - start`` and
-        the division keep their true signs in floating point.
-    """
-    moving = directions != 0.0
-    safe = np.where(moving, directions, 1.0)
-    to_low = (-half_width - starts) / safe
-    to_high = (half_width - starts) / safe
-    low = np.where(moving, np.minimum(to_low, to_high), np.inf)
-    high = np.where(moving, np.maximum(to_low, to_high), -np.inf)
-    parallel_inside = ~moving & (np.abs(starts) <= half_width)
-    low[parallel_inside] = -np.inf
-    high[parallel_inside] = np.inf
-    return low, high
-
-
-def convex_first_hit(start_distances, end_distances, entry, leave, slides):
-    """First crossing of a segment with the surface of a closed convex solid.
-
-    Parameters
-    ----------
-    start_distances, end_distances : (n,) float64
-        Signed distances of the starts and ends (negative inside).
-    entry, leave : (n,) float64
-        The line interval of the solid (see the module docstring).
-    slides : (n,) bool
-        Segments of nonzero length that start on the surface and lie in the plane of
-        every flat face the start touches: they do not hit at ``t = 0`` (DESIGN.md,
-        "What counts as a hit") and hit where they leave the solid, if they do so
-        within the segment.
-
-    Returns
-    -------
-    hit : (n,) bool
-    t : (n,) float64, in [0, 1] on a hit, inf on a miss
-    kind : (n,) int8
-        ``START`` (the start lies on the surface, t = 0), ``ENTRY`` or ``LEAVE``
-        (the crossing is the line's entry into or exit from the solid), -1 on a miss.
-
-    Notes
-    -----
-    A segment whose end points differ in being strictly inside always hits, and so
-    does one from outside to an end on the surface: there ``t`` is clipped to [0, 1]
-    so that rounding in the interval can never turn such a crossing into a miss. A
-    segment with both ends strictly inside cannot cross the surface of a convex solid.
-    Grazing segments with both ends outside hit when the computed interval meets
-    [0, 1]; tangent touches of curved surfaces are decided by rounding.
-    """
-    n = start_distances.shape[0]
-    t = np.full(n, np.inf)
-    kind = np.full(n, -1, dtype=np.int8)
-
-    on_surface = start_distances == 0.0
-    at_start = on_surface & ~slides
-    t[at_start] = 0.0
-    kind[at_start] = START
-
-    slide_hits = on_surface & slides & (entry <= leave) & (leave <= 1.0)
-    t[slide_hits] = np.maximum(leave[slide_hits], 0.0)
-    kind[slide_hits] = LEAVE
-
-    leaves = (start_distances < 0.0) & (end_distances >= 0.0)
-    t[leaves] = np.clip(leave[leaves], 0.0, 1.0)
-    kind[leaves] = LEAVE
-
-    outside = start_distances > 0.0
-    forced = outside & (end_distances <= 0.0)
-    enters = outside & ~forced & (entry <= leave) & (entry <= 1.0) & (leave >= 0.0)
-    entering = forced | enters
-    t[entering] = np.clip(entry[entering], 0.0, 1.0)
-    kind[entering] = ENTRY
-    return kind >= 0, t, kind
-
-
 def pad_bounds(lower, upper):
     """Widen ``(3,)`` bounds by a few ulps of their magnitude so rounding stays inside.
 
@@ -348,3 +688,59 @@ def pad_bounds(lower, upper):
     scale = np.maximum(np.abs(lower), np.abs(upper))
     pad = 8.0 * np.finfo(np.float64).eps * scale
     return np.array([lower - pad, upper + pad])
+
+
+# ---- NumPy drivers of the kernels -----------------------------------------------------
+
+_NO_ROWS = np.empty((0, 3))
+
+
+def point_query(kernel, points, parameters, what):
+    """Run a point kernel for one query.
+
+    Parameters
+    ----------
+    kernel : {"box_points", "cylinder_points", "capsule_points"}
+        Name of the kernel (serial below ``PARALLEL_MIN_ROWS`` rows, else parallel).
+    points : (n, 3) float64, C-contiguous
+    parameters : tuple
+        The shape's arguments of ``kernel`` between ``points`` and the flags.
+    what : {"distance", "closest", "normal"}
+
+    Returns
+    -------
+    (n,) float64 signed distances, a ``ClosestPoints`` (distance ``|signed distance|``,
+    index -1) or ``(n, 3)`` float64 unit normals.
+    """
+    from ..results import ClosestPoints
+
+    n = points.shape[0]
+    distances = np.empty(n)
+    closest = np.empty((n, 3)) if what == "closest" else _NO_ROWS
+    normals = np.empty((n, 3)) if what == "normal" else _NO_ROWS
+    serial, parallel = KERNELS[kernel]
+    run = serial if n < PARALLEL_MIN_ROWS else parallel
+    run(points, *parameters, what == "closest", what == "normal", distances, closest, normals)
+    if what == "closest":
+        return ClosestPoints(closest, np.abs(distances), np.full(n, -1, dtype=np.intp))
+    if what == "normal":
+        return normals
+    return distances
+
+
+def segment_query(kernel, starts, ends, parameters):
+    """Run the segment kernel named ``kernel``; returns ``SegmentHits`` (index -1)."""
+    from ..results import SegmentHits
+
+    n = starts.shape[0]
+    hits = SegmentHits(
+        np.empty(n, dtype=np.bool_),
+        np.empty(n),
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.full(n, -1, dtype=np.intp),
+    )
+    serial, parallel = KERNELS[kernel]
+    run = serial if n < PARALLEL_MIN_ROWS else parallel
+    run(starts, ends, *parameters, hits.hit, hits.t, hits.point, hits.normal)
+    return hits
