@@ -565,17 +565,31 @@ class _Combination(Shape):
         normal[flip] *= -1.0
         return normal
 
-    def _matters(self, j, points):
+    def _matters(self, j, points, directions):
         """Whether crossing operand ``j``'s surface at ``points`` changes the combined state.
 
         Decided from the other operands' ``contains`` at the crossing: the state
         switches iff the combination differs with operand ``j`` inside and outside.
+        Where another operand is on its own surface there too (``|d_i| <= 1e-10 s``,
+        ``s = max(1, |point|)``: both cross at the same point, e.g. a shape shared
+        by both sides of a difference), the combined ``contains`` is compared at
+        ``point -/+ 1e-8 s`` along the unit segment ``directions`` instead.
         """
         states = self._states(points)
         states[j] = True
         inside = self._combine(states)
         states[j] = False
-        return inside != self._combine(states)
+        matters = inside != self._combine(states)
+        scale = np.maximum(1.0, np.max(np.abs(points), axis=1))
+        shared = np.zeros(points.shape[0], dtype=bool)
+        for i, shape in enumerate(self.shapes):
+            if i != j:
+                shared |= np.abs(shape._signed_distance(points)) <= 1e-10 * scale
+        if shared.any():
+            step = (1e-8 * scale[shared])[:, None] * directions[shared]
+            before = self._contains(points[shared] - step)
+            matters[shared] = before != self._contains(points[shared] + step)
+        return matters
 
     def _flip_normal(self, j):
         return False
@@ -583,6 +597,9 @@ class _Combination(Shape):
     def _intersect_segments(self, starts, ends):
         n = starts.shape[0]
         direction = ends - starts
+        length = np.linalg.norm(direction, axis=1)
+        unit = np.zeros_like(direction)
+        np.divide(direction, length[:, None], out=unit, where=length[:, None] > 0)
         best_t = np.full(n, np.inf)
         best_point = np.full((n, 3), np.nan)
         best_normal = np.full((n, 3), np.nan)
@@ -605,7 +622,7 @@ class _Combination(Shape):
                 point, normal = hits.point[useful], hits.normal[useful]
                 if rows.size == 0:
                     break
-                matters = self._matters(j, point)
+                matters = self._matters(j, point, unit[rows])
                 won = rows[matters]
                 best_t[won] = t[matters]
                 best_point[won] = point[matters]
@@ -643,9 +660,11 @@ class Union(_Combination):
     ``max_rounds`` = 64 crossings per operand) and reports the first one where
     the combined ``contains`` changes: crossing operand j matters iff no other
     operand contains the crossing point. Exact when the operands' crossings are;
-    two crossings of one operand closer than ~1e-12 of the segment are merged,
-    and a crossing point lying exactly on another operand's surface counts that
-    operand as outside (its ``contains`` is strict).
+    two crossings of one operand closer than ~1e-12 of the segment are merged.
+    Where two operands cross at the same point (within 1e-10, e.g. a shape used
+    on both sides of a difference) the combined ``contains`` is compared 1e-8
+    before and after the point along the segment instead, so features thinner
+    than that there are not resolved.
     """
 
     def __init__(self, *shapes):

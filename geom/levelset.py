@@ -15,6 +15,13 @@ FALLBACK_NORMAL = np.array(kernels.FALLBACK)
 # Nodes per call of a shape's signed_distance in from_shape.
 _CHUNK = 1 << 20
 
+# Smaller batches run on one thread: waking the thread pool costs more than they do.
+_SERIAL_BELOW = 4096
+
+
+def _kernel(name, n):
+    return getattr(kernels, name if n >= _SERIAL_BELOW else name + "_serial")
+
 
 def _as_spacing(spacing):
     scalar = np.ndim(spacing) == 0
@@ -139,23 +146,27 @@ class LevelSet(Shape):
 
     def _signed_distance(self, points):
         out = np.empty(points.shape[0])
-        kernels.evaluate(self.values, self.origin, self.spacing, points, out)
+        kernel = _kernel("evaluate", points.shape[0])
+        kernel(self.values, self.origin, self.spacing, points, out)
         return out
 
     def _contains(self, points):
         out = np.empty(points.shape[0], dtype=bool)
-        kernels.evaluate_contains(self.values, self.origin, self.spacing, points, out)
+        kernel = _kernel("evaluate_contains", points.shape[0])
+        kernel(self.values, self.origin, self.spacing, points, out)
         return out
 
     def _normal(self, points):
         out = np.empty((points.shape[0], 3))
-        kernels.evaluate_normal(self.values, self.origin, self.spacing, points, out)
+        kernel = _kernel("evaluate_normal", points.shape[0])
+        kernel(self.values, self.origin, self.spacing, points, out)
         return out
 
     def _closest_point(self, points):
         q = np.empty_like(points)
         cells = np.empty(points.shape[0], dtype=np.intp)
-        kernels.closest_points(self.values, self.origin, self.spacing, points, 50, q, cells)
+        closest = _kernel("closest_points", points.shape[0])
+        closest(self.values, self.origin, self.spacing, points, 50, q, cells)
         return ClosestPoints(q, np.linalg.norm(points - q, axis=1), cells)
 
     def _intersect_segments(self, starts, ends):
@@ -163,8 +174,8 @@ class LevelSet(Shape):
         t = np.empty(n)
         cells = np.empty(n, dtype=np.intp)
         normals = np.empty((n, 3))
-        kernels.first_crossings(self.values, self.origin, self.spacing, starts, ends, t, cells,
-                                normals)
+        crossings = _kernel("first_crossings", n)
+        crossings(self.values, self.origin, self.spacing, starts, ends, t, cells, normals)
         result = SegmentHits.misses(n)
         hit = np.isfinite(t)
         result.hit[:] = hit

@@ -404,3 +404,32 @@ def test_csg_bad_input():
         geom.intersection(geom.Sphere([0, 0, 0], 1.0), "sphere")
     with pytest.raises(ValueError, match="b must be"):
         geom.difference(geom.Sphere([0, 0, 0], 1.0), 3)
+
+
+def test_csg_of_mixed_shapes_against_dense_sampling(rng):
+    """Box, Sphere, LevelSet and Implicit operands, nested; oracle: contains on dense samples."""
+    box = geom.Box([0.2, 0.0, 0.1], [0.9, 0.5, 0.6])
+    level_set = geom.LevelSet.from_shape(geom.Sphere([-0.5, 0.3, 0.0], 0.6),
+                                         [[-1.3, -0.5, -0.8], [0.3, 1.1, 0.8]], 0.05)
+    ball = geom.Sphere([0.6, 0.1, 0.2], 0.5)
+    torus = geom.Implicit(
+        lambda x: np.hypot(np.hypot(x[:, 0], x[:, 1]) - 0.7, x[:, 2]) - 0.2, lipschitz=1.0)
+    shape = geom.difference(geom.union(box, level_set, torus), geom.intersection(ball, box))
+    starts, ends = random_segments(rng, 200, scale=1.4)
+    hits = shape.intersect_segments(starts, ends)
+    samples = np.linspace(0.0, 1.0, 4001)
+    dense = starts[:, None] + samples[None, :, None] * (ends - starts)[:, None]
+    all_states = shape.contains(dense.reshape(-1, 3)).reshape(len(starts), len(samples))
+    for s, e, hit, t, states in zip(starts, ends, hits.hit, hits.t, all_states, strict=True):
+        changed = np.nonzero(states != states[0])[0]
+        if changed.size:
+            k = changed[0]
+            assert hit and samples[k - 1] - 1e-9 <= t <= samples[k] + 1e-9
+        elif hit:
+            # a change between samples only (a touch or a sliver): it must be real
+            after = shape.contains(s + min(t + 1e-9, 1.0) * (e - s))
+            before = shape.contains(s + max(t - 1e-9, 0.0) * (e - s))
+            assert before != after or abs(shape.signed_distance(s + t * (e - s))) < 1e-9
+    assert hits.hit.sum() > 50
+    normals = hits.normal[hits.hit]
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)

@@ -118,10 +118,24 @@ def evaluate(values, origin, spacing, points, out):
         out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2])
 
 
+@njit
+def evaluate_serial(values, origin, spacing, points, out):
+    """:func:`evaluate` on one thread (small batches: no thread start-up)."""
+    for p in range(points.shape[0]):
+        out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2])
+
+
 @pjit
 def evaluate_contains(values, origin, spacing, points, out):
     """``out[p]`` = interpolant < 0 at ``points[p]``; ``out (n,)`` bool."""
     for p in prange(points.shape[0]):
+        out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2]) < 0.0
+
+
+@njit
+def evaluate_contains_serial(values, origin, spacing, points, out):
+    """:func:`evaluate_contains` on one thread."""
+    for p in range(points.shape[0]):
         out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2]) < 0.0
 
 
@@ -135,13 +149,50 @@ def _normalise(gx, gy, gz):
     return gx / norm, gy / norm, gz / norm
 
 
+@njit
+def _normal_one(values, origin, spacing, points, p, out):
+    _, gx, gy, gz, _ = value_gradient(values, origin, spacing, points[p, 0], points[p, 1],
+                                      points[p, 2], True)
+    out[p, 0], out[p, 1], out[p, 2] = _normalise(gx, gy, gz)
+
+
 @pjit
 def evaluate_normal(values, origin, spacing, points, out):
     """``out[p]`` = unit gradient of the extended interpolant; ``out (n, 3)``."""
     for p in prange(points.shape[0]):
-        _, gx, gy, gz, _ = value_gradient(values, origin, spacing, points[p, 0], points[p, 1],
-                                          points[p, 2], True)
-        out[p, 0], out[p, 1], out[p, 2] = _normalise(gx, gy, gz)
+        _normal_one(values, origin, spacing, points, p, out)
+
+
+@njit
+def evaluate_normal_serial(values, origin, spacing, points, out):
+    """:func:`evaluate_normal` on one thread."""
+    for p in range(points.shape[0]):
+        _normal_one(values, origin, spacing, points, p, out)
+
+
+@njit
+def _closest_one(values, origin, spacing, points, p, max_iterations, out_points, out_cells):
+    h = min(spacing[0], min(spacing[1], spacing[2]))
+    qx, qy, qz = points[p, 0], points[p, 1], points[p, 2]
+    cell = -1
+    phi = 0.0
+    for _ in range(max_iterations):
+        phi, gx, gy, gz, cell = value_gradient(values, origin, spacing, qx, qy, qz, True)
+        if phi == 0.0:
+            break
+        g2 = gx * gx + gy * gy + gz * gz
+        if g2 == 0.0:
+            qz += 1e-3 * h  # flat spot: move along FALLBACK and try again
+            continue
+        sx, sy, sz = phi * gx / g2, phi * gy / g2, phi * gz / g2
+        qx, qy, qz = qx - sx, qy - sy, qz - sz
+        if sx * sx + sy * sy + sz * sz <= (1e-12 * h) ** 2:
+            phi, gx, gy, gz, cell = value_gradient(values, origin, spacing, qx, qy, qz, False)
+            break
+    if abs(phi) > 1e-9 * h:
+        cell = -1
+    out_points[p, 0], out_points[p, 1], out_points[p, 2] = qx, qy, qz
+    out_cells[p] = cell
 
 
 @pjit
@@ -152,29 +203,16 @@ def closest_points(values, origin, spacing, points, max_iterations, out_points, 
     ``max_iterations``. ``out_cells[p]`` is the cell holding the result, -1 when
     it is outside the grid box or Newton did not reach ``|phi| <= 1e-9 h``.
     """
-    h = min(spacing[0], min(spacing[1], spacing[2]))
     for p in prange(points.shape[0]):
-        qx, qy, qz = points[p, 0], points[p, 1], points[p, 2]
-        cell = -1
-        value = 0.0
-        for _ in range(max_iterations):
-            value, gx, gy, gz, cell = value_gradient(values, origin, spacing, qx, qy, qz, True)
-            if value == 0.0:
-                break
-            g2 = gx * gx + gy * gy + gz * gz
-            if g2 == 0.0:
-                qz += 1e-3 * h  # flat spot: move along FALLBACK and try again
-                continue
-            sx, sy, sz = value * gx / g2, value * gy / g2, value * gz / g2
-            qx, qy, qz = qx - sx, qy - sy, qz - sz
-            if sx * sx + sy * sy + sz * sz <= (1e-12 * h) ** 2:
-                value, gx, gy, gz, cell = value_gradient(values, origin, spacing, qx, qy, qz,
-                                                         False)
-                break
-        if abs(value) > 1e-9 * h:
-            cell = -1
-        out_points[p, 0], out_points[p, 1], out_points[p, 2] = qx, qy, qz
-        out_cells[p] = cell
+        _closest_one(values, origin, spacing, points, p, max_iterations, out_points, out_cells)
+
+
+@njit
+def closest_points_serial(values, origin, spacing, points, max_iterations, out_points,
+                          out_cells):
+    """:func:`closest_points` on one thread."""
+    for p in range(points.shape[0]):
+        _closest_one(values, origin, spacing, points, p, max_iterations, out_points, out_cells)
 
 
 @njit
@@ -355,6 +393,17 @@ def _segment_first_crossing(values, origin, spacing, sx, sy, sz, dx, dy, dz):
     return np.inf, -1, 0.0, 0.0, 0.0
 
 
+@njit
+def _crossing_one(values, origin, spacing, starts, ends, p, out_t, out_cell, out_normal):
+    t, cell, gx, gy, gz = _segment_first_crossing(
+        values, origin, spacing, starts[p, 0], starts[p, 1], starts[p, 2],
+        ends[p, 0] - starts[p, 0], ends[p, 1] - starts[p, 1], ends[p, 2] - starts[p, 2])
+    out_t[p] = t
+    out_cell[p] = cell
+    nx, ny, nz = _normalise(gx, gy, gz)
+    out_normal[p, 0], out_normal[p, 1], out_normal[p, 2] = nx, ny, nz
+
+
 @pjit
 def first_crossings(values, origin, spacing, starts, ends, out_t, out_cell, out_normal):
     """First crossing of each segment with the interpolated zero set.
@@ -363,13 +412,14 @@ def first_crossings(values, origin, spacing, starts, ends, out_t, out_cell, out_
     ``out_normal (n, 3)`` (unit gradient of the interpolant at the crossing).
     """
     for p in prange(starts.shape[0]):
-        t, cell, gx, gy, gz = _segment_first_crossing(
-            values, origin, spacing, starts[p, 0], starts[p, 1], starts[p, 2],
-            ends[p, 0] - starts[p, 0], ends[p, 1] - starts[p, 1], ends[p, 2] - starts[p, 2])
-        out_t[p] = t
-        out_cell[p] = cell
-        nx, ny, nz = _normalise(gx, gy, gz)
-        out_normal[p, 0], out_normal[p, 1], out_normal[p, 2] = nx, ny, nz
+        _crossing_one(values, origin, spacing, starts, ends, p, out_t, out_cell, out_normal)
+
+
+@njit
+def first_crossings_serial(values, origin, spacing, starts, ends, out_t, out_cell, out_normal):
+    """:func:`first_crossings` on one thread."""
+    for p in range(starts.shape[0]):
+        _crossing_one(values, origin, spacing, starts, ends, p, out_t, out_cell, out_normal)
 
 
 @njit
