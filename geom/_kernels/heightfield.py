@@ -1,0 +1,693 @@
+"""Numba kernels of :class:`geom.Heightfield`.
+
+Grid and triangulation
+----------------------
+A field of ``nx x nz`` samples has vertex coordinates ``xs (nx,)``, ``zs (nz,)`` (strictly
+increasing float64) and vertex heights ``ys (nx, nz)`` float64 (world y). Cell ``(i, k)``,
+``0 <= i < nx - 1``, ``0 <= k < nz - 1``, has corners ``v00 = (i, k)``, ``v10 = (i+1, k)``,
+``v01 = (i, k+1)``, ``v11 = (i+1, k+1)`` and is split by the diagonal ``v00 - v11`` into
+
+- triangle 0 ``(v00, v11, v10)``: the half on the ``x`` side (x-fraction >= z-fraction);
+- triangle 1 ``(v00, v01, v11)``: the half on the ``z`` side.
+
+Both are counter-clockwise seen from above (``+y``), so their normals ``(b - a) x (c - a)``
+point up, out of the solid. Triangle ``t`` of cell ``(i, k)`` has the global index
+``2 * (i * (nz - 1) + k) + t``, the face index of :meth:`geom.Heightfield.to_mesh`.
+
+Min/max pyramid (the hierarchy of cell blocks)
+-----------------------------------------------
+Level 0 holds, per cell, the minimum and maximum of its four corner heights; level ``m``
+holds them for blocks of ``2**m x 2**m`` cells (partial blocks at the far edges), up to a
+single ``1 x 1`` root block at level ``levels - 1``. Flat storage: ``level_dims (levels, 2)``
+intp are the blocks per axis, block ``(bi, bk)`` of level ``m`` is entry
+``level_offset[m] + bi * level_dims[m, 1] + bk`` of ``level_min`` / ``level_max``. This is
+the maximum mipmap of Tevs, Ihrke & Seidel 2008 ("Maximum mipmaps for fast, accurate, and
+scalable dynamic height field rendering", I3D), kept with the minimum as well so that it
+bounds the surface from both sides. A block's box is ``[xs[i0], xs[i1]] x [min, max] x
+[zs[k0], zs[k1]]`` with exact float bounds: it contains its triangles exactly.
+
+Traversals
+----------
+Both queries descend the pyramid depth first, children in order of their key (squared box
+distance for closest points, conservative box entry parameter for segments), and prune
+blocks whose key exceeds the best answer so far (strictly, so ties are all visited and the
+smallest triangle index wins, the same answer as a brute force over all triangles). Cells are
+reached in the order a 2-D grid walk along the segment's xz projection (Amanatides & Woo
+1987, "A fast voxel traversal algorithm for ray tracing") would visit them, while a block
+whose height interval the segment passes above or below is skipped whole (empty-space
+skipping of Tevs et al. 2008). Robustness: a block is skipped only when the widened slab
+test of :func:`geom._kernels.bvh.segment_box_entry` proves the segment misses its closed box,
+so a segment along a grid line, through a grid vertex, along a diagonal, or vertical (zero xz
+projection) reaches every cell it touches; the exact ``segment_triangle_hit`` decides.
+"""
+
+import numpy as np
+
+from geom._jit import njit, pjit, prange
+from geom._kernels.bvh import box_distance2, segment_box_entry
+from geom._kernels.predicates import orient2d, orient3d
+from geom._kernels.triangle import closest_point_triangle, segment_triangle_hit
+
+__all__ = [
+    "build_pyramid",
+    "locate",
+    "locate_triangle",
+    "heights_at",
+    "contains_points",
+    "closest_points",
+    "signed_distances",
+    "normals",
+    "first_hits",
+    "triangle_normals",
+]
+
+# Relative distance below which a point counts as on the surface for `normals`: there the
+# direction p - q is rounding noise (q carries errors of a few ulps of its coordinates), so
+# the pseudonormal of the surface feature under the point is used instead.
+_ON_SURFACE = 1e-12
+# the smallest positive float64 (subnormal): the magnitude of the signed distance of a point
+# that is exactly inside but whose computed distance rounds to 0
+_SMALLEST = 5e-324
+
+
+# ----------------------------------------------------------------------------------------
+# build
+
+
+def build_pyramid(ys):
+    """Min/max pyramid of cell blocks (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    ys : (nx, nz) float64
+        Vertex heights, ``nx, nz >= 2``.
+
+    Returns
+    -------
+    level_min, level_max : (total,) float64
+    level_offset : (levels + 1,) intp
+    level_dims : (levels, 2) intp
+    """
+    dims = [(ys.shape[0] - 1, ys.shape[1] - 1)]
+    while dims[-1] != (1, 1):
+        a, b = dims[-1]
+        dims.append(((a + 1) // 2, (b + 1) // 2))
+    level_dims = np.array(dims, dtype=np.intp)
+    level_offset = np.zeros(len(dims) + 1, dtype=np.intp)
+    level_offset[1:] = np.cumsum(level_dims[:, 0] * level_dims[:, 1])
+    level_min = np.empty(level_offset[-1])
+    level_max = np.empty(level_offset[-1])
+    _fill_pyramid(ys, level_min, level_max, level_offset, level_dims)
+    return level_min, level_max, level_offset, level_dims
+
+
+@pjit
+def _fill_pyramid(ys, level_min, level_max, level_offset, level_dims):
+    """Fill the pyramid's levels: cells from their corners, then each level from the last."""
+    cells_x, cells_z = level_dims[0, 0], level_dims[0, 1]
+    for i in prange(cells_x):
+        for k in range(cells_z):
+            a, b, c, d = ys[i, k], ys[i + 1, k], ys[i, k + 1], ys[i + 1, k + 1]
+            level_min[i * cells_z + k] = min(min(a, b), min(c, d))
+            level_max[i * cells_z + k] = max(max(a, b), max(c, d))
+    for level in range(1, level_dims.shape[0]):
+        below = level_offset[level - 1]
+        here = level_offset[level]
+        below_x, below_z = level_dims[level - 1, 0], level_dims[level - 1, 1]
+        size_z = level_dims[level, 1]
+        for bi in prange(level_dims[level, 0]):
+            for bk in range(size_z):
+                low = np.inf
+                high = -np.inf
+                for ci in range(2 * bi, min(2 * bi + 2, below_x)):
+                    for ck in range(2 * bk, min(2 * bk + 2, below_z)):
+                        entry = below + ci * below_z + ck
+                        low = min(low, level_min[entry])
+                        high = max(high, level_max[entry])
+                level_min[here + bi * size_z + bk] = low
+                level_max[here + bi * size_z + bk] = high
+
+
+# ----------------------------------------------------------------------------------------
+# location on the grid (exact)
+
+
+@njit
+def locate(coords, x):
+    """Cell ``c`` along one axis with ``coords[c] <= x <= coords[c + 1]``, or -1 off the grid.
+
+    ``coords (n,)`` float64 strictly increasing, ``n >= 2``. Exact comparisons; a value on an
+    interior grid line belongs to both neighbouring cells and either may be returned.
+    """
+    n = coords.shape[0]
+    first = coords[0]
+    last = coords[n - 1]
+    if not (x >= first and x <= last):
+        return -1
+    guess = (x - first) / (last - first) * (n - 1)
+    if guess < 0.0:
+        guess = 0.0
+    if guess > n - 2:
+        guess = n - 2
+    c = int(guess)
+    while c > 0 and x < coords[c]:
+        c -= 1
+    while c < n - 2 and x > coords[c + 1]:
+        c += 1
+    return c
+
+
+@njit
+def locate_triangle(xs, zs, x, z):
+    """Triangle whose closed xz footprint holds ``(x, z)``: ``(i, k, t)``, ``i = -1`` off it.
+
+    ``t`` is decided by the exact sign of ``orient2d`` against the diagonal; points on the
+    diagonal get triangle 0.
+    """
+    i = locate(xs, x)
+    k = locate(zs, z)
+    if i < 0 or k < 0:
+        return -1, -1, 0
+    # orient2d(v00, v11, p) < 0 on the x side (triangle 0), > 0 on the z side (triangle 1)
+    side = orient2d(xs[i], zs[k], xs[i + 1], zs[k + 1], x, z)
+    return i, k, 1 if side > 0 else 0
+
+
+@njit
+def _corner(i, k, t, corner):
+    """Grid vertex ``(vi, vk)`` of corner 0, 1 or 2 of triangle ``t`` of cell ``(i, k)``."""
+    if corner == 0:
+        return i, k
+    if t == 0:
+        return (i + 1, k + 1) if corner == 1 else (i + 1, k)
+    return (i, k + 1) if corner == 1 else (i + 1, k + 1)
+
+
+@njit
+def _fill_triangle(xs, zs, ys, i, k, t, tri):
+    """Write the vertices of triangle ``t`` of cell ``(i, k)`` into the rows of ``tri (3, 3)``."""
+    for corner in range(3):
+        vi, vk = _corner(i, k, t, corner)
+        tri[corner, 0] = xs[vi]
+        tri[corner, 1] = ys[vi, vk]
+        tri[corner, 2] = zs[vk]
+
+
+@njit
+def _unit_normal(tri):
+    """Unit normal ``(b - a) x (c - a)`` of the triangle in the rows of ``tri`` (points up)."""
+    ux = tri[1, 0] - tri[0, 0]
+    uy = tri[1, 1] - tri[0, 1]
+    uz = tri[1, 2] - tri[0, 2]
+    vx = tri[2, 0] - tri[0, 0]
+    vy = tri[2, 1] - tri[0, 1]
+    vz = tri[2, 2] - tri[0, 2]
+    nx = uy * vz - uz * vy
+    ny = uz * vx - ux * vz
+    nz = ux * vy - uy * vx
+    # ny = dx * dz > 0 for every grid triangle: the norm is never zero
+    scale = max(abs(nx), abs(ny), abs(nz))
+    nx /= scale
+    ny /= scale
+    nz /= scale
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    return nx / norm, ny / norm, nz / norm
+
+
+# ----------------------------------------------------------------------------------------
+# height and inside test
+
+
+@njit
+def _height_one(xs, zs, ys, x, z):
+    """Barycentric height of the surface over ``(x, z)``; NaN off the footprint."""
+    i, k, t = locate_triangle(xs, zs, x, z)
+    if i < 0:
+        return np.nan
+    fx = (x - xs[i]) / (xs[i + 1] - xs[i])
+    fz = (z - zs[k]) / (zs[k + 1] - zs[k])
+    y00 = ys[i, k]
+    y11 = ys[i + 1, k + 1]
+    if t == 0:
+        y10 = ys[i + 1, k]
+        return y00 + fx * (y10 - y00) + fz * (y11 - y10)
+    y01 = ys[i, k + 1]
+    return y00 + fz * (y01 - y00) + fx * (y11 - y01)
+
+
+@pjit
+def heights_at(xs, zs, ys, x, z):
+    """Surface heights over ``x (n,)``, ``z (n,)`` float64 -> ``(n,)`` float64 (NaN off it)."""
+    n = x.shape[0]
+    out = np.empty(n)
+    for j in prange(n):
+        out[j] = _height_one(xs, zs, ys, x[j], z[j])
+    return out
+
+
+@njit
+def _contains_one(xs, zs, ys, p, tri):
+    """Exact: ``p (3,)`` lies over the closed footprint and strictly below the surface."""
+    i, k, t = locate_triangle(xs, zs, p[0], p[2])
+    if i < 0:
+        return False
+    _fill_triangle(xs, zs, ys, i, k, t, tri)
+    # Shewchuk's orient3d is positive when p lies on the side opposite the (upward) normal
+    return orient3d(tri[0], tri[1], tri[2], p) > 0
+
+
+@pjit
+def contains_points(xs, zs, ys, points):
+    """``(n,)`` bool: ``points (n, 3)`` strictly inside the solid under the surface."""
+    n = points.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for j in prange(n):
+        tri = np.empty((3, 3))
+        out[j] = _contains_one(xs, zs, ys, points[j], tri)
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# pyramid blocks
+
+
+@njit
+def _block_box(xs, zs, level_min, level_max, level_offset, level_dims, level, bi, bk, lo, hi):
+    """Write the closed box of block ``(bi, bk)`` of ``level`` into ``lo (3,)``, ``hi (3,)``."""
+    size = 1 << level
+    cells_x = xs.shape[0] - 1
+    cells_z = zs.shape[0] - 1
+    entry = level_offset[level] + bi * level_dims[level, 1] + bk
+    lo[0] = xs[bi * size]
+    hi[0] = xs[min((bi + 1) * size, cells_x)]
+    lo[1] = level_min[entry]
+    hi[1] = level_max[entry]
+    lo[2] = zs[bk * size]
+    hi[2] = zs[min((bk + 1) * size, cells_z)]
+
+
+@njit
+def _push_children(stack_level, stack_bi, stack_bk, stack_key, top, level, keys, child_bi,
+                   child_bk, count):
+    """Push ``count`` children of one level so that the smallest key is popped first."""
+    # insertion sort by decreasing key (at most four entries)
+    for a in range(1, count):
+        key, ci, ck = keys[a], child_bi[a], child_bk[a]
+        b = a - 1
+        while b >= 0 and keys[b] < key:
+            keys[b + 1] = keys[b]
+            child_bi[b + 1] = child_bi[b]
+            child_bk[b + 1] = child_bk[b]
+            b -= 1
+        keys[b + 1] = key
+        child_bi[b + 1] = ci
+        child_bk[b + 1] = ck
+    for a in range(count):
+        stack_level[top] = level
+        stack_bi[top] = child_bi[a]
+        stack_bk[top] = child_bk[a]
+        stack_key[top] = keys[a]
+        top += 1
+    return top
+
+
+# ----------------------------------------------------------------------------------------
+# closest point
+
+
+@njit
+def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri, lo, hi):
+    """Closest point of the triangulated surface to ``p (3,)``.
+
+    Returns ``(qx, qy, qz, u, v, w, d2, index)``: the point, its barycentric coordinates in
+    triangle ``index`` (exact zeros on the clipped sides, from ``closest_point_triangle``)
+    and the squared distance.
+    """
+    levels = level_dims.shape[0]
+    capacity = 4 * levels + 4
+    stack_level = np.empty(capacity, np.intp)
+    stack_bi = np.empty(capacity, np.intp)
+    stack_bk = np.empty(capacity, np.intp)
+    stack_key = np.empty(capacity)
+    keys = np.empty(4)
+    child_bi = np.empty(4, np.intp)
+    child_bk = np.empty(4, np.intp)
+    cells_z = zs.shape[0] - 1
+
+    best_d2 = np.inf
+    best = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    best_index = -1
+    stack_level[0] = levels - 1
+    stack_bi[0] = 0
+    stack_bk[0] = 0
+    stack_key[0] = 0.0
+    top = 1
+    while top > 0:
+        top -= 1
+        if stack_key[top] > best_d2:
+            continue
+        level = stack_level[top]
+        bi = stack_bi[top]
+        bk = stack_bk[top]
+        if level == 0:
+            for t in range(2):
+                _fill_triangle(xs, zs, ys, bi, bk, t, tri)
+                qx, qy, qz, u, v, w, d2 = closest_point_triangle(p, tri[0], tri[1], tri[2])
+                index = 2 * (bi * cells_z + bk) + t
+                if d2 < best_d2 or (d2 == best_d2 and index < best_index):
+                    best_d2 = d2
+                    best = (qx, qy, qz, u, v, w)
+                    best_index = index
+            continue
+        child = level - 1
+        count = 0
+        for a in range(2):
+            ci = 2 * bi + a
+            if ci >= level_dims[child, 0]:
+                continue
+            for b in range(2):
+                ck = 2 * bk + b
+                if ck >= level_dims[child, 1]:
+                    continue
+                _block_box(xs, zs, level_min, level_max, level_offset, level_dims, child, ci,
+                           ck, lo, hi)
+                key = box_distance2(p, lo, hi)
+                if key <= best_d2:
+                    keys[count] = key
+                    child_bi[count] = ci
+                    child_bk[count] = ck
+                    count += 1
+        top = _push_children(stack_level, stack_bi, stack_bk, stack_key, top, child, keys,
+                             child_bi, child_bk, count)
+    qx, qy, qz, u, v, w = best
+    return qx, qy, qz, u, v, w, best_d2, best_index
+
+
+@pjit
+def closest_points(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
+    """Closest surface points to ``points (n, 3)``.
+
+    Returns ``closest (n, 3)`` float64, ``distance (n,)`` float64, ``index (n,)`` intp.
+    """
+    n = points.shape[0]
+    closest = np.empty((n, 3))
+    distance = np.empty(n)
+    index = np.empty(n, np.intp)
+    for j in prange(n):
+        tri = np.empty((3, 3))
+        lo = np.empty(3)
+        hi = np.empty(3)
+        qx, qy, qz, _, _, _, d2, face = _closest_one(
+            xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri, lo, hi
+        )
+        closest[j, 0] = qx
+        closest[j, 1] = qy
+        closest[j, 2] = qz
+        distance[j] = np.sqrt(d2)
+        index[j] = face
+    return closest, distance, index
+
+
+@pjit
+def signed_distances(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
+    """``(n,)`` float64: distance to the surface, negative where ``contains`` is True.
+
+    A point inside whose distance rounds to 0 gets ``-5e-324``, so that ``contains`` and
+    ``signed_distance < 0`` always agree.
+    """
+    n = points.shape[0]
+    out = np.empty(n)
+    for j in prange(n):
+        tri = np.empty((3, 3))
+        lo = np.empty(3)
+        hi = np.empty(3)
+        d2 = _closest_one(
+            xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri, lo, hi
+        )[6]
+        distance = np.sqrt(d2)
+        if _contains_one(xs, zs, ys, points[j], tri):
+            # strictly inside but nearer than float resolution: keep the sign (-5e-324)
+            distance = -max(distance, _SMALLEST)
+        out[j] = distance
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# normals
+
+
+@njit
+def _pseudonormal(xs, zs, ys, x, z, tri):
+    """Angle-weighted pseudonormal of the surface over ``(x, z)`` on the closed footprint.
+
+    Baerentzen & Aanaes 2005, "Signed distance computation using the angle weighted
+    pseudonormal" (IEEE TVCG 11(3)): inside a face its normal; on an edge the sum of the
+    normals of the faces sharing it (each subtends the angle pi there); at a vertex the sum of
+    the incident faces' normals weighted by their angles at the vertex. Which faces hold the
+    point, and whether it is on an edge or a vertex, is decided exactly with ``orient2d`` in
+    the xz plane (the grid triangles are clockwise there: the normal is up and (x, z, y) is
+    left-handed). The result is a unit vector with a positive y component.
+    """
+    i0 = locate(xs, x)
+    k0 = locate(zs, z)
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    for i in range(max(i0 - 1, 0), min(i0 + 2, xs.shape[0] - 1)):
+        if not (xs[i] <= x and x <= xs[i + 1]):
+            continue
+        for k in range(max(k0 - 1, 0), min(k0 + 2, zs.shape[0] - 1)):
+            if not (zs[k] <= z and z <= zs[k + 1]):
+                continue
+            for t in range(2):
+                _fill_triangle(xs, zs, ys, i, k, t, tri)
+                zeros = 0
+                outside = False
+                for corner in range(3):
+                    a = corner
+                    b = (corner + 1) % 3
+                    side = orient2d(tri[a, 0], tri[a, 2], tri[b, 0], tri[b, 2], x, z)
+                    if side > 0:
+                        outside = True
+                    elif side == 0:
+                        zeros += 1
+                if outside:
+                    continue
+                nx, ny, nz = _unit_normal(tri)
+                if zeros == 0:
+                    return nx, ny, nz
+                weight = np.pi
+                if zeros >= 2:
+                    # the vertex is the corner shared by both zero edges
+                    vertex = _shared_corner(tri, x, z)
+                    weight = _corner_angle(tri, vertex)
+                sx += weight * nx
+                sy += weight * ny
+                sz += weight * nz
+    norm = np.sqrt(sx * sx + sy * sy + sz * sz)
+    return sx / norm, sy / norm, sz / norm
+
+
+@njit
+def _shared_corner(tri, x, z):
+    """Corner of ``tri`` located at ``(x, z)`` in the xz plane (exact comparison)."""
+    for corner in range(3):
+        if tri[corner, 0] == x and tri[corner, 2] == z:
+            return corner
+    return 0
+
+
+@njit
+def _corner_angle(tri, corner):
+    """Interior angle of the triangle in the rows of ``tri`` at ``corner`` (radians)."""
+    a = corner
+    b = (corner + 1) % 3
+    c = (corner + 2) % 3
+    ux = tri[b, 0] - tri[a, 0]
+    uy = tri[b, 1] - tri[a, 1]
+    uz = tri[b, 2] - tri[a, 2]
+    vx = tri[c, 0] - tri[a, 0]
+    vy = tri[c, 1] - tri[a, 1]
+    vz = tri[c, 2] - tri[a, 2]
+    cx = uy * vz - uz * vy
+    cy = uz * vx - ux * vz
+    cz = ux * vy - uy * vx
+    # atan2(|u x v|, u . v) is accurate for every angle (Kahan)
+    return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
+
+
+@pjit
+def normals(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
+    """``(n, 3)`` unit outward normals (gradient of the signed distance) at ``points (n, 3)``.
+
+    The gradient is ``s (p - q) / |p - q|`` with ``s`` the sign of the signed distance; where
+    the closest point ``q`` is inside a face this is computed as ``+-`` that face's normal
+    (accurate however close ``p`` is). Where ``|p - q|`` is below ``1e-12`` times the
+    coordinates' magnitude (``p`` on the surface to rounding), the angle-weighted
+    pseudonormal of the surface feature under ``p`` (clamped onto the footprint) is used: the
+    face normal inside a face. Off the footprint below a steep face the gradient points down.
+    """
+    n = points.shape[0]
+    out = np.empty((n, 3))
+    x_first, x_last = xs[0], xs[xs.shape[0] - 1]
+    z_first, z_last = zs[0], zs[zs.shape[0] - 1]
+    cells_z = zs.shape[0] - 1
+    for j in prange(n):
+        tri = np.empty((3, 3))
+        lo = np.empty(3)
+        hi = np.empty(3)
+        p = points[j]
+        qx, qy, qz, u, v, w, d2, face = _closest_one(
+            xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri, lo, hi
+        )
+        distance = np.sqrt(d2)
+        scale = max(abs(p[0]), abs(p[1]), abs(p[2]), abs(qx), abs(qy), abs(qz))
+        on_surface = distance <= _ON_SURFACE * scale
+        if u > 0.0 and v > 0.0 and w > 0.0:
+            # inside a face: p - q is along the face normal, on the side p lies
+            cell = face // 2
+            _fill_triangle(xs, zs, ys, cell // cells_z, cell % cells_z, face % 2, tri)
+            nx, ny, nz = _unit_normal(tri)
+            if not on_surface:
+                side = nx * (p[0] - qx) + ny * (p[1] - qy) + nz * (p[2] - qz)
+                inside = _contains_one(xs, zs, ys, p, tri)
+                if (side < 0.0) != inside:
+                    nx, ny, nz = -nx, -ny, -nz
+        elif not on_surface:
+            sign = -1.0 if _contains_one(xs, zs, ys, p, tri) else 1.0
+            nx = sign * (p[0] - qx) / distance
+            ny = sign * (p[1] - qy) / distance
+            nz = sign * (p[2] - qz) / distance
+        else:
+            x = min(max(p[0], x_first), x_last)
+            z = min(max(p[2], z_first), z_last)
+            nx, ny, nz = _pseudonormal(xs, zs, ys, x, z, tri)
+        out[j, 0] = nx
+        out[j, 1] = ny
+        out[j, 2] = nz
+    return out
+
+
+@pjit
+def triangle_normals(xs, zs, ys, faces):
+    """Unit upward normals ``(m, 3)`` of the triangles with global indices ``faces (m,)``."""
+    m = faces.shape[0]
+    out = np.empty((m, 3))
+    cells_z = zs.shape[0] - 1
+    for j in prange(m):
+        tri = np.empty((3, 3))
+        cell = faces[j] // 2
+        _fill_triangle(xs, zs, ys, cell // cells_z, cell % cells_z, faces[j] % 2, tri)
+        nx, ny, nz = _unit_normal(tri)
+        out[j, 0] = nx
+        out[j, 1] = ny
+        out[j, 2] = nz
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# segments
+
+
+@njit
+def _point_on_triangle(tri, p):
+    """Exact: ``p (3,)`` lies on the closed triangle in the rows of ``tri`` (a grid triangle)."""
+    for a in range(3):
+        b = (a + 1) % 3
+        # grid triangles are clockwise in the xz plane: the inside is where orient2d <= 0
+        if orient2d(tri[a, 0], tri[a, 2], tri[b, 0], tri[b, 2], p[0], p[2]) > 0:
+            return False
+    return orient3d(tri[0], tri[1], tri[2], p) == 0
+
+
+@njit
+def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s, e, tri, lo,
+                   hi):
+    """First crossing of the segment ``s -> e`` with the surface: ``(t, index)``.
+
+    ``t = inf`` and ``index = -1`` on a miss. Equal ``t`` in several triangles: the smallest
+    index wins.
+    """
+    levels = level_dims.shape[0]
+    capacity = 4 * levels + 4
+    stack_level = np.empty(capacity, np.intp)
+    stack_bi = np.empty(capacity, np.intp)
+    stack_bk = np.empty(capacity, np.intp)
+    stack_key = np.empty(capacity)
+    keys = np.empty(4)
+    child_bi = np.empty(4, np.intp)
+    child_bk = np.empty(4, np.intp)
+    cells_z = zs.shape[0] - 1
+
+    best_t = np.inf
+    best_index = -1
+    # a zero-length segment hits (t = 0) where its point lies on the surface
+    point = s[0] == e[0] and s[1] == e[1] and s[2] == e[2]
+    _block_box(xs, zs, level_min, level_max, level_offset, level_dims, levels - 1, 0, 0, lo, hi)
+    entry = segment_box_entry(s, e, lo, hi)
+    if entry == np.inf:
+        return best_t, best_index
+    stack_level[0] = levels - 1
+    stack_bi[0] = 0
+    stack_bk[0] = 0
+    stack_key[0] = entry
+    top = 1
+    while top > 0:
+        top -= 1
+        if stack_key[top] > best_t:
+            continue
+        level = stack_level[top]
+        bi = stack_bi[top]
+        bk = stack_bk[top]
+        if level == 0:
+            for t in range(2):
+                _fill_triangle(xs, zs, ys, bi, bk, t, tri)
+                if point:
+                    hit, th = _point_on_triangle(tri, s), 0.0
+                else:
+                    hit, th, _, _, _ = segment_triangle_hit(s, e, tri[0], tri[1], tri[2])
+                if hit:
+                    index = 2 * (bi * cells_z + bk) + t
+                    if th < best_t or (th == best_t and index < best_index):
+                        best_t = th
+                        best_index = index
+            continue
+        child = level - 1
+        count = 0
+        for a in range(2):
+            ci = 2 * bi + a
+            if ci >= level_dims[child, 0]:
+                continue
+            for b in range(2):
+                ck = 2 * bk + b
+                if ck >= level_dims[child, 1]:
+                    continue
+                _block_box(xs, zs, level_min, level_max, level_offset, level_dims, child, ci,
+                           ck, lo, hi)
+                key = segment_box_entry(s, e, lo, hi)
+                if key <= best_t:
+                    keys[count] = key
+                    child_bi[count] = ci
+                    child_bk[count] = ck
+                    count += 1
+        top = _push_children(stack_level, stack_bi, stack_bk, stack_key, top, child, keys,
+                             child_bi, child_bk, count)
+    return best_t, best_index
+
+
+@pjit
+def first_hits(xs, zs, ys, level_min, level_max, level_offset, level_dims, starts, ends):
+    """First crossings of the segments ``starts (n, 3) -> ends (n, 3)``.
+
+    Returns ``t (n,)`` float64 (inf on a miss) and ``index (n,)`` intp (-1 on a miss).
+    """
+    n = starts.shape[0]
+    t = np.empty(n)
+    index = np.empty(n, np.intp)
+    for j in prange(n):
+        tri = np.empty((3, 3))
+        lo = np.empty(3)
+        hi = np.empty(3)
+        t[j], index[j] = _first_hit_one(xs, zs, ys, level_min, level_max, level_offset,
+                                        level_dims, starts[j], ends[j], tri, lo, hi)
+    return t, index
