@@ -433,3 +433,39 @@ def test_csg_of_mixed_shapes_against_dense_sampling(rng):
     assert hits.hit.sum() > 50
     normals = hits.normal[hits.hit]
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+
+
+def torus(points):
+    """Signed distance to a torus (major radius 0.8, minor 0.3) around z: Lipschitz 1."""
+    ring = np.hypot(points[:, 0], points[:, 1]) - 0.8
+    return np.hypot(ring, points[:, 2]) - 0.3
+
+
+coordinate = st.floats(-1.5, 1.5, allow_nan=False)
+point3 = st.tuples(coordinate, coordinate, coordinate)
+
+
+@settings(max_examples=60)
+@given(point3, point3)
+def test_implicit_properties_on_a_distance_function(start, end):
+    shape = geom.Implicit(torus, lipschitz=1.0)
+    s, e = np.array(start), np.array(end)
+    # contains is the sign; the distance of a true distance function is its value
+    assert shape.contains(s) == (shape.signed_distance(s) < 0)
+    ring = np.hypot(s[0], s[1])
+    if ring > 1e-3 and abs(torus(s[None])[0] + 0.3) > 1e-3:  # away from the medial circle/axis
+        closest = shape.closest_point(s)
+        assert closest.distance == pytest.approx(abs(shape.signed_distance(s)), abs=1e-9)
+        assert abs(torus(closest.point[None])[0]) < 1e-12
+    hits = shape.intersect_segments(s, e)
+    if shape.contains(s) != shape.contains(e):
+        assert hits.hit
+    if hits.hit:
+        assert abs(torus(hits.point[None])[0]) < 1e-12
+        np.testing.assert_allclose(hits.point, s + hits.t * (e - s), atol=1e-15)
+        # nothing before the hit has the other sign (dense check)
+        samples = np.linspace(0.0, hits.t, 200)[:-1]
+        values = torus(s + samples[:, None] * (e - s))
+        first = torus(s[None])[0]
+        if first != 0:
+            assert np.all(np.sign(values[values != 0]) == np.sign(first))

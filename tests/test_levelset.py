@@ -1,9 +1,12 @@
 """LevelSet: affine exactness, second-order convergence, crossings, reinitialisation."""
 
+import functools
 import pickle
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import geom
 from geom.levelset import FALLBACK_NORMAL
@@ -311,3 +314,30 @@ def test_pickles_and_small_batches():
     assert np.ndim(level_set.signed_distance([0.0, 0.0, 0.0])) == 0
     assert level_set.intersect_segments(np.zeros((0, 3)), np.zeros((0, 3))).hit.shape == (0,)
     assert not level_set.distance_is_exact
+
+
+coordinate = st.floats(-1.45, 1.45, allow_nan=False)
+point3 = st.tuples(coordinate, coordinate, coordinate)
+
+
+@functools.lru_cache(maxsize=1)
+def coarse_level_set():
+    return sphere_level_set(0.15)
+
+
+@settings(max_examples=80)
+@given(point3, point3)
+def test_level_set_properties(start, end):
+    level_set = coarse_level_set()
+    s, e = np.array(start), np.array(end)
+    assert level_set.contains(s) == (level_set.signed_distance(s) < 0)
+    hits = level_set.intersect_segments(s, e)
+    if level_set.contains(s) != level_set.contains(e):
+        assert hits.hit
+    if hits.hit:
+        assert abs(level_set.signed_distance(hits.point)) < 1e-12
+        assert hits.index >= 0
+        normal = level_set.normal(hits.point)
+        assert np.linalg.norm(normal) == pytest.approx(1.0)
+    normal = level_set.normal(s)
+    assert np.all(np.isfinite(normal)) and np.linalg.norm(normal) == pytest.approx(1.0)
