@@ -687,3 +687,64 @@ def test_batch_shapes_and_pickle(kind, rng):
     # one broadcast end point against many starts
     many = shape.intersect_segments(points, [9.0, 9.0, 9.0])
     assert many.hit.shape == (50,)
+
+
+# ---------------------------------------------------------------------------------------
+# Exactness near faces and far from the origin; the kernels' serial, parallel and Python
+# versions agree bit for bit
+# ---------------------------------------------------------------------------------------
+
+
+def test_one_ulp_from_faces_far_from_origin():
+    center = np.array([1e6, -1e6, 1e6])
+    box = geom.Box(center, [0.5, 0.25, 2.0])
+    face = center[0] + 0.5
+    points = np.array([
+        [np.nextafter(face, -np.inf), center[1], center[2]],  # one ulp inside
+        [face, center[1], center[2]],  # on the face
+        [np.nextafter(face, np.inf), center[1], center[2]],  # one ulp outside
+    ])
+    ulp = face - np.nextafter(face, -np.inf)
+    np.testing.assert_array_equal(box.contains(points), [True, False, False])
+    np.testing.assert_array_equal(box.signed_distance(points), [-ulp, 0.0, ulp])
+    # moving +x: from one ulp inside it leaves at t = ulp, from the face t = 0, from outside misses
+    hits = box.intersect_segments(points, points + [1.0, 0, 0])
+    np.testing.assert_array_equal(hits.hit, [True, True, False])
+    assert hits.t[1] == 0.0 and hits.t[0] == pytest.approx(ulp, abs=1e-15)
+    cylinder = geom.Cylinder(center, center + [0, 0, 4.0], 0.5)
+    rim_inside = np.array([np.nextafter(face, -np.inf), center[1], center[2] + 2.0])
+    assert cylinder.contains(rim_inside)
+    assert not cylinder.contains([face + 1e-9, center[1], center[2] + 2.0])
+    assert cylinder.signed_distance([face, center[1], center[2] + 2.0]) == 0.0
+
+
+@pytest.mark.parametrize("name, kind", [
+    ("box", "box"), ("cylinder", "cylinder"), ("capsule", "capsule"), ("capsule", "sphere"),
+])
+def test_kernel_versions_agree(name, kind, rng):
+    from geom._kernels.primitives import KERNELS
+
+    shape = make_shape(kind, rng)
+    parameters = shape._parameters()
+    points = sample_points(shape, rng, n=40)
+    starts, ends = sample_segments(shape, rng, n=60)
+    serial, parallel = KERNELS[f"{name}_points"]
+    results = []
+    for run in (serial, parallel, serial.py_func):
+        n = len(points)
+        out = (np.empty(n), np.empty((n, 3)), np.empty((n, 3)))
+        run(points, *parameters, True, True, *out)
+        results.append(out)
+    for other in results[1:]:
+        for a, b in zip(results[0], other, strict=True):
+            np.testing.assert_array_equal(a, b)
+    serial, parallel = KERNELS[f"{name}_segments"]
+    results = []
+    for run in (serial, parallel, serial.py_func):
+        n = len(starts)
+        out = (np.empty(n, bool), np.empty(n), np.empty((n, 3)), np.empty((n, 3)))
+        run(starts, ends, *parameters, *out)
+        results.append(out)
+    for other in results[1:]:
+        for a, b in zip(results[0], other, strict=True):
+            np.testing.assert_array_equal(a, b)
