@@ -3,8 +3,7 @@
 import numpy as np
 
 from ._array import as_vector
-from ._kernels.primitives import row_dots, unit_vector
-from .results import ClosestPoints, SegmentHits
+from ._kernels.primitives import point_query, segment_query, unit_vector
 from .shape import Shape
 
 __all__ = ["Plane"]
@@ -47,33 +46,22 @@ class Plane(Shape):
         self.point = as_vector(point, "point")
         self.unit_normal = unit_vector(as_vector(normal, "normal"), "normal")
 
+    # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
+
+    def _parameters(self):
+        return (self.point, self.unit_normal)
+
     def _signed_distance(self, points):
-        return row_dots(points - self.point, self.unit_normal[None, :])
+        return point_query("plane_points", points, self._parameters(), "distance")
 
     def _closest_point(self, points):
-        distances = self._signed_distance(points)
-        projected = points - distances[:, None] * self.unit_normal
-        return ClosestPoints(projected, np.abs(distances), np.full(len(points), -1, np.intp))
+        return point_query("plane_points", points, self._parameters(), "closest")
 
     def _normal(self, points):
-        return np.tile(self.unit_normal, (points.shape[0], 1))
+        return point_query("plane_points", points, self._parameters(), "normal")
 
     def _intersect_segments(self, starts, ends):
-        d0 = self._signed_distance(starts)
-        d1 = self._signed_distance(ends)
-        zero_length = np.all(starts == ends, axis=1)
-        at_start = (d0 == 0.0) & ((d1 != 0.0) | zero_length)
-        crossing = ((d0 < 0.0) & (d1 >= 0.0)) | ((d0 > 0.0) & (d1 <= 0.0))
-        result = SegmentHits.misses(starts.shape[0])
-        hit = at_start | crossing
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(crossing, d0 / np.where(crossing, d0 - d1, 1.0), 0.0)
-        t = np.clip(t, 0.0, 1.0)
-        result.hit[hit] = True
-        result.t[hit] = t[hit]
-        result.point[hit] = starts[hit] + t[hit, None] * (ends[hit] - starts[hit])
-        result.normal[hit] = self.unit_normal
-        return result
+        return segment_query("plane_segments", starts, ends, self._parameters())
 
     def bounds(self):
         lower = np.full(3, -np.inf)

@@ -719,7 +719,8 @@ def test_one_ulp_from_faces_far_from_origin():
 
 
 @pytest.mark.parametrize("name, kind", [
-    ("box", "box"), ("cylinder", "cylinder"), ("capsule", "capsule"), ("capsule", "sphere"),
+    ("plane", "plane"), ("box", "box"), ("cylinder", "cylinder"), ("capsule", "capsule"),
+    ("capsule", "sphere"),
 ])
 def test_kernel_versions_agree(name, kind, rng):
     from geom._kernels.primitives import KERNELS

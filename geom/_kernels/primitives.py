@@ -1,4 +1,4 @@
-"""Kernels of the analytic primitives (Sphere, Box, Cylinder, Capsule; Plane is NumPy).
+"""Kernels of the analytic primitives (Plane, Sphere, Box, Cylinder, Capsule).
 
 Every query of a primitive is a few dozen floating-point operations per point, so the
 batched loops are numba kernels (one fused pass, no temporaries; ``prange`` over chunks of
@@ -44,13 +44,14 @@ __all__ = [
     "ball_interval",
     "slab_interval",
     "first_hit",
+    "plane_points",
+    "plane_segments",
     "box_points",
     "box_segments",
     "cylinder_points",
     "cylinder_segments",
     "capsule_points",
     "capsule_segments",
-    "row_dots",
     "unit_vector",
     "perpendicular_frame",
     "orthonormal_rotation",
@@ -253,6 +254,57 @@ def _serial_and_parallel(function):
     twin.__doc__ = function.__doc__
     return njit(twin), pjit(function)
 
+
+
+# ---- plane ----------------------------------------------------------------------------
+
+
+@njit
+def _plane_distance(point, origin, normal):
+    return ((point[0] - origin[0]) * normal[0] + (point[1] - origin[1]) * normal[1]
+            + (point[2] - origin[2]) * normal[2])
+
+
+def plane_points(points, origin, normal, want_closest, want_normal, distances, closest,
+                 normals):
+    """Signed distance ``(x - origin) . normal``, projection and normal of a plane."""
+    n = points.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            distance = _plane_distance(points[i], origin, normal)
+            distances[i] = distance
+            for k in range(3):
+                if want_closest:
+                    closest[i, k] = points[i, k] - distance * normal[k]
+                if want_normal:
+                    normals[i, k] = normal[k]
+
+
+def plane_segments(starts, ends, origin, normal, hit, t, point, normal_out):
+    """First crossings of segments with a plane: ``t = d0 / (d0 - d1)``.
+
+    A start on the plane hits at t = 0, unless the segment lies in the plane (both ends
+    at distance 0, nonzero length); a zero-length segment hits when its point is on it.
+    """
+    n = starts.shape[0]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            d0 = _plane_distance(starts[i], origin, normal)
+            d1 = _plane_distance(ends[i], origin, normal)
+            zero_length = (starts[i, 0] == ends[i, 0] and starts[i, 1] == ends[i, 1]
+                           and starts[i, 2] == ends[i, 2])
+            if d0 == 0.0 and (d1 != 0.0 or zero_length):
+                ti = 0.0
+            elif (d0 < 0.0 and d1 >= 0.0) or (d0 > 0.0 and d1 <= 0.0):
+                ti = min(max(d0 / (d0 - d1), 0.0), 1.0)
+            else:
+                _write_miss(hit, t, point, normal_out, i)
+                continue
+            hit[i] = True
+            t[i] = ti
+            _write_segment_point(starts[i], ends[i], ti, point[i])
+            for k in range(3):
+                normal_out[i, k] = normal[k]
 
 
 # ---- box ------------------------------------------------------------------------------
@@ -596,6 +648,8 @@ def capsule_segments(starts, ends, middle, frame, radius, half_length, hit, t, p
 KERNELS = {
     name: _serial_and_parallel(function)
     for name, function in [
+        ("plane_points", plane_points),
+        ("plane_segments", plane_segments),
         ("box_points", box_points),
         ("box_segments", box_segments),
         ("cylinder_points", cylinder_points),
@@ -607,14 +661,6 @@ KERNELS = {
 
 
 # ---- NumPy set-up helpers used by the classes -----------------------------------------
-
-
-def row_dots(a, b):
-    """Row-wise dot products of ``a (n, k)`` and ``b (n, k)`` (or ``(1, k)``), by columns."""
-    dots = a[:, 0] * b[:, 0]
-    for column in range(1, a.shape[1]):
-        dots = dots + a[:, column] * b[:, column]
-    return dots
 
 
 def unit_vector(vector, name):
@@ -700,7 +746,7 @@ def point_query(kernel, points, parameters, what):
 
     Parameters
     ----------
-    kernel : {"box_points", "cylinder_points", "capsule_points"}
+    kernel : {"plane_points", "box_points", "cylinder_points", "capsule_points"}
         Name of the kernel (serial below ``PARALLEL_MIN_ROWS`` rows, else parallel).
     points : (n, 3) float64, C-contiguous
     parameters : tuple
