@@ -8,7 +8,8 @@ faces plus the cluster moments), the first call (numba compile or cache load) ap
 steady state, then queries per second of
 
 - geom hierarchical (Barill et al. 2018) at beta = 2 with 1 and 3 expansion terms, and beta = 4;
-- geom exact (every face, parallel brute force), on a subset of the points;
+- geom exact: every face (parallel brute force, on a subset of the points), and hierarchical
+  with patch caps (Jacobson et al. 2013: exact, no far-field approximation);
 - libigl ``igl.fast_winding_number(V, F, Q)`` (its own tree and expansion; the call rebuilds
   them every time, so its build is inside its time) and ``igl.winding_number`` (exact), if
   importable.
@@ -76,6 +77,10 @@ def main():
     exact_seconds, reference = timed(
         lambda: evaluate_winding(subset, vertices, faces, None, None, beta=None))
     rows = [("geom exact (brute force)", n_exact / exact_seconds, 0.0, 0.0, 0.0)]
+    seconds, _ = timed(lambda: evaluate_winding(points, vertices, faces, tree, data, beta=None),
+                       repeat=3)
+    error = np.abs(evaluate_winding(subset, vertices, faces, tree, data, beta=None) - reference)
+    rows.append(("geom exact (tree + caps)", n_points / seconds, error.max(), error.mean(), 0.0))
     for beta, expansion in ((2.0, 1), (2.0, 3), (4.0, 3)):
         seconds, _ = timed(lambda b=beta, e=expansion: evaluate_winding(
             points, vertices, faces, tree, data, beta=b, expansion=e), repeat=3)

@@ -228,7 +228,7 @@ def test_triangle_second_moment_formula(rng):
 def test_precomputed_moments_match_direct_sums(rng):
     vertices, faces = manifold_arrays(csg_solid())
     tree = face_tree(vertices, faces)
-    normal_sums, centroids, radii, areas, first, second, depth = build_winding_data(
+    normal_sums, centroids, radii, areas, first, second, depth, *_ = build_winding_data(
         vertices, faces, tree)
     assert depth == tree.max_depth + 1
     triangles = vertices[faces]
@@ -464,6 +464,51 @@ def test_double_sided_surfaces_have_zero_winding(rng, fixtures_dir):
     w = exact(points, chair_v, chair_f)
     approx, bound = hierarchical(points, chair_v, chair_f)
     assert np.all(np.abs(approx - w) <= bound + ROUNDING)
+
+
+def exact_hierarchical(points, vertices, faces):
+    tree = face_tree(vertices, faces)
+    data = build_winding_data(vertices, faces, tree)
+    return evaluate_winding(points, vertices, faces, tree, data, beta=None)
+
+
+def test_patch_boundaries_match_a_direct_count(rng, fixtures_dir):
+    bunny = trimesh.load(fixtures_dir / "bunny.ply", process=False)
+    for vertices, faces in (arrays(bunny), upper_hemisphere(), manifold_arrays(csg_solid())):
+        tree = face_tree(vertices, faces)
+        offsets, pairs, nets, anchors = build_winding_data(vertices, faces, tree)[7:]
+        for node in rng.choice(tree.n_nodes, size=min(tree.n_nodes, 40), replace=False):
+            members = faces[tree.order[
+                tree.node_start[node]: tree.node_start[node] + tree.node_count[node]]]
+            count = {}
+            for face in members:
+                for u, v in ((face[0], face[1]), (face[1], face[2]), (face[2], face[0])):
+                    if u != v:
+                        key = (min(u, v), max(u, v))
+                        count[key] = count.get(key, 0) + (1 if u < v else -1)
+            expected = {key: net for key, net in count.items() if net != 0}
+            rows = range(offsets[node], offsets[node + 1])
+            assert {tuple(pairs[r]): nets[r] for r in rows} == expected
+            assert anchors[node] in members
+        closed = trimesh.Trimesh(vertices, faces, process=False).is_watertight
+        assert (offsets[1] == 0) == closed  # the root's boundary: empty for a closed mesh
+
+
+def test_exact_hierarchical_equals_brute_force(rng, fixtures_dir):
+    bunny = trimesh.load(fixtures_dir / "bunny.ply", process=False)
+    cube_v, cube_f = unit_cube()
+    meshes = [arrays(bunny), upper_hemisphere(), manifold_arrays(csg_solid()),
+              (cube_v, cube_f[2:]), arrays(trimesh.load(fixtures_dir / "soup.stl", process=False))]
+    for vertices, faces in meshes:
+        lower, upper = vertices.min(axis=0), vertices.max(axis=0)
+        span = upper - lower
+        points = np.vstack([
+            rng.uniform(lower - 0.2 * span, upper + 0.2 * span, size=(1500, 3)),
+            vertices[rng.choice(len(vertices), 100)],
+            vertices[faces[:50]].mean(axis=1),
+        ])
+        np.testing.assert_allclose(exact_hierarchical(points, vertices, faces),
+                                   exact(points, vertices, faces), atol=1e-11)
 
 
 # -- invariance, API ---------------------------------------------------------------------------

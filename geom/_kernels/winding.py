@@ -22,14 +22,27 @@ float64 and ``tree`` the :class:`geom.AABBTree` of the faces' bounding boxes
 (item ``i`` of the tree is face ``i``; only its attributes ``node_left``,
 ``node_right``, ``node_start``, ``node_count`` and ``order`` are read, so any
 object with those flat arrays works). ``data`` holds only numpy arrays and an
-int, so it pickles cheaply; ``beta=None`` or ``inf`` sums every face exactly
-(no tree needed: ``tree`` and ``data`` may then be None).
+int, so it pickles cheaply; ``beta=None`` (or inf) is exact: with a tree, by the
+hierarchical exact method below; with ``tree`` and ``data`` None, by brute force.
+
+Exact and fast (``beta=None``, with a tree): the hierarchical exact evaluation of
+Jacobson et al. 2013, section 3.3. Every tree node stores the boundary of its patch
+of faces (edges with their net multiplicity). For a point outside the node's box,
+the patch and the cap made of the triangles (anchor, v, u) over its boundary edges
+u -> v (anchor: one of the patch's vertices) form a closed chain inside the box, so
+the winding numbers of patch and cap cancel exactly and the patch term is the sum of
+the cap's terms with the sign flipped: used whenever the cap has fewer triangles than
+the patch has faces (a closed mesh's root has none: 0 outside its box at once). This
+is exact in exact arithmetic (only the rounding of each face term remains, about
+1e-14 in total) and for meshes with holes, non-manifold edges and soups (where caps
+are rarely smaller than patches, so it falls back to the faces).
 
 Kernels (numba, callable from other kernels):
 
 - :func:`triangle_half_solid_angle` -- one face, exact formula.
 - :func:`winding_precompute` -- per tree node: area-weighted normal sum,
-  area-weighted centroid, radius, total area.
+  area-weighted centroid, radius, total area, first and second moments.
+- :func:`winding_boundaries` -- per tree node: the boundary edges of its patch.
 - :func:`winding_numbers` -- hierarchical evaluation, parallel over points.
 - :func:`winding_numbers_exact` -- brute force over every face, parallel over points.
 
@@ -111,6 +124,10 @@ _CHUNK = 64  # points per parallel work item
 # and the exact predicate decides there.
 _DET_FILTER = 1e-14
 _TINY = 1e-300  # a nonzero stand-in when the rounded determinant is 0 but the exact one is not
+# caps used by the approximate mode: none. Measured on a 20k-face sphere at beta = 2: a limit
+# of 16 edges costs 2.6x the time for 6% less error; no limit 7x the time for 80x less mean
+# error (about the speed of the exact mode, which needs no beta at all).
+_APPROXIMATE_CAP_LIMIT = 0
 
 
 @njit
@@ -415,11 +432,115 @@ def winding_precompute(vertices, faces, node_left, node_right, node_start, node_
 
 
 @njit
-def _winding_one(px, py, pz, vertices, faces, node_left, node_right, node_start, node_count,
-                 order, normal_sums, centroids, radii, areas, first_moments, second_moments,
-                 beta, expansion, stack):
+def _net_edges(keys, nets):
+    """Sum ``nets`` over equal ``keys``; keep the keys whose sum is not 0 (sorted)."""
+    order = np.argsort(keys)
+    out_keys = np.empty(keys.shape[0], dtype=np.int64)
+    out_nets = np.empty(keys.shape[0], dtype=np.int64)
+    count = 0
+    position = 0
+    while position < order.shape[0]:
+        key = keys[order[position]]
+        net = 0
+        while position < order.shape[0] and keys[order[position]] == key:
+            net += nets[order[position]]
+            position += 1
+        if net != 0:
+            out_keys[count] = key
+            out_nets[count] = net
+            count += 1
+    return out_keys[:count], out_nets[:count]
+
+
+@njit
+def winding_boundaries(faces, n_vertices, node_left, node_right, node_start, node_count, order):
+    """Boundary of every tree node's patch of faces, bottom-up (Jacobson et al. 2013, 3.3).
+
+    Parameters
+    ----------
+    faces : (m, 3) intp
+    n_vertices : int
+    node_left, node_right, node_start, node_count, order
+        The tree's flat layout (see :func:`winding_precompute`).
+
+    Returns
+    -------
+    edge_offsets : (k + 1,) intp
+        Node ``i``'s boundary edges are rows ``edge_offsets[i]:edge_offsets[i + 1]``.
+    edge_pairs : (e, 2) intp
+        Vertex indices ``(lo, hi)``, ``lo < hi``.
+    edge_nets : (e,) intp
+        Net multiplicity of the directed edge ``lo -> hi`` in the boundary chain (the
+        number of the node's faces using it from lo to hi minus those using it from hi
+        to lo); never 0.
+    anchors : (k,) intp
+        A vertex of one of the node's faces (-1 for a node without faces): the apex of
+        the cap triangles.
+    """
+    k = node_left.shape[0]
+    node_keys = [np.empty(0, dtype=np.int64) for _ in range(k)]
+    node_nets = [np.empty(0, dtype=np.int64) for _ in range(k)]
+    anchors = np.full(k, -1, dtype=np.intp)
+    nodes = _preorder(node_left, node_right)
+    for position in range(nodes.shape[0] - 1, -1, -1):  # children before parents
+        node = nodes[position]
+        left = node_left[node]
+        if left >= 0:
+            right = node_right[node]
+            anchors[node] = anchors[left] if anchors[left] >= 0 else anchors[right]
+            keys = np.concatenate((node_keys[left], node_keys[right]))
+            nets = np.concatenate((node_nets[left], node_nets[right]))
+        else:
+            count = node_count[node]
+            keys = np.empty(3 * count, dtype=np.int64)
+            nets = np.empty(3 * count, dtype=np.int64)
+            used = 0
+            for slot in range(node_start[node], node_start[node] + count):
+                face = order[slot]
+                anchors[node] = faces[face, 0]
+                for corner in range(3):
+                    u = faces[face, corner]
+                    v = faces[face, (corner + 1) % 3]
+                    if u == v:
+                        continue  # a degenerate edge bounds nothing
+                    lo, hi = min(u, v), max(u, v)
+                    keys[used] = np.int64(lo) * n_vertices + hi
+                    nets[used] = 1 if u < v else -1
+                    used += 1
+            keys = keys[:used]
+            nets = nets[:used]
+        node_keys[node], node_nets[node] = _net_edges(keys, nets)
+    edge_offsets = np.zeros(k + 1, dtype=np.intp)
+    for node in range(k):
+        edge_offsets[node + 1] = edge_offsets[node] + node_keys[node].shape[0]
+    edge_pairs = np.empty((edge_offsets[k], 2), dtype=np.intp)
+    edge_nets = np.empty(edge_offsets[k], dtype=np.intp)
+    for node in range(k):
+        for row in range(node_keys[node].shape[0]):
+            key = node_keys[node][row]
+            edge_pairs[edge_offsets[node] + row, 0] = key // n_vertices
+            edge_pairs[edge_offsets[node] + row, 1] = key % n_vertices
+            edge_nets[edge_offsets[node] + row] = node_nets[node][row]
+    return edge_offsets, edge_pairs, edge_nets, anchors
+
+
+@njit
+def _outside_box(px, py, pz, node_lower, node_upper, node):
+    """Whether p lies outside the closed box of ``node`` (exact comparisons)."""
+    return (
+        px < node_lower[node, 0] or px > node_upper[node, 0]
+        or py < node_lower[node, 1] or py > node_upper[node, 1]
+        or pz < node_lower[node, 2] or pz > node_upper[node, 2]
+    )
+
+
+@njit
+def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left, node_right,
+                 node_start, node_count, order, normal_sums, centroids, radii, areas,
+                 first_moments, second_moments, edge_offsets, edge_pairs, edge_nets, anchors,
+                 beta, expansion, cap_limit, stack):
     """Hierarchical winding number and its far-field error bound at one point."""
-    half_angles = 0.0  # sum of Omega / 2 over exactly evaluated faces
+    half_angles = 0.0  # sum of Omega / 2 over exactly evaluated faces and caps
     far = 0.0  # 4 pi times the far-field terms
     bound = 0.0  # 2 pi times the error bound
     y = np.empty(3)
@@ -473,6 +594,17 @@ def _winding_one(px, py, pz, vertices, faces, node_left, node_right, node_start,
                                + second_moments[node, j, i, i] * y[j])
             far += 0.5 * (15.0 * cubic / d2 - 3.0 * traces) / (d3 * d2)
             bound += 2.0 * areas[node] * radius * radius * radius / (gap * gap * gap * gap * gap)
+        elif (edge_offsets[node + 1] - edge_offsets[node] < node_count[node]
+              and edge_offsets[node + 1] - edge_offsets[node] <= cap_limit
+              and _outside_box(px, py, pz, node_lower, node_upper, node)):
+            # Jacobson et al. 2013, section 3.3: the patch S and the cap C (the fan from the
+            # anchor over its boundary edges, reversed) form a closed chain inside the node's
+            # box, whose winding number at p outside the box is 0: w(S) = -w(C) exactly
+            apex = anchors[node]
+            for row in range(edge_offsets[node], edge_offsets[node + 1]):
+                half_angles += edge_nets[row] * triangle_half_solid_angle(
+                    px, py, pz, vertices, edge_pairs[row, 0], edge_pairs[row, 1], apex
+                )
         elif node_left[node] >= 0:
             stack[top] = node_left[node]
             stack[top + 1] = node_right[node]
@@ -487,28 +619,41 @@ def _winding_one(px, py, pz, vertices, faces, node_left, node_right, node_start,
 
 
 @pjit
-def winding_numbers(points, vertices, faces, node_left, node_right, node_start, node_count,
-                    order, normal_sums, centroids, radii, areas, first_moments, second_moments,
-                    max_depth, beta, expansion):
-    """Hierarchical generalized winding numbers (Barill et al. 2018), parallel over points.
+def winding_numbers(points, vertices, faces, node_lower, node_upper, node_left, node_right,
+                    node_start, node_count, order, normal_sums, centroids, radii, areas,
+                    first_moments, second_moments, max_depth, edge_offsets, edge_pairs,
+                    edge_nets, anchors, beta, expansion, cap_limit):
+    """Hierarchical generalized winding numbers, parallel over points.
+
+    Every node is, in this order of preference: replaced by its far-field expansion when
+    ``|centroid - p| > beta * radius`` (Barill et al. 2018); evaluated exactly through
+    its cap when the point lies outside the node's box and the cap has fewer triangles
+    than the node has faces (Jacobson et al. 2013); opened (a leaf: its faces summed
+    exactly).
 
     Parameters
     ----------
     points : (n, 3) float64
     vertices : (v, 3) float64
     faces : (m, 3) intp
+    node_lower, node_upper : (k, 3) float64
+        The AABBTree's node boxes (they contain the node's faces).
     node_left, node_right, node_start, node_count : (k,) intp
         The AABBTree's flat layout over the faces (root 0, leaves have children -1).
     order : (m,) intp
     normal_sums, centroids, radii, areas, first_moments, second_moments, max_depth
         The output of :func:`winding_precompute` for this tree.
+    edge_offsets, edge_pairs, edge_nets, anchors
+        The output of :func:`winding_boundaries` for this tree.
     beta : float
         Accuracy: a cluster is approximated when ``|centroid - p| > beta * radius``;
-        must exceed 1 (``inf`` evaluates every face exactly).
+        must exceed 1; ``inf`` never approximates (the result is exact).
     expansion : int
         Terms of the far-field Taylor expansion: 1 the dipole alone, 2 plus the
         first-moment term, 3 plus the second-moment term (Barill et al.'s and
         libigl's "order 2").
+    cap_limit : int
+        Caps with more boundary edges than this are not used.
 
     Returns
     -------
@@ -527,9 +672,10 @@ def winding_numbers(points, vertices, faces, node_left, node_right, node_start, 
         stack = np.empty(max_depth + 1, dtype=np.intp)
         for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
             winding[i], bound[i] = _winding_one(
-                points[i, 0], points[i, 1], points[i, 2], vertices, faces, node_left,
-                node_right, node_start, node_count, order, normal_sums, centroids, radii,
-                areas, first_moments, second_moments, beta, expansion, stack,
+                points[i, 0], points[i, 1], points[i, 2], vertices, faces, node_lower,
+                node_upper, node_left, node_right, node_start, node_count, order, normal_sums,
+                centroids, radii, areas, first_moments, second_moments, edge_offsets,
+                edge_pairs, edge_nets, anchors, beta, expansion, cap_limit, stack,
             )
     return winding, bound
 
@@ -547,7 +693,7 @@ def winding_numbers_exact(points, vertices, faces):
     Returns
     -------
     (n,) float64
-        ``sum_f Omega_f(p) / (4 pi)``; the reference for the hierarchical version.
+        ``sum_f Omega_f(p) / (4 pi)``; the brute-force reference.
     """
     n = points.shape[0]
     winding = np.zeros(n)
@@ -573,7 +719,7 @@ def _tree_arrays(tree):
 
 
 def build_winding_data(vertices, faces, tree):
-    """Cluster moments for :func:`evaluate_winding` (call once per mesh).
+    """Cluster moments and patch boundaries for :func:`evaluate_winding` (once per mesh).
 
     Parameters
     ----------
@@ -585,16 +731,26 @@ def build_winding_data(vertices, faces, tree):
     Returns
     -------
     tuple
-        ``(normal_sums (k,3), centroids (k,3), radii (k,), areas (k,), moments (k,3,3),
-        max_depth int)``: plain numpy arrays and an int (pickles cheaply).
+        ``(normal_sums (k,3), centroids (k,3), radii (k,), areas (k,),
+        first_moments (k,3,3), second_moments (k,3,3,3), max_depth int,
+        edge_offsets (k+1,), edge_pairs (e,2), edge_nets (e,), anchors (k,))``: the
+        outputs of :func:`winding_precompute` and :func:`winding_boundaries`, plain
+        numpy arrays and an int (pickles cheaply).
     """
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.intp)
-    return winding_precompute(vertices, faces, *_tree_arrays(tree))
+    arrays = _tree_arrays(tree)
+    moments = winding_precompute(vertices, faces, *arrays)
+    boundaries = winding_boundaries(faces, vertices.shape[0], *arrays)
+    return (*moments, *boundaries)
+
+
+def _cap_limit(beta):
+    return np.iinfo(np.intp).max if math.isinf(beta) else _APPROXIMATE_CAP_LIMIT
 
 
 def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound=False,
-                     expansion=3):
+                     expansion=3, cap_limit=None):
     """Generalized winding numbers of a triangle mesh at many points.
 
     Parameters
@@ -603,46 +759,56 @@ def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound
     vertices : (v, 3) float64
     faces : (m, 3) intp
     tree : AABBTree or None
-        The tree ``data`` was built from (unused when ``beta`` is None or inf).
+        The tree ``data`` was built from.
     data : tuple or None
-        The output of :func:`build_winding_data` (unused when ``beta`` is None or inf).
+        The output of :func:`build_winding_data`.
     beta : float or None
         Accuracy parameter (Barill et al. 2018 use 2): clusters farther than
-        ``beta`` times their radius are replaced by their dipole. Must be > 1;
-        None or inf sums every face exactly.
+        ``beta`` times their radius are replaced by their far-field expansion. Must
+        be > 1. None or inf: exact (every cluster by its cap or its faces; with
+        ``tree`` None, brute force over every face).
     return_bound : bool
         Also return the per-point bound on the far-field error.
     expansion : int
-        Terms of the far-field expansion: 2 (default) the dipole plus its first-moment
-        correction, 1 the dipole alone.
+        Terms of the far-field expansion: 3 (default) dipole, first- and second-moment
+        terms; 2 the first two; 1 the dipole alone.
+    cap_limit : int or None
+        Largest cap (boundary edges) evaluated in place of a node's faces; None: no
+        limit when exact, 0 (pure Barill et al.; caps make the approximate mode more
+        accurate but several times slower) otherwise.
 
     Returns
     -------
     winding : (n,) float64
     bound : (n,) float64, only if ``return_bound``
-        ``|winding - exact| <= bound`` up to floating-point rounding.
+        ``|winding - exact| <= bound`` up to floating-point rounding (0 when exact).
 
     Raises
     ------
     ValueError
         If ``beta`` is not None, inf or a number greater than 1, or ``expansion`` is not
-        1 or 2.
+        1, 2 or 3.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.intp)
-    if beta is not None:
-        beta = float(beta)
-        if not beta > 1.0:
-            raise ValueError(f"beta must be greater than 1 (or None/inf for exact), got {beta}")
-    if beta is None or math.isinf(beta):
+    if beta is None:
+        beta = math.inf
+    beta = float(beta)
+    if not beta > 1.0:
+        raise ValueError(f"beta must be greater than 1 (or None/inf for exact), got {beta}")
+    if expansion not in (1, 2, 3):
+        raise ValueError(f"expansion must be 1, 2 or 3, got {expansion!r}")
+    if tree is None:
+        if not math.isinf(beta):
+            raise ValueError("tree and data are needed unless beta is None or inf")
         winding = winding_numbers_exact(points, vertices, faces)
         bound = np.zeros(points.shape[0])
     else:
-        if expansion not in (1, 2, 3):
-            raise ValueError(f"expansion must be 1, 2 or 3, got {expansion!r}")
         winding, bound = winding_numbers(
-            points, vertices, faces, *_tree_arrays(tree), *data, beta, int(expansion)
+            points, vertices, faces, np.ascontiguousarray(tree.node_lower, dtype=np.float64),
+            np.ascontiguousarray(tree.node_upper, dtype=np.float64), *_tree_arrays(tree),
+            *data, beta, int(expansion), _cap_limit(beta) if cap_limit is None else cap_limit,
         )
     if return_bound:
         return winding, bound
