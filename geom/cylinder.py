@@ -71,7 +71,8 @@ class Cylinder(Shape):
     half_length``; with ``dr = hypot(y1, y2) - radius`` and ``dz = |z| - half_length``
     the signed distance is ``hypot(max(dr, 0), max(dz, 0))`` outside and ``max(dr, dz)``
     inside (the two-slab form of a box distance in the (radial, axial) half plane).
-    ``contains`` is ``signed_distance < 0``.
+    ``contains`` is ``signed_distance < 0``. ``closest_point`` of an inside point is the
+    nearest point of the surface (of a cap or of the side), not of the solid.
 
     Deterministic choices where the gradient is undefined:
 

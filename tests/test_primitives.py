@@ -749,3 +749,52 @@ def test_kernel_versions_agree(name, kind, rng):
     for other in results[1:]:
         for a, b in zip(results[0], other, strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def exact_box_first_hit(start, end, half):
+    """First crossing of an axis-aligned box centred at 0, in exact rational arithmetic.
+
+    Returns None for a miss, else t as a Fraction. Independent of the float code: the line
+    is clipped by each slab exactly, the start's position decides START / LEAVE / ENTRY.
+    """
+    from fractions import Fraction
+
+    s = [Fraction(x) for x in start]
+    d = [Fraction(e) - Fraction(x) for x, e in zip(start, end, strict=True)]
+    h = [Fraction(x) for x in half]
+    low, high = Fraction(-(10**30)), Fraction(10**30)
+    for k in range(3):
+        if d[k] == 0:
+            if abs(s[k]) > h[k]:
+                return None
+            continue
+        a, b = (-h[k] - s[k]) / d[k], (h[k] - s[k]) / d[k]
+        low, high = max(low, min(a, b)), min(high, max(a, b))
+    inside = all(abs(s[k]) < h[k] for k in range(3))
+    on_surface = not inside and all(abs(s[k]) <= h[k] for k in range(3))
+    if on_surface:
+        return Fraction(0)  # these random segments never lie in a face's plane
+    if low > high:
+        return None
+    if inside:
+        return high if high <= 1 else None
+    return low if 0 <= low <= 1 else None
+
+
+@settings(deadline=None)
+@given(seed=SEEDS)
+def test_box_segments_against_exact_rationals(seed):
+    rng = np.random.default_rng(seed)
+    half = rng.uniform(0.2, 2.0, 3)
+    box = geom.Box([0.0, 0.0, 0.0], half)
+    starts = rng.uniform(-3, 3, size=(100, 3))
+    ends = rng.uniform(-3, 3, size=(100, 3))
+    # some starts on a face, some segments ending on a face
+    starts[:10, 0] = half[0] * np.sign(starts[:10, 0])
+    starts[:10, 1:] = np.clip(starts[:10, 1:], -half[1:], half[1:])
+    hits = box.intersect_segments(starts, ends)
+    for i in range(len(starts)):
+        exact = exact_box_first_hit(starts[i], ends[i], half)
+        assert hits.hit[i] == (exact is not None), (starts[i], ends[i])
+        if exact is not None:
+            assert abs(hits.t[i] - float(exact)) <= 1e-15 * (1 + float(exact)) + 4e-16
