@@ -102,6 +102,41 @@ def test_orient3d_exactly_coplanar_and_repeated_points(rng):
     assert np.all(want == 0)
 
 
+def test_exact_stages_separately(rng):
+    """The float-is-exact stage and the expansion stage each agree with Fraction."""
+    cases = coplanar_cases(rng, 100, 1.0, ulps=1) + coplanar_cases(rng, 100, 1e6)
+    for _ in range(100):
+        a, b, c = rng.integers(-1000, 1000, (3, 3)).astype(float)
+        s, r = rng.integers(-5, 5, 2)
+        cases.append((a, b, c, a + s * (b - a) + r * (c - a)))
+        cases.append((a, b, c, a + s * (b - a) + r * (c - a) + rng.integers(-1, 2, 3)))
+    stage_two = 0
+    for a, b, c, d in cases:
+        want = exact_orient3d(a, b, c, d)
+        coords = (*a, *b, *c, *d)
+        sign, value = kernels._orient3d_expansion(*coords)
+        assert sign == want and np.sign(value) == want
+        if want:
+            exact_value = float(
+                det3(
+                    [
+                        [Fraction(float(p[i])) - Fraction(float(d[i])) for i in range(3)]
+                        for p in (a, b, c)
+                    ]
+                )
+            )
+            assert value == pytest.approx(exact_value, rel=1e-15)
+            assert kernels.orient3d_accurate(a, b, c, d) == pytest.approx(exact_value, rel=1e-12)
+        fast = kernels._orient3d_if_float_exact(*coords)[0]
+        if fast != kernels._UNKNOWN:
+            stage_two += 1
+            assert fast == want
+    assert stage_two > 150
+    for a, b, c, _ in cases[:100]:
+        want = exact_orient2d(a[:2], b[:2], c[:2])
+        assert kernels._orient2d_expansion(a[0], a[1], b[0], b[1], c[0], c[1]) == want
+
+
 def test_orient3d_mixed_magnitudes_per_axis(rng):
     # x near 1e300, y near 1e-300, z near 1: each axis is scaled on its own in the fallback
     factors = np.array([1e300, 1e-300, 1.0])

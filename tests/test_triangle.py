@@ -394,12 +394,21 @@ def assert_closed_and_oriented(faces):
     assert all((b, a) in edges for a, b in edges)
 
 
-def exact_side_convex(p, vertices, faces):
-    """-1 strictly inside a convex closed mesh, 0 on its surface, 1 outside (rationals)."""
-    p = [Fraction(float(x)) for x in p]
-    worst = -1
+def convex_side(vertices, faces):
+    """side(p): -1 strictly inside a convex closed mesh, 0 on its surface, 1 outside.
+
+    Exact: every coordinate used here is a multiple of 1/8, so scaled by 8 it is an
+    integer and the face tests are done in Python integers.
+    """
+
+    def scaled(p):
+        q = np.asarray(p, dtype=float) * 8
+        assert np.all(q == np.round(q))
+        return [int(x) for x in q]
+
+    planes = []
     for f in faces:
-        a, b, c = ([Fraction(float(x)) for x in vertices[i]] for i in f)
+        a, b, c = (scaled(vertices[i]) for i in f)
         e0 = [b[i] - a[i] for i in range(3)]
         e1 = [c[i] - a[i] for i in range(3)]
         n = [
@@ -407,13 +416,17 @@ def exact_side_convex(p, vertices, faces):
             e0[2] * e1[0] - e0[0] * e1[2],
             e0[0] * e1[1] - e0[1] * e1[0],
         ]
-        height = sum((p[i] - a[i]) * n[i] for i in range(3))
-        worst = max(worst, (height > 0) - (height < 0))
-    return worst
+        planes.append((n, sum(n[i] * a[i] for i in range(3))))
 
+    def side(p):
+        q = scaled(p)
+        worst = -1
+        for n, offset in planes:
+            height = sum(n[i] * q[i] for i in range(3)) - offset
+            worst = max(worst, (height > 0) - (height < 0))
+        return worst
 
-def exact_inside_convex(p, vertices, faces):
-    return exact_side_convex(p, vertices, faces) < 0
+    return side
 
 
 def crossings(s, e, vertices, faces):
@@ -425,7 +438,8 @@ def crossings(s, e, vertices, faces):
 
 def check_watertight(vertices, faces, interior, targets, rng):
     assert_closed_and_oriented(faces)
-    assert exact_inside_convex(interior, vertices, faces)
+    side = convex_side(vertices, faces)
+    assert side(interior) == -1
     for x in targets:
         outside = 2 * x - interior  # beyond the boundary point x, seen from the interior
         c = crossings(interior, outside, vertices, faces)
@@ -434,14 +448,14 @@ def check_watertight(vertices, faces, interior, targets, rng):
         assert c.sum() == 1 and np.abs(c).sum() == 1
         # through x, on through the interior and out of the far side: both ends outside
         beyond = x + 1000 * (interior - x)
-        assert exact_side_convex(beyond, vertices, faces) == 1
+        assert side(beyond) == 1
         c = crossings(outside, beyond, vertices, faces)
         assert c.sum() == 0 and np.abs(c).sum() == 2
         # a random segment with midpoint exactly x: winding difference from the exact test
         d = rng.integers(-3, 4, 3).astype(float) * (1 + rng.integers(0, 5))
         s, e = x + d, x - d
-        side_s = exact_side_convex(s, vertices, faces)
-        side_e = exact_side_convex(e, vertices, faces)
+        side_s = side(s)
+        side_e = side(e)
         if side_s != 0 and side_e != 0:
             c = crossings(s, e, vertices, faces)
             assert c.sum() == int(side_e < 0) - int(side_s < 0)
@@ -488,16 +502,14 @@ def test_crossings_watertight_grid_cube(n, rng):
 
 def test_crossings_random_segments_grid_cube(rng):
     vertices, faces = grid_cube(2)
+    side = convex_side(vertices, faces)
     for _ in range(150):
         s, e = rng.integers(-1, 4, (2, 3)).astype(float)
         c = crossings(s, e, vertices, faces)
         if all(
             not (np.all((p >= 0) & (p <= 2)) and np.any((p == 0) | (p == 2))) for p in (s, e)
         ):  # neither end on the surface
-            expected = int(exact_inside_convex(e, vertices, faces)) - int(
-                exact_inside_convex(s, vertices, faces)
-            )
-            assert c.sum() == expected
+            assert c.sum() == int(side(e) < 0) - int(side(s) < 0)
 
 
 def test_crossings_agree_with_exact_hits_when_generic(rng):

@@ -19,9 +19,12 @@ Method (Shewchuk, "Adaptive Precision Floating-Point Arithmetic and Fast Robust 
 Predicates", Discrete Comput. Geom. 18, 1997): the determinant is evaluated in floating
 point together with the static error bound of the paper (``ccwerrboundA``,
 ``o3derrboundA``); when ``|det|`` exceeds the bound its sign is exact. Otherwise the sign is
-computed exactly with expansion arithmetic (two_sum, Dekker's split and two_product,
-scale_expansion and fast_expansion_sum with zero elimination, all from section 2 of the
-paper; own implementation). Only this rare fallback allocates a scratch buffer.
+computed exactly: first a cheap check whether every floating-point operation of the
+determinant was exact (error-free transformations with zero tails; this settles small
+integer and grid coordinates, where determinants are often exactly zero), then expansion
+arithmetic (two_sum, Dekker's split and two_product, scale_expansion and
+fast_expansion_sum with zero elimination, all from section 2 of the paper; own
+implementation). Only the expansion stage allocates a scratch buffer.
 
 Notes
 -----
@@ -59,6 +62,9 @@ _CCW_ERRBOUND_A = (3.0 + 16.0 * _EPSILON) * _EPSILON
 _O3D_ERRBOUND_A = (7.0 + 56.0 * _EPSILON) * _EPSILON
 # Margin for subnormal products (each has absolute error <= 2**-1075): 32x that, see Notes.
 _UNDERFLOW_SLACK = 2.0**-1070
+# Products at least this large have a representable Dekker tail (2**-1022 * 2**53 * 2**1).
+_PRODUCT_MIN = 2.0**-968
+_UNKNOWN = 2
 
 
 # ---- error-free transformations (Shewchuk 1997, section 2) ------------------------------
@@ -108,6 +114,31 @@ def _two_product_presplit(a, b, b_hi, b_lo):
     err2 = err1 - a_lo * b_hi
     err3 = err2 - a_hi * b_lo
     return x, a_lo * b_lo - err3
+
+
+@njit(inline="always")
+def _exact_product(a, b):
+    """a * b and whether it is exact (False also when it underflowed or overflowed)."""
+    x = a * b
+    if x == 0.0:
+        return x, a == 0.0 or b == 0.0
+    if not abs(x) >= _PRODUCT_MIN:  # subnormal range (or NaN): Dekker's tail is unreliable
+        return x, False
+    b_hi, b_lo = _split(b)
+    y = _two_product_presplit(a, b, b_hi, b_lo)[1]
+    return x, y == 0.0
+
+
+@njit(inline="always")
+def _exact_difference(a, b):
+    x, y = _two_diff(a, b)
+    return x, y == 0.0
+
+
+@njit(inline="always")
+def _exact_sum(a, b):
+    x, y = _two_sum(a, b)
+    return x, y == 0.0
 
 
 # ---- expansion arithmetic (components nonoverlapping, increasing magnitude) ------------
@@ -269,8 +300,37 @@ def _axis_exponent(v0, v1, v2, v3):
 # ---- orient2d ---------------------------------------------------------------------------
 
 
+@njit(inline="always")
+def _orient2d_if_float_exact(ax, ay, bx, by, cx, cy):
+    """The sign when every float operation of the determinant is exact, else _UNKNOWN.
+
+    Cheap second stage for inputs such as small integers or grid coordinates, where the
+    determinant is often exactly zero and the error bound can never decide.
+    """
+    acx, ok1 = _exact_difference(ax, cx)
+    bcy, ok2 = _exact_difference(by, cy)
+    acy, ok3 = _exact_difference(ay, cy)
+    bcx, ok4 = _exact_difference(bx, cx)
+    if not (ok1 and ok2 and ok3 and ok4):
+        return _UNKNOWN
+    left, ok1 = _exact_product(acx, bcy)
+    right, ok2 = _exact_product(acy, bcx)
+    det, ok3 = _exact_difference(left, right)
+    if not (ok1 and ok2 and ok3):
+        return _UNKNOWN
+    return int(det > 0.0) - int(det < 0.0)
+
+
 @njit
 def _orient2d_exact(ax, ay, bx, by, cx, cy):
+    sign = _orient2d_if_float_exact(ax, ay, bx, by, cx, cy)
+    if sign != _UNKNOWN:
+        return sign
+    return _orient2d_expansion(ax, ay, bx, by, cx, cy)
+
+
+@njit
+def _orient2d_expansion(ax, ay, bx, by, cx, cy):
     ex = _axis_exponent(ax, bx, cx, 0.0)
     ey = _axis_exponent(ay, by, cy, 0.0)
     ax = math.ldexp(ax, -ex)
@@ -317,9 +377,55 @@ def orient2d(ax, ay, bx, by, cx, cy):
 # ---- orient3d ---------------------------------------------------------------------------
 
 
+@njit(inline="always")
+def _orient3d_if_float_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """(sign, det) when every float operation of the determinant is exact, else _UNKNOWN."""
+    adx, ok1 = _exact_difference(ax, dx)
+    bdx, ok2 = _exact_difference(bx, dx)
+    cdx, ok3 = _exact_difference(cx, dx)
+    ady, ok4 = _exact_difference(ay, dy)
+    bdy, ok5 = _exact_difference(by, dy)
+    cdy, ok6 = _exact_difference(cy, dy)
+    adz, ok7 = _exact_difference(az, dz)
+    bdz, ok8 = _exact_difference(bz, dz)
+    cdz, ok9 = _exact_difference(cz, dz)
+    if not (ok1 and ok2 and ok3 and ok4 and ok5 and ok6 and ok7 and ok8 and ok9):
+        return _UNKNOWN, 0.0
+    p1, ok1 = _exact_product(bdx, cdy)
+    p2, ok2 = _exact_product(cdx, bdy)
+    p3, ok3 = _exact_product(cdx, ady)
+    p4, ok4 = _exact_product(adx, cdy)
+    p5, ok5 = _exact_product(adx, bdy)
+    p6, ok6 = _exact_product(bdx, ady)
+    if not (ok1 and ok2 and ok3 and ok4 and ok5 and ok6):
+        return _UNKNOWN, 0.0
+    m1, ok1 = _exact_difference(p1, p2)
+    m2, ok2 = _exact_difference(p3, p4)
+    m3, ok3 = _exact_difference(p5, p6)
+    t1, ok4 = _exact_product(adz, m1)
+    t2, ok5 = _exact_product(bdz, m2)
+    t3, ok6 = _exact_product(cdz, m3)
+    if not (ok1 and ok2 and ok3 and ok4 and ok5 and ok6):
+        return _UNKNOWN, 0.0
+    s12, ok1 = _exact_sum(t1, t2)
+    det, ok2 = _exact_sum(s12, t3)
+    if not (ok1 and ok2):
+        return _UNKNOWN, 0.0
+    return int(det > 0.0) - int(det < 0.0), det
+
+
 @njit
 def _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
     """Exact sign of the determinant, and its value rounded (to a few ulps)."""
+    sign, det = _orient3d_if_float_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+    if sign != _UNKNOWN:
+        return sign, det
+    return _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+
+
+@njit
+def _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """Sign and rounded value of the determinant by expansion arithmetic."""
     ex = _axis_exponent(ax, bx, cx, dx)
     ey = _axis_exponent(ay, by, cy, dy)
     ez = _axis_exponent(az, bz, cz, dz)
