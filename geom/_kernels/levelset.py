@@ -42,7 +42,7 @@ def _trilinear(values, i, j, k, fx, fy, fz):
     return c0 * (1.0 - fz) + c1 * fz
 
 
-@njit
+@njit(inline="always")
 def _cell_gradient(values, i, j, k, fx, fy, fz, hx, hy, hz):
     """Gradient of the trilinear interpolant of cell (i, j, k), world units."""
     v000 = values[i, j, k]
@@ -62,7 +62,7 @@ def _cell_gradient(values, i, j, k, fx, fy, fz, hx, hy, hz):
     return gx, gy, gz
 
 
-@njit
+@njit(inline="always")
 def value_gradient(values, origin, spacing, x, y, z, want_gradient):
     """Value and gradient of the extended interpolant at one point.
 
@@ -139,7 +139,7 @@ def evaluate_contains_serial(values, origin, spacing, points, out):
         out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2]) < 0.0
 
 
-@njit
+@njit(inline="always")
 def _normalise(gx, gy, gz):
     scale = max(abs(gx), abs(gy), abs(gz))
     if scale == 0.0:
