@@ -204,7 +204,8 @@ class Implicit(Shape):
 
     Every call of ``function`` (and ``gradient``) is checked: a wrong shape or
     a NaN/inf raises ``ValueError``. The function is probed once at
-    construction, at the centre of ``bounds`` (or the origin).
+    construction, at the centre of ``bounds`` (or the origin). An ``Implicit``
+    pickles when its functions do (module-level functions, not lambdas).
     """
 
     distance_is_exact = False
