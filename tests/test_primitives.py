@@ -798,3 +798,37 @@ def test_box_segments_against_exact_rationals(seed):
         assert hits.hit[i] == (exact is not None), (starts[i], ends[i])
         if exact is not None:
             assert abs(hits.t[i] - float(exact)) <= 1e-15 * (1 + float(exact)) + 4e-16
+
+
+def scaled(shape, factor):
+    """The same shape scaled by ``factor`` about the origin."""
+    if isinstance(shape, geom.Plane):
+        return geom.Plane(shape.point * factor, shape.unit_normal)
+    if isinstance(shape, geom.Sphere):
+        return geom.Sphere(shape.center * factor, shape.radius * factor)
+    if isinstance(shape, geom.Box):
+        return geom.Box(shape.center * factor, shape.half_extents * factor, shape.rotation)
+    return type(shape)(shape.start * factor, shape.end * factor, shape.radius * factor)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("factor", [2.0**-660, 2.0**660])
+def test_tiny_and_huge_scenes(kind, factor, rng):
+    """Scaling a scene by 2^-660 (about 2e-199) or 2^660 scales distances and keeps t."""
+    shape = make_shape(kind, rng)
+    big = scaled(shape, factor)
+    points = rng.uniform(-5, 5, size=(100, 3))
+    np.testing.assert_allclose(
+        big.signed_distance(points * factor) / factor, shape.signed_distance(points),
+        rtol=0, atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        big.closest_point(points * factor).point / factor, shape.closest_point(points).point,
+        rtol=0, atol=1e-12,
+    )
+    np.testing.assert_allclose(big.normal(points * factor), shape.normal(points), atol=1e-12)
+    ends = rng.uniform(-5, 5, size=(100, 3))
+    small_hits = shape.intersect_segments(points, ends)
+    big_hits = big.intersect_segments(points * factor, ends * factor)
+    np.testing.assert_array_equal(big_hits.hit, small_hits.hit)
+    np.testing.assert_allclose(big_hits.t[big_hits.hit], small_hits.t[small_hits.hit], atol=1e-12)

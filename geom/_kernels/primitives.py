@@ -25,8 +25,11 @@ Also here: the small NumPy set-up helpers the classes use in their constructors.
 
 Notes
 -----
-Coordinates must stay below about 1e150 in magnitude (squares of differences must not
-overflow); ``norm3`` itself rescales, so distances of tiny or huge vectors are accurate.
+Distances use ``norm3``, which rescales, so tiny and huge scenes (1e-300 to 1e300) get
+accurate distances. The quadratics of ``ball_interval`` rescale a scene whose largest
+coordinate offset is beyond [1e-100, 1e100]; a single segment mixing magnitudes more than
+about 1e150 apart (a 1e-100 long segment 1e100 from the centre) may lose its crossing to
+underflow.
 """
 
 import math
@@ -101,6 +104,14 @@ def ball_interval(mx, my, mz, dx, dy, dz, radius):
         ``(-inf, inf)`` for a zero direction whose start is in the ball, ``(inf, -inf)``
         when the line misses.
     """
+    # t does not change when the whole problem is scaled: bring huge or tiny scenes to
+    # magnitude 1 so that the squares below neither overflow nor underflow
+    scale = max(max(abs(mx), abs(my)), max(abs(mz), abs(dx)))
+    scale = max(max(scale, abs(dy)), max(abs(dz), radius))
+    if scale > 1e100 or scale < 1e-100:
+        mx, my, mz = mx / scale, my / scale, mz / scale
+        dx, dy, dz = dx / scale, dy / scale, dz / scale
+        radius = radius / scale
     a = dx * dx + dy * dy + dz * dz
     b = mx * dx + my * dy + mz * dz
     offset = norm3(mx, my, mz)
