@@ -57,8 +57,13 @@ def main():
 
     level_set, h = sphere_grid(128)
     start = time.perf_counter()
-    level_set.signed_distance(np.zeros((10, 3)))
-    level_set.intersect_segments(np.zeros((10, 3)), np.ones((10, 3)))
+    for count in (10, 5000):  # the serial and the parallel kernels
+        warm = rng.uniform(-1.5, 1.5, (count, 3))
+        level_set.signed_distance(warm)
+        level_set.contains(warm)
+        level_set.normal(warm)
+        level_set.closest_point(warm)
+        level_set.intersect_segments(warm, -warm)
     rows.append(("first calls (compile or cache load)", time.perf_counter() - start, "", ""))
 
     points = rng.uniform(-1.6, 1.6, (n_points, 3))
