@@ -23,6 +23,7 @@ from geom._kernels.winding import (
     evaluate_winding,
     triangle_half_solid_angle,
     winding_numbers_exact,
+    winding_precompute,
 )
 from geom.bvh import AABBTree
 
@@ -228,8 +229,9 @@ def test_triangle_second_moment_formula(rng):
 def test_precomputed_moments_match_direct_sums(rng):
     vertices, faces = manifold_arrays(csg_solid())
     tree = face_tree(vertices, faces)
-    normal_sums, centroids, radii, areas, first, second, depth, *_ = build_winding_data(
-        vertices, faces, tree)
+    normal_sums, centroids, radii, areas, first, second, depth = winding_precompute(
+        vertices, faces, tree.node_left, tree.node_right, tree.node_start, tree.node_count,
+        tree.order)
     assert depth == tree.max_depth + 1
     triangles = vertices[faces]
     area_vectors = 0.5 * np.cross(triangles[:, 1] - triangles[:, 0],
@@ -264,7 +266,7 @@ def test_far_field_error_decays_with_the_expansion_order(rng):
     faces = np.vstack([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]).astype(np.intp)
     tree = face_tree(vertices, faces)
     data = build_winding_data(vertices, faces, tree)
-    centre, radius = data[1][0], data[2][0]
+    centre, radius = data[0][0, :3], data[0][0, 3]
     direction = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
     distances = radius * np.array([40.0, 80.0])
     points = centre + distances[:, None] * direction
@@ -476,7 +478,7 @@ def test_patch_boundaries_match_a_direct_count(rng, fixtures_dir):
     bunny = trimesh.load(fixtures_dir / "bunny.ply", process=False)
     for vertices, faces in (arrays(bunny), upper_hemisphere(), manifold_arrays(csg_solid())):
         tree = face_tree(vertices, faces)
-        offsets, pairs, nets, anchors = build_winding_data(vertices, faces, tree)[7:]
+        offsets, pairs, nets, anchors = build_winding_data(vertices, faces, tree)[2:]
         for node in rng.choice(tree.n_nodes, size=min(tree.n_nodes, 40), replace=False):
             members = faces[tree.order[
                 tree.node_start[node]: tree.node_start[node] + tree.node_count[node]]]

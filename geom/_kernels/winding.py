@@ -534,66 +534,122 @@ def _outside_box(px, py, pz, node_lower, node_upper, node):
     )
 
 
+# Columns of the packed far-field table (one row per node, see _pack_far_field)
+_C, _R, _A, _N, _TRACE, _QUAD, _LINEAR, _CUBIC, _WIDTH = 0, 3, 4, 5, 8, 9, 15, 18, 28
+
+
+@njit
+def _pack_far_field(normal_sums, centroids, radii, areas, first_moments, second_moments):
+    """One row of 28 float64 per node with all the far-field evaluation reads.
+
+    Columns: centroid (0:3), radius (3), area (4), N (5:8), trace M (8), the quadratic form
+    y^T M y as coefficients of xx, yy, zz, xy, xz, yz (9:15), the vector
+    ``t_j = 2 sum_i S_iij + sum_i S_jii`` (15:18, so that the trace part of term 3 is t . y),
+    and the cubic form ``sum S_ijl y_i y_j y_l`` as coefficients of xxx, yyy, zzz, xxy, xxz,
+    yyx, yyz, zzx, zzy, xyz (18:28).
+    """
+    k = normal_sums.shape[0]
+    table = np.zeros((k, _WIDTH))
+    # monomial slot of each index triple (i, j, l), by the multiset {i, j, l}
+    cubic_slot = np.empty((3, 3, 3), dtype=np.intp)
+    for i in range(3):
+        for j in range(3):
+            for q in range(3):
+                counts = [0, 0, 0]
+                counts[i] += 1
+                counts[j] += 1
+                counts[q] += 1
+                if counts[0] == 3 or counts[1] == 3 or counts[2] == 3:
+                    slot = 0 if counts[0] == 3 else (1 if counts[1] == 3 else 2)
+                elif counts[0] == 2:
+                    slot = 3 if counts[1] == 1 else 4
+                elif counts[1] == 2:
+                    slot = 5 if counts[0] == 1 else 6
+                elif counts[2] == 2:
+                    slot = 7 if counts[0] == 1 else 8
+                else:
+                    slot = 9
+                cubic_slot[i, j, q] = slot
+    quad_slot = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])
+    for node in range(k):
+        for axis in range(3):
+            table[node, _C + axis] = centroids[node, axis]
+            table[node, _N + axis] = normal_sums[node, axis]
+        table[node, _R] = radii[node]
+        table[node, _A] = areas[node]
+        for i in range(3):
+            table[node, _TRACE] += first_moments[node, i, i]
+            for j in range(3):
+                table[node, _QUAD + quad_slot[i, j]] += first_moments[node, i, j]
+                table[node, _LINEAR + j] += (2.0 * second_moments[node, i, i, j]
+                                             + second_moments[node, j, i, i])
+                for q in range(3):
+                    table[node, _CUBIC + cubic_slot[i, j, q]] += second_moments[node, i, j, q]
+    return table
+
+
+@njit
+def _outside_box(px, py, pz, node_lower, node_upper, node):
+    """Whether p lies outside the closed box of ``node`` (exact comparisons)."""
+    return (
+        px < node_lower[node, 0] or px > node_upper[node, 0]
+        or py < node_lower[node, 1] or py > node_upper[node, 1]
+        or pz < node_lower[node, 2] or pz > node_upper[node, 2]
+    )
+
+
 @njit
 def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left, node_right,
-                 node_start, node_count, order, normal_sums, centroids, radii, areas,
-                 first_moments, second_moments, edge_offsets, edge_pairs, edge_nets, anchors,
-                 beta, expansion, cap_limit, stack):
+                 node_start, node_count, order, table, edge_offsets, edge_pairs, edge_nets,
+                 anchors, beta, expansion, cap_limit, stack):
     """Hierarchical winding number and its far-field error bound at one point."""
     half_angles = 0.0  # sum of Omega / 2 over exactly evaluated faces and caps
     far = 0.0  # 4 pi times the far-field terms
     bound = 0.0  # 2 pi times the error bound
-    y = np.empty(3)
+    beta2 = beta * beta
     stack[0] = 0
     top = 1
     while top > 0:
         top -= 1
         node = stack[top]
-        y[0] = centroids[node, 0] - px
-        y[1] = centroids[node, 1] - py
-        y[2] = centroids[node, 2] - pz
-        d2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
-        distance = math.sqrt(d2)
-        radius = radii[node]
-        if distance > beta * radius:
+        row = table[node]
+        yx = row[_C] - px
+        yy = row[_C + 1] - py
+        yz = row[_C + 2] - pz
+        d2 = yx * yx + yy * yy + yz * yz
+        radius = row[_R]
+        if d2 > beta2 * (radius * radius):
             # Barill et al. 2018, eq. (7)-(9): Taylor expansion about the centroid c of
             # K(x - p) = (x - p) / |x - p|^3 = K(y + h), y = c - p, h = x - c, integrated
             # against n dA. Term 1 (dipole): K(y) . N.
+            distance = math.sqrt(d2)
             d3 = d2 * distance
-            far += (y[0] * normal_sums[node, 0] + y[1] * normal_sums[node, 1]
-                    + y[2] * normal_sums[node, 2]) / d3
+            far += (yx * row[_N] + yy * row[_N + 1] + yz * row[_N + 2]) / d3
             gap = distance - radius
             # Remainder after t terms: area * r^t / t! * |D^(t+1) G| with
             # |D^q (1/|y|)| <= q! / |y|^(q+1) (Legendre polynomials are bounded by 1);
             # accumulated times 2 pi (the final division by 2 pi gives the bound).
             if expansion == 1:
-                bound += areas[node] * radius / (gap * gap * gap)
+                bound += row[_A] * radius / (gap * gap * gap)
                 continue
             # Term 2: sum_ij dK_i/dy_j M_ij, dK_i/dy_j = (delta_ij - 3 y_i y_j / |y|^2) / |y|^3
-            trace = first_moments[node, 0, 0] + first_moments[node, 1, 1] + first_moments[
-                node, 2, 2]
-            quad = 0.0
-            for i in range(3):
-                for j in range(3):
-                    quad += y[i] * first_moments[node, i, j] * y[j]
-            far += (trace - 3.0 * quad / d2) / d3
+            quad = (row[_QUAD] * yx * yx + row[_QUAD + 1] * yy * yy + row[_QUAD + 2] * yz * yz
+                    + row[_QUAD + 3] * yx * yy + row[_QUAD + 4] * yx * yz
+                    + row[_QUAD + 5] * yy * yz)
+            far += (row[_TRACE] - 3.0 * quad / d2) / d3
             if expansion == 2:
-                bound += 1.5 * areas[node] * radius * radius / (gap * gap * gap * gap)
+                bound += 1.5 * row[_A] * radius * radius / (gap * gap * gap * gap)
                 continue
             # Term 3: 1/2 sum_ijl d2K_i/dy_j dy_l S_ijl with d2K_i/dy_j dy_l =
             # 15 y_i y_j y_l / |y|^7 - 3 (delta_ij y_l + delta_il y_j + delta_jl y_i) / |y|^5
-            cubic = 0.0
-            traces = 0.0
-            for i in range(3):
-                for j in range(3):
-                    yij = y[i] * y[j]
-                    for q in range(3):
-                        cubic += second_moments[node, i, j, q] * yij * y[q]
-                    # S is symmetric in its last two indices: S_iil y_l and S_ili y_l agree
-                    traces += (2.0 * second_moments[node, i, i, j] * y[j]
-                               + second_moments[node, j, i, i] * y[j])
-            far += 0.5 * (15.0 * cubic / d2 - 3.0 * traces) / (d3 * d2)
-            bound += 2.0 * areas[node] * radius * radius * radius / (gap * gap * gap * gap * gap)
+            cubic = (row[_CUBIC] * yx * yx * yx + row[_CUBIC + 1] * yy * yy * yy
+                     + row[_CUBIC + 2] * yz * yz * yz + row[_CUBIC + 3] * yx * yx * yy
+                     + row[_CUBIC + 4] * yx * yx * yz + row[_CUBIC + 5] * yy * yy * yx
+                     + row[_CUBIC + 6] * yy * yy * yz + row[_CUBIC + 7] * yz * yz * yx
+                     + row[_CUBIC + 8] * yz * yz * yy + row[_CUBIC + 9] * yx * yy * yz)
+            linear = row[_LINEAR] * yx + row[_LINEAR + 1] * yy + row[_LINEAR + 2] * yz
+            far += 0.5 * (15.0 * cubic / d2 - 3.0 * linear) / (d3 * d2)
+            bound += 2.0 * row[_A] * radius * radius * radius / (gap * gap * gap * gap * gap)
         elif (edge_offsets[node + 1] - edge_offsets[node] < node_count[node]
               and edge_offsets[node + 1] - edge_offsets[node] <= cap_limit
               and _outside_box(px, py, pz, node_lower, node_upper, node)):
@@ -601,9 +657,9 @@ def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left,
             # anchor over its boundary edges, reversed) form a closed chain inside the node's
             # box, whose winding number at p outside the box is 0: w(S) = -w(C) exactly
             apex = anchors[node]
-            for row in range(edge_offsets[node], edge_offsets[node + 1]):
-                half_angles += edge_nets[row] * triangle_half_solid_angle(
-                    px, py, pz, vertices, edge_pairs[row, 0], edge_pairs[row, 1], apex
+            for edge in range(edge_offsets[node], edge_offsets[node + 1]):
+                half_angles += edge_nets[edge] * triangle_half_solid_angle(
+                    px, py, pz, vertices, edge_pairs[edge, 0], edge_pairs[edge, 1], apex
                 )
         elif node_left[node] >= 0:
             stack[top] = node_left[node]
@@ -620,8 +676,7 @@ def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left,
 
 @pjit
 def winding_numbers(points, vertices, faces, node_lower, node_upper, node_left, node_right,
-                    node_start, node_count, order, normal_sums, centroids, radii, areas,
-                    first_moments, second_moments, max_depth, edge_offsets, edge_pairs,
+                    node_start, node_count, order, table, max_depth, edge_offsets, edge_pairs,
                     edge_nets, anchors, beta, expansion, cap_limit):
     """Hierarchical generalized winding numbers, parallel over points.
 
@@ -641,8 +696,10 @@ def winding_numbers(points, vertices, faces, node_lower, node_upper, node_left, 
     node_left, node_right, node_start, node_count : (k,) intp
         The AABBTree's flat layout over the faces (root 0, leaves have children -1).
     order : (m,) intp
-    normal_sums, centroids, radii, areas, first_moments, second_moments, max_depth
-        The output of :func:`winding_precompute` for this tree.
+    table : (k, 28) float64
+        The packed far-field data (:func:`build_winding_data`'s first item).
+    max_depth : int
+        Levels of the tree (from :func:`winding_precompute`).
     edge_offsets, edge_pairs, edge_nets, anchors
         The output of :func:`winding_boundaries` for this tree.
     beta : float
@@ -673,9 +730,9 @@ def winding_numbers(points, vertices, faces, node_lower, node_upper, node_left, 
         for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
             winding[i], bound[i] = _winding_one(
                 points[i, 0], points[i, 1], points[i, 2], vertices, faces, node_lower,
-                node_upper, node_left, node_right, node_start, node_count, order, normal_sums,
-                centroids, radii, areas, first_moments, second_moments, edge_offsets,
-                edge_pairs, edge_nets, anchors, beta, expansion, cap_limit, stack,
+                node_upper, node_left, node_right, node_start, node_count, order, table,
+                edge_offsets, edge_pairs, edge_nets, anchors, beta, expansion, cap_limit,
+                stack,
             )
     return winding, bound
 
@@ -731,18 +788,17 @@ def build_winding_data(vertices, faces, tree):
     Returns
     -------
     tuple
-        ``(normal_sums (k,3), centroids (k,3), radii (k,), areas (k,),
-        first_moments (k,3,3), second_moments (k,3,3,3), max_depth int,
-        edge_offsets (k+1,), edge_pairs (e,2), edge_nets (e,), anchors (k,))``: the
-        outputs of :func:`winding_precompute` and :func:`winding_boundaries`, plain
-        numpy arrays and an int (pickles cheaply).
+        ``(table (k,28), max_depth int, edge_offsets (k+1,), edge_pairs (e,2),
+        edge_nets (e,), anchors (k,))``: the packed far-field data (from
+        :func:`winding_precompute`), and the output of :func:`winding_boundaries`; plain
+        numpy arrays and an int (pickles cheaply, 28 floats per node plus the boundaries).
     """
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.intp)
     arrays = _tree_arrays(tree)
-    moments = winding_precompute(vertices, faces, *arrays)
+    *moments, max_depth = winding_precompute(vertices, faces, *arrays)
     boundaries = winding_boundaries(faces, vertices.shape[0], *arrays)
-    return (*moments, *boundaries)
+    return (_pack_far_field(*moments), max_depth, *boundaries)
 
 
 def _cap_limit(beta):
