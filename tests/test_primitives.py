@@ -485,8 +485,15 @@ def make_shape(kind, rng):
     if kind == "sphere":
         return geom.Sphere(rng.uniform(-2, 2, 3), rng.uniform(0.2, 2.0))
     if kind == "box":
+        if rng.random() < 0.3:  # axis aligned with dyadic parameters: exact face planes
+            return geom.Box(rng.integers(-8, 8, 3) / 4, rng.integers(1, 8, 3) / 4)
         return geom.Box(rng.uniform(-2, 2, 3), rng.uniform(0.2, 2.0, 3), random_rotation(rng))
     if kind == "cylinder":
+        if rng.random() < 0.3:  # along a coordinate axis with dyadic ends: exact cap planes
+            start = rng.integers(-8, 8, 3) / 4
+            end = start.copy()
+            end[rng.integers(3)] += rng.integers(1, 12) / 4
+            return geom.Cylinder(start, end, rng.integers(1, 6) / 4)
         return geom.Cylinder(*random_axis(rng), rng.uniform(0.2, 1.5))
     if kind == "capsule":
         return geom.Capsule(*random_axis(rng), rng.uniform(0.2, 1.5))
@@ -618,6 +625,22 @@ def sample_segments(shape, rng, n=150):
     ends[k : 2 * k] = surface[k : 2 * k]  # end on the surface
     starts[2 * k : 3 * k] = inward[2 * k : 3 * k]  # start inside (for curved or deep shapes)
     ends[3 * k : 3 * k + 5] = starts[3 * k : 3 * k + 5]  # zero length
+    # segments lying in the plane of a flat face (exact for axis-aligned dyadic shapes)
+    block = slice(3 * k + 5, 4 * k)
+    count = len(range(n)[block])
+    if isinstance(shape, geom.Box):
+        axis = rng.integers(3)
+        face = shape.half_extents[axis] * rng.choice([-1.0, 1.0])
+        local = rng.uniform(-1.5, 1.5, size=(2, count, 3)) * shape.half_extents
+        local[:, :, axis] = face
+        starts[block] = shape.center + local[0] @ shape.rotation.T
+        ends[block] = shape.center + local[1] @ shape.rotation.T
+    elif isinstance(shape, geom.Cylinder):
+        cap = rng.choice([shape.start, shape.end])
+        local = rng.uniform(-1.5, 1.5, size=(2, count, 2)) * shape.radius
+        frame = shape.frame
+        starts[block] = cap + local[0] @ frame[:, :2].T
+        ends[block] = cap + local[1] @ frame[:, :2].T
     return starts, ends
 
 
@@ -657,6 +680,12 @@ def test_segments_first_crossing(kind, seed):
     first_change = np.where(changed.any(axis=1), u[np.argmax(changed, axis=1)], np.inf)
     assert np.all(hits.t <= first_change + 1e-9)
     assert np.all(hits.hit[np.isfinite(first_change)])
+    # exactly in a face's plane (axis-aligned box): starting on the face is not a hit at t = 0
+    if isinstance(shape, geom.Box) and np.array_equal(shape.rotation, np.eye(3)):
+        k = len(starts) // 5
+        block = slice(3 * k + 5, 4 * k)
+        on_face = shape.signed_distance(starts[block]) == 0
+        assert not np.any(hits.t[block][on_face] == 0)
 
 
 @pytest.mark.parametrize("kind", KINDS)
