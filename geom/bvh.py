@@ -73,6 +73,8 @@ class AABBTree:
         A node's items are ``order[node_start : node_start + node_count]``.
     order : (n,) intp
         Item indices in tree order.
+    sorted_lower, sorted_upper : (n, 3) float64
+        ``lower[order]``, ``upper[order]``: item boxes in tree order (contiguous leaf scans).
     max_depth : int
         Edges on the longest root-to-leaf path; a traversal stack needs ``max_depth + 2``
         entries (:attr:`stack_size`).
@@ -99,8 +101,10 @@ class AABBTree:
             self.node_start,
             self.node_count,
             self.order,
+            self.sorted_lower,
+            self.sorted_upper,
             max_depth,
-        ) = _k.build_sah(self.lower, self.upper, self.leaf_size)
+        ) = _k.build_sah(self.lower, self.upper, self.leaf_size, numba.get_num_threads())
         self.max_depth = int(max_depth)
 
     # -- basic properties ---------------------------------------------------------------
@@ -132,8 +136,8 @@ class AABBTree:
 
     def _arrays(self):
         return (
-            self.lower,
-            self.upper,
+            self.sorted_lower,
+            self.sorted_upper,
             self.node_lower,
             self.node_upper,
             self.node_left,
@@ -280,6 +284,8 @@ class AABBTree:
         if lo.shape[0] != self.n:
             raise ValueError(f"lower must have {self.n} rows (the tree's items), got {lo.shape[0]}")
         self.lower, self.upper = lo, hi
+        self.sorted_lower = lo[self.order]
+        self.sorted_upper = hi[self.order]
         self.node_lower = self.node_lower.copy()
         self.node_upper = self.node_upper.copy()
         _k.refit_nodes(lo, hi, self.node_lower, self.node_upper, self.node_left, self.node_right,

@@ -406,3 +406,40 @@ def test_bad_parameters():
         tree.nearest([[0.0, np.nan, 0]])
     with pytest.raises(ValueError, match="starts"):
         tree.query_segments([[0.0, 0]], [[1.0, 1]])
+
+
+def test_leaf_iterators_return_exactly_the_touched_leaves(rng):
+    """The leaf iterators visit every leaf whose box passes the test, and no other leaf."""
+    lo, hi = random_boxes(rng, 3000)
+    tree = geom.AABBTree(lo, hi)
+    leaves = np.nonzero(tree.node_left < 0)[0]
+    arrays = (tree.node_lower, tree.node_upper, tree.node_left, tree.node_right)
+    stack_nodes = np.empty(tree.stack_size, np.intp)
+    stack_keys = np.empty(tree.stack_size)
+    for _ in range(30):
+        s, e = rng.random(3), rng.random(3)
+        s[rng.random(3) < 0.3] = e[0]
+        top = kernels.segment_init(stack_nodes, stack_keys, tree.node_lower, tree.node_upper,
+                                   s, e)
+        visited = []
+        while True:
+            leaf, top = kernels.segment_next_leaf(stack_nodes, stack_keys, top, np.inf, s, e,
+                                                  *arrays)
+            if leaf < 0:
+                break
+            visited.append(leaf)
+        expected = [k for k in leaves
+                    if kernels.segment_box(s, e, tree.node_lower[k], tree.node_upper[k])]
+        assert sorted(visited) == sorted(expected)
+        qlo = rng.random(3)
+        qhi = qlo + rng.random(3) * 0.1
+        top = kernels.box_init(stack_nodes)
+        visited = []
+        while True:
+            leaf, top = kernels.box_next_leaf(stack_nodes, top, qlo, qhi, *arrays)
+            if leaf < 0:
+                break
+            visited.append(leaf)
+        expected = [k for k in leaves
+                    if kernels.boxes_overlap(qlo, qhi, tree.node_lower[k], tree.node_upper[k])]
+        assert sorted(visited) == sorted(expected)

@@ -28,8 +28,8 @@ The plain pattern, for any test ``wanted(box)``::
     while top > 0:
         top -= 1
         node = stack[top]
-        if not wanted(node_lower[node], node_upper[node]):
-            continue
+        if not wanted(node):                 # e.g. boxes_overlap_row(qlo, qhi, node_lower,
+            continue                         #                        node_upper, node)
         if node_left[node] < 0:              # leaf
             for j in range(node_start[node], node_start[node] + node_count[node]):
                 item = order[j]
@@ -38,6 +38,12 @@ The plain pattern, for any test ``wanted(box)``::
             stack[top] = node_left[node]
             stack[top + 1] = node_right[node]
             top += 2
+
+Performance: do not take row views such as ``node_lower[node]`` inside hot loops: numba builds
+an array struct for every view, which measured 10x slower than scalar indexing on this
+traversal. Use the ``*_row(..., lower, upper, row)`` helpers (``box_distance2_row``,
+``boxes_overlap_row``, ``segment_box_entry_row``, ``segment_box_row``) on the node arrays or
+on your own item arrays instead; the ``(3,)`` versions are for one-off tests.
 
 Generic traversals without passing functions (the "leaf iterator" API)
 ----------------------------------------------------------------------
@@ -105,9 +111,16 @@ __all__ = [
     "EPS",
     "stack_size",
     "box_distance2",
+    "box_distance2_row",
+    "box_distance2_scalar",
+    "boxes_overlap_scalar",
+    "segment_box_entry_scalar",
     "boxes_overlap",
+    "boxes_overlap_row",
     "segment_box",
+    "segment_box_row",
     "segment_box_entry",
+    "segment_box_entry_row",
     "build_sah",
     "refit_nodes",
     "box_init",
@@ -136,6 +149,10 @@ _TINY = 1e-300
 # number of bins of the binned SAH build (Wald 2007, "On fast construction of SAH-based
 # bounding volume hierarchies": 8 to 32 bins give nearly full SAH quality)
 _BINS = 16
+# nodes with more items than this are binned along the widest centroid axis only; measured on
+# 1M random boxes: binning only the widest axis everywhere (0) builds 1.5x faster than all
+# three axes, with a 2% higher SAH cost and the same query times
+_ALL_AXES_UP_TO = 0
 
 
 @njit
@@ -144,34 +161,102 @@ def stack_size(max_depth):
     return max_depth + 2
 
 
+# The hot helpers take scalars only: a small njit function that takes arrays is often not
+# inlined by LLVM, and then every call passes whole array structs (and reference counts); that
+# measured 5-10x slower on tree traversals. The array-taking wrappers below are one call each,
+# so they inline.
+
+
+@njit
+def _gap2(v, lo, hi):
+    # squared distance from coordinate v to the interval [lo, hi]
+    if v < lo:
+        return (lo - v) * (lo - v)
+    if v > hi:
+        return (v - hi) * (v - hi)
+    return 0.0
+
+
+@njit
+def box_distance2_scalar(p0, p1, p2, lo0, lo1, lo2, hi0, hi1, hi2):
+    """Squared distance from point ``(p0, p1, p2)`` to the box ``[lo, hi]``, scalars only."""
+    return _gap2(p0, lo0, hi0) + _gap2(p1, lo1, hi1) + _gap2(p2, lo2, hi2)
+
+
 @njit
 def box_distance2(p, lo, hi):
     """Squared Euclidean distance from point ``p (3,)`` to the closed box ``[lo, hi]`` (0 inside).
 
     An empty box (lo = +inf, hi = -inf) gives inf.
     """
-    d2 = 0.0
-    for a in range(3):
-        if p[a] < lo[a]:
-            d = lo[a] - p[a]
-            d2 += d * d
-        elif p[a] > hi[a]:
-            d = p[a] - hi[a]
-            d2 += d * d
-    return d2
+    return box_distance2_scalar(p[0], p[1], p[2], lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
+
+
+@njit
+def box_distance2_row(p, lower, upper, row):
+    """:func:`box_distance2` to box ``row`` of ``lower, upper (m, 3)`` (no array views)."""
+    return box_distance2_scalar(p[0], p[1], p[2], lower[row, 0], lower[row, 1], lower[row, 2],
+                                upper[row, 0], upper[row, 1], upper[row, 2])
+
+
+@njit
+def boxes_overlap_scalar(alo0, alo1, alo2, ahi0, ahi1, ahi2, blo0, blo1, blo2, bhi0, bhi1,
+                         bhi2):
+    """True when closed boxes ``[alo, ahi]`` and ``[blo, bhi]`` share a point, scalars only."""
+    return (
+        alo0 <= bhi0
+        and blo0 <= ahi0
+        and alo1 <= bhi1
+        and blo1 <= ahi1
+        and alo2 <= bhi2
+        and blo2 <= ahi2
+    )
 
 
 @njit
 def boxes_overlap(alo, ahi, blo, bhi):
     """True when closed boxes ``[alo, ahi]`` and ``[blo, bhi]`` (each (3,)) share a point."""
-    return (
-        alo[0] <= bhi[0]
-        and blo[0] <= ahi[0]
-        and alo[1] <= bhi[1]
-        and blo[1] <= ahi[1]
-        and alo[2] <= bhi[2]
-        and blo[2] <= ahi[2]
-    )
+    return boxes_overlap_scalar(alo[0], alo[1], alo[2], ahi[0], ahi[1], ahi[2], blo[0], blo[1],
+                                blo[2], bhi[0], bhi[1], bhi[2])
+
+
+@njit
+def boxes_overlap_row(qlo, qhi, lower, upper, row):
+    """:func:`boxes_overlap` of ``[qlo, qhi]`` (each (3,)) and box ``row`` of ``lower, upper``."""
+    return boxes_overlap_scalar(qlo[0], qlo[1], qlo[2], qhi[0], qhi[1], qhi[2], lower[row, 0],
+                                lower[row, 1], lower[row, 2], upper[row, 0], upper[row, 1],
+                                upper[row, 2])
+
+
+@njit
+def _slab(s, d, lo, hi, t0, t1):
+    # clip [t0, t1] by one slab of the box: coordinate s + t d in [lo, hi]; t0 > t1 when empty
+    if d == 0.0:
+        if s < lo or s > hi:
+            return 1.0, 0.0
+        return t0, t1
+    ta = (lo - s) / d
+    tb = (hi - s) / d
+    if ta > tb:
+        ta, tb = tb, ta
+    ta = ta - abs(ta) * _WIDEN - _TINY
+    tb = tb + abs(tb) * _WIDEN + _TINY
+    return max(t0, ta), min(t1, tb)
+
+
+@njit
+def segment_box_entry_scalar(s0, s1, s2, e0, e1, e2, lo0, lo1, lo2, hi0, hi1, hi2):
+    """:func:`segment_box_entry` with scalar arguments."""
+    t0, t1 = _slab(s0, e0 - s0, lo0, hi0, 0.0, 1.0)
+    if t0 > t1:
+        return np.inf
+    t0, t1 = _slab(s1, e1 - s1, lo1, hi1, t0, t1)
+    if t0 > t1:
+        return np.inf
+    t0, t1 = _slab(s2, e2 - s2, lo2, hi2, t0, t1)
+    if t0 > t1:
+        return np.inf
+    return t0
 
 
 @njit
@@ -190,27 +275,16 @@ def segment_box_entry(s, e, lo, hi):
     ``e[a] - s[a] == 0``) is decided exactly by ``lo[a] <= s[a] <= hi[a]``, so no 0 * inf NaN
     arises. Overflow of ``e - s`` (coordinates near 1e308) is not handled.
     """
-    t0 = 0.0
-    t1 = 1.0
-    for a in range(3):
-        d = e[a] - s[a]
-        if d == 0.0:
-            if s[a] < lo[a] or s[a] > hi[a]:
-                return np.inf
-            continue
-        ta = (lo[a] - s[a]) / d
-        tb = (hi[a] - s[a]) / d
-        if ta > tb:
-            ta, tb = tb, ta
-        ta = ta - abs(ta) * _WIDEN - _TINY
-        tb = tb + abs(tb) * _WIDEN + _TINY
-        if ta > t0:
-            t0 = ta
-        if tb < t1:
-            t1 = tb
-        if t0 > t1:
-            return np.inf
-    return t0
+    return segment_box_entry_scalar(s[0], s[1], s[2], e[0], e[1], e[2], lo[0], lo[1], lo[2],
+                                    hi[0], hi[1], hi[2])
+
+
+@njit
+def segment_box_entry_row(s, e, lower, upper, row):
+    """:func:`segment_box_entry` into box ``row`` of ``lower, upper (m, 3)`` (no array views)."""
+    return segment_box_entry_scalar(s[0], s[1], s[2], e[0], e[1], e[2], lower[row, 0],
+                                    lower[row, 1], lower[row, 2], upper[row, 0],
+                                    upper[row, 1], upper[row, 2])
 
 
 @njit
@@ -221,6 +295,12 @@ def segment_box(s, e, lo, hi):
     may be True for a box it misses by a few ulps.
     """
     return segment_box_entry(s, e, lo, hi) < np.inf
+
+
+@njit
+def segment_box_row(s, e, lower, upper, row):
+    """:func:`segment_box` for box ``row`` of ``lower, upper (m, 3)`` (no array views)."""
+    return segment_box_entry_row(s, e, lower, upper, row) < np.inf
 
 
 # ----------------------------------------------------------------------------------------
@@ -235,24 +315,25 @@ def _half_area(dx, dy, dz, scale):
 
 
 @njit
-def _node_bounds(lower, upper, centroid, order, start, count, lo, hi, clo, chi):
+def _range_bounds(lower, upper, centroid, start, count, box, cbox):
+    # box (6,) = lower corner, upper corner of rows start..start+count; cbox the same for
+    # their centroids
     for a in range(3):
-        lo[a] = np.inf
-        hi[a] = -np.inf
-        clo[a] = np.inf
-        chi[a] = -np.inf
+        box[a] = np.inf
+        box[3 + a] = -np.inf
+        cbox[a] = np.inf
+        cbox[3 + a] = -np.inf
     for j in range(start, start + count):
-        item = order[j]
         for a in range(3):
-            if lower[item, a] < lo[a]:
-                lo[a] = lower[item, a]
-            if upper[item, a] > hi[a]:
-                hi[a] = upper[item, a]
-            c = centroid[item, a]
-            if c < clo[a]:
-                clo[a] = c
-            if c > chi[a]:
-                chi[a] = c
+            if lower[j, a] < box[a]:
+                box[a] = lower[j, a]
+            if upper[j, a] > box[3 + a]:
+                box[3 + a] = upper[j, a]
+            c = centroid[j, a]
+            if c < cbox[a]:
+                cbox[a] = c
+            if c > cbox[3 + a]:
+                cbox[3 + a] = c
 
 
 @njit
@@ -266,7 +347,223 @@ def _bin_of(c, cmin, scale):
 
 
 @njit
-def build_sah(lower, upper, leaf_size):
+def _swap_rows(lower, upper, centroid, order, i, j):
+    for a in range(3):
+        t = lower[i, a]
+        lower[i, a] = lower[j, a]
+        lower[j, a] = t
+        t = upper[i, a]
+        upper[i, a] = upper[j, a]
+        upper[j, a] = t
+        t = centroid[i, a]
+        centroid[i, a] = centroid[j, a]
+        centroid[j, a] = t
+    k = order[i]
+    order[i] = order[j]
+    order[j] = k
+
+
+@njit
+def _grow(cbox, centroid, j):
+    for a in range(3):
+        c = centroid[j, a]
+        if c < cbox[a]:
+            cbox[a] = c
+        if c > cbox[3 + a]:
+            cbox[3 + a] = c
+
+
+@njit
+def _build_range(root, root_depth, root_cbox, lower, upper, centroid, order, node_lower,
+                 node_upper, node_left, node_right, node_start, node_count, next_node,
+                 leaf_size, defer_size, task_node, task_depth, task_cbox, n_tasks):
+    """Build the subtree below ``root`` (its box, start and count already set).
+
+    Rows ``node_start[root] : + node_count[root]`` of ``lower, upper, centroid, order`` are
+    permuted in place; new nodes are numbered from ``next_node`` on. Nodes of more than
+    ``leaf_size`` and at most ``defer_size`` items are not split but appended to the task
+    arrays (from index ``n_tasks``) for a later, parallel pass. Returns
+    ``(next_node, max_depth, n_tasks)``.
+    """
+    cap = node_count[root] + 2
+    st_node = np.empty(cap, np.intp)
+    st_depth = np.empty(cap, np.intp)
+    st_cbox = np.empty((cap, 6))
+    st_node[0] = root
+    st_depth[0] = root_depth
+    st_cbox[0] = root_cbox
+    top = 1
+    max_depth = root_depth
+    bin_count = np.empty((3, _BINS), np.intp)
+    bin_box = np.empty((3, _BINS, 6))
+    right_area = np.empty(_BINS)
+    right_count = np.empty(_BINS, np.intp)
+    scales = np.empty(3)
+    cbox = np.empty(6)
+    left_cbox = np.empty(6)
+    right_cbox = np.empty(6)
+    left_box = np.empty(6)
+    right_box = np.empty(6)
+    while top > 0:
+        top -= 1
+        node = st_node[top]
+        depth = st_depth[top]
+        for k in range(6):
+            cbox[k] = st_cbox[top, k]
+        if depth > max_depth:
+            max_depth = depth
+        start = node_start[node]
+        count = node_count[node]
+        if count <= leaf_size:
+            continue
+        if count <= defer_size:
+            task_node[n_tasks] = node
+            task_depth[n_tasks] = depth
+            for k in range(6):
+                task_cbox[n_tasks, k] = cbox[k]
+            n_tasks += 1
+            continue
+
+        size_scale = 0.0
+        for a in range(3):
+            size_scale += node_upper[node, a] - node_lower[node, a]
+        # bin the centroids along every axis with a positive centroid extent
+        # (Wald 2007, "On fast construction of SAH-based bounding volume hierarchies")
+        widest = 0
+        for a in range(3):
+            if cbox[3 + a] - cbox[a] > cbox[3 + widest] - cbox[widest]:
+                widest = a
+        for a in range(3):
+            extent = cbox[3 + a] - cbox[a]
+            scales[a] = _BINS / extent if extent > 0.0 else 0.0
+            if count > _ALL_AXES_UP_TO and a != widest:
+                scales[a] = 0.0
+            for b in range(_BINS):
+                bin_count[a, b] = 0
+                for k in range(3):
+                    bin_box[a, b, k] = np.inf
+                    bin_box[a, b, 3 + k] = -np.inf
+        for j in range(start, start + count):
+            for a in range(3):
+                if scales[a] == 0.0:
+                    continue
+                b = _bin_of(centroid[j, a], cbox[a], scales[a])
+                bin_count[a, b] += 1
+                for k in range(3):
+                    if lower[j, k] < bin_box[a, b, k]:
+                        bin_box[a, b, k] = lower[j, k]
+                    if upper[j, k] > bin_box[a, b, 3 + k]:
+                        bin_box[a, b, 3 + k] = upper[j, k]
+
+        best_cost = np.inf
+        best_axis = -1
+        best_bin = -1
+        for a in range(3):
+            if scales[a] == 0.0:
+                continue
+            for k in range(3):
+                right_box[k] = np.inf
+                right_box[3 + k] = -np.inf
+            rc = 0
+            for b in range(_BINS - 1, 0, -1):
+                rc += bin_count[a, b]
+                for k in range(3):
+                    right_box[k] = min(right_box[k], bin_box[a, b, k])
+                    right_box[3 + k] = max(right_box[3 + k], bin_box[a, b, 3 + k])
+                right_count[b] = rc
+                right_area[b] = 0.0
+                if rc > 0:
+                    right_area[b] = _half_area(right_box[3] - right_box[0],
+                                               right_box[4] - right_box[1],
+                                               right_box[5] - right_box[2], size_scale)
+            for k in range(3):
+                left_box[k] = np.inf
+                left_box[3 + k] = -np.inf
+            lc = 0
+            for b in range(_BINS - 1):
+                lc += bin_count[a, b]
+                for k in range(3):
+                    left_box[k] = min(left_box[k], bin_box[a, b, k])
+                    left_box[3 + k] = max(left_box[3 + k], bin_box[a, b, 3 + k])
+                rc = right_count[b + 1]
+                if lc == 0 or rc == 0:
+                    continue
+                cost = (
+                    _half_area(left_box[3] - left_box[0], left_box[4] - left_box[1],
+                               left_box[5] - left_box[2], size_scale) * lc
+                    + right_area[b + 1] * rc
+                )
+                if cost < best_cost:
+                    best_cost = cost
+                    best_axis = a
+                    best_bin = b
+
+        if best_axis < 0:
+            # all centroids coincide (e.g. identical boxes): split the range in the middle
+            n_left = count // 2
+            _range_bounds(lower, upper, centroid, start, n_left, left_box, left_cbox)
+            _range_bounds(lower, upper, centroid, start + n_left, count - n_left, right_box,
+                          right_cbox)
+        else:
+            # children's boxes from the bins, centroid boxes accumulated while partitioning
+            for k in range(3):
+                left_box[k] = np.inf
+                left_box[3 + k] = -np.inf
+                right_box[k] = np.inf
+                right_box[3 + k] = -np.inf
+                left_cbox[k] = np.inf
+                left_cbox[3 + k] = -np.inf
+                right_cbox[k] = np.inf
+                right_cbox[3 + k] = -np.inf
+            for b in range(_BINS):
+                side = left_box if b <= best_bin else right_box
+                for k in range(3):
+                    side[k] = min(side[k], bin_box[best_axis, b, k])
+                    side[3 + k] = max(side[3 + k], bin_box[best_axis, b, 3 + k])
+            # partition rows start..start+count: bin <= best_bin goes left; every row is
+            # classified exactly once
+            i = start
+            j = start + count - 1
+            cmin = cbox[best_axis]
+            scale = scales[best_axis]
+            while i <= j:
+                if _bin_of(centroid[i, best_axis], cmin, scale) <= best_bin:
+                    _grow(left_cbox, centroid, i)
+                    i += 1
+                else:
+                    _swap_rows(lower, upper, centroid, order, i, j)
+                    _grow(right_cbox, centroid, j)
+                    j -= 1
+            n_left = i - start
+
+        left = next_node
+        right = next_node + 1
+        next_node += 2
+        node_left[node] = left
+        node_right[node] = right
+        node_start[left] = start
+        node_count[left] = n_left
+        node_start[right] = start + n_left
+        node_count[right] = count - n_left
+        for k in range(3):
+            node_lower[left, k] = left_box[k]
+            node_upper[left, k] = left_box[3 + k]
+            node_lower[right, k] = right_box[k]
+            node_upper[right, k] = right_box[3 + k]
+        # push right first so that the left subtree is built (and numbered) first
+        st_node[top] = right
+        st_depth[top] = depth + 1
+        st_node[top + 1] = left
+        st_depth[top + 1] = depth + 1
+        for k in range(6):
+            st_cbox[top, k] = right_cbox[k]
+            st_cbox[top + 1, k] = left_cbox[k]
+        top += 2
+    return next_node, max_depth, n_tasks
+
+
+@pjit
+def build_sah(lower, upper, leaf_size, n_threads):
     """Build a tree by the binned surface-area heuristic.
 
     Parameters
@@ -275,12 +572,16 @@ def build_sah(lower, upper, leaf_size):
         Item boxes, ``lower <= upper`` (validated by the caller).
     leaf_size : int
         Maximum number of items in a leaf (>= 1).
+    n_threads : int
+        Subtrees are built in parallel on this many threads (1: serial).
 
     Returns
     -------
     node_lower, node_upper : (m, 3) float64
     node_left, node_right, node_start, node_count : (m,) intp
     order : (n,) intp
+    sorted_lower, sorted_upper : (n, 3) float64
+        ``lower[order]``, ``upper[order]``.
     max_depth : int
 
     Notes
@@ -290,6 +591,11 @@ def build_sah(lower, upper, leaf_size):
     the smallest ``area(left) * count(left) + area(right) * count(right)`` is taken. Nodes of at
     most ``leaf_size`` items become leaves. When all centroids of a node coincide (identical
     boxes) the node is split at the middle of its range, so depth stays logarithmic.
+    Item rows are permuted physically along with ``order`` so that every pass reads memory
+    in sequence. The top of the tree is built serially until nodes have at most
+    ``n / (8 n_threads)`` items; those subtrees are then built in parallel (largest first,
+    greedily balanced over the threads) into reserved node ranges, which are compacted at the
+    end, keeping every child's index larger than its parent's.
     """
     n = lower.shape[0]
     max_nodes = max(2 * n - 1, 1)
@@ -300,175 +606,100 @@ def build_sah(lower, upper, leaf_size):
     node_start = np.zeros(max_nodes, np.intp)
     node_count = np.zeros(max_nodes, np.intp)
     order = np.arange(n).astype(np.intp)
+    lo = lower.copy()
+    hi = upper.copy()
     centroid = np.empty((n, 3))
-    for i in range(n):
+    for i in prange(n):
         for a in range(3):
-            centroid[i, a] = 0.5 * lower[i, a] + 0.5 * upper[i, a]
+            centroid[i, a] = 0.5 * lo[i, a] + 0.5 * hi[i, a]
+    box = np.empty(6)
+    cbox = np.empty(6)
+    _range_bounds(lo, hi, centroid, 0, n, box, cbox)
+    for a in range(3):
+        node_lower[0, a] = box[a]
+        node_upper[0, a] = box[3 + a]
+    node_start[0] = 0
+    node_count[0] = n
 
-    # work stack of pending nodes: node id, start, count, depth
-    cap = max(n, 1) + 1
-    st_node = np.empty(cap, np.intp)
-    st_start = np.empty(cap, np.intp)
-    st_count = np.empty(cap, np.intp)
-    st_depth = np.empty(cap, np.intp)
-    st_node[0] = 0
-    st_start[0] = 0
-    st_count[0] = n
-    st_depth[0] = 0
-    top = 1
-    n_nodes = 1
-    max_depth = 0
+    defer_size = -1
+    if n_threads > 1 and n >= 4096:
+        defer_size = max(leaf_size, n // (8 * n_threads))
+    max_tasks = n // (leaf_size + 1) + 1
+    task_node = np.empty(max_tasks, np.intp)
+    task_depth = np.empty(max_tasks, np.intp)
+    task_cbox = np.empty((max_tasks, 6))
+    n_top, max_depth, n_tasks = _build_range(0, 0, cbox, lo, hi, centroid, order, node_lower,
+                                             node_upper, node_left, node_right, node_start,
+                                             node_count, 1, leaf_size, defer_size, task_node,
+                                             task_depth, task_cbox, 0)
+    if n_tasks == 0:
+        m = n_top
+        return (node_lower[:m].copy(), node_upper[:m].copy(), node_left[:m].copy(),
+                node_right[:m].copy(), node_start[:m].copy(), node_count[:m].copy(), order,
+                lo, hi, max_depth)
 
-    lo = np.empty(3)
-    hi = np.empty(3)
-    clo = np.empty(3)
-    chi = np.empty(3)
-    bin_count = np.empty((3, _BINS), np.intp)
-    bin_lo = np.empty((3, _BINS, 3))
-    bin_hi = np.empty((3, _BINS, 3))
-    right_area = np.empty(_BINS)
-    right_count = np.empty(_BINS, np.intp)
-    scales = np.empty(3)
-
-    while top > 0:
-        top -= 1
-        node = st_node[top]
-        start = st_start[top]
-        count = st_count[top]
-        depth = st_depth[top]
-        if depth > max_depth:
-            max_depth = depth
-        _node_bounds(lower, upper, centroid, order, start, count, lo, hi, clo, chi)
-        for a in range(3):
-            node_lower[node, a] = lo[a]
-            node_upper[node, a] = hi[a]
-        node_start[node] = start
-        node_count[node] = count
-        if count <= leaf_size:
-            continue
-
-        size_scale = (hi[0] - lo[0]) + (hi[1] - lo[1]) + (hi[2] - lo[2])
-        # bin centroids along every axis with a positive centroid extent
-        for a in range(3):
-            extent = chi[a] - clo[a]
-            scales[a] = _BINS / extent if extent > 0.0 else 0.0
-            for b in range(_BINS):
-                bin_count[a, b] = 0
-                for k in range(3):
-                    bin_lo[a, b, k] = np.inf
-                    bin_hi[a, b, k] = -np.inf
-        for j in range(start, start + count):
-            item = order[j]
-            for a in range(3):
-                if scales[a] == 0.0:
-                    continue
-                b = _bin_of(centroid[item, a], clo[a], scales[a])
-                bin_count[a, b] += 1
-                for k in range(3):
-                    if lower[item, k] < bin_lo[a, b, k]:
-                        bin_lo[a, b, k] = lower[item, k]
-                    if upper[item, k] > bin_hi[a, b, k]:
-                        bin_hi[a, b, k] = upper[item, k]
-
-        best_cost = np.inf
-        best_axis = -1
-        best_bin = -1
-        for a in range(3):
-            if scales[a] == 0.0:
+    # reserve node ranges: a subtree of c >= 1 items has at most 2c - 2 nodes below its root
+    task_base = np.empty(n_tasks, np.intp)
+    base = n_top
+    for t in range(n_tasks):
+        task_base[t] = base
+        base += 2 * node_count[task_node[t]] - 2
+    # largest tasks first, each to the least loaded thread (LPT scheduling)
+    by_size = np.argsort(-node_count[task_node[:n_tasks]])
+    thread_of = np.empty(n_tasks, np.intp)
+    load = np.zeros(n_threads, np.intp)
+    for r in range(n_tasks):
+        t = by_size[r]
+        g = np.argmin(load)
+        thread_of[t] = g
+        load[g] += node_count[task_node[t]]
+    task_end = np.empty(n_tasks, np.intp)
+    task_max_depth = np.zeros(n_tasks, np.intp)
+    dummy_node = np.empty(0, np.intp)
+    dummy_cbox = np.empty((0, 6))
+    for g in prange(n_threads):
+        for r in range(n_tasks):
+            t = by_size[r]
+            if thread_of[t] != g:
                 continue
-            # sweep from the right: area and count of bins b.._BINS-1
-            rlo0 = np.inf
-            rlo1 = np.inf
-            rlo2 = np.inf
-            rhi0 = -np.inf
-            rhi1 = -np.inf
-            rhi2 = -np.inf
-            rc = 0
-            for b in range(_BINS - 1, 0, -1):
-                rc += bin_count[a, b]
-                rlo0 = min(rlo0, bin_lo[a, b, 0])
-                rlo1 = min(rlo1, bin_lo[a, b, 1])
-                rlo2 = min(rlo2, bin_lo[a, b, 2])
-                rhi0 = max(rhi0, bin_hi[a, b, 0])
-                rhi1 = max(rhi1, bin_hi[a, b, 1])
-                rhi2 = max(rhi2, bin_hi[a, b, 2])
-                right_count[b] = rc
-                if rc > 0:
-                    right_area[b] = _half_area(rhi0 - rlo0, rhi1 - rlo1, rhi2 - rlo2, size_scale)
-                else:
-                    right_area[b] = 0.0
-            llo0 = np.inf
-            llo1 = np.inf
-            llo2 = np.inf
-            lhi0 = -np.inf
-            lhi1 = -np.inf
-            lhi2 = -np.inf
-            lc = 0
-            for b in range(_BINS - 1):
-                lc += bin_count[a, b]
-                llo0 = min(llo0, bin_lo[a, b, 0])
-                llo1 = min(llo1, bin_lo[a, b, 1])
-                llo2 = min(llo2, bin_lo[a, b, 2])
-                lhi0 = max(lhi0, bin_hi[a, b, 0])
-                lhi1 = max(lhi1, bin_hi[a, b, 1])
-                lhi2 = max(lhi2, bin_hi[a, b, 2])
-                rc = right_count[b + 1]
-                if lc == 0 or rc == 0:
-                    continue
-                cost = (
-                    _half_area(lhi0 - llo0, lhi1 - llo1, lhi2 - llo2, size_scale) * lc
-                    + right_area[b + 1] * rc
-                )
-                if cost < best_cost:
-                    best_cost = cost
-                    best_axis = a
-                    best_bin = b
+            end, depth, _ = _build_range(task_node[t], task_depth[t], task_cbox[t], lo, hi,
+                                         centroid, order, node_lower, node_upper, node_left,
+                                         node_right, node_start, node_count, task_base[t],
+                                         leaf_size, -1, dummy_node, dummy_node, dummy_cbox, 0)
+            task_end[t] = end
+            task_max_depth[t] = depth
+    for t in range(n_tasks):
+        if task_max_depth[t] > max_depth:
+            max_depth = task_max_depth[t]
 
-        if best_axis < 0:
-            # all centroids coincide: split the range in the middle
-            n_left = count // 2
-        else:
-            # partition order[start:start+count]: bin <= best_bin goes left
-            i = start
-            j = start + count - 1
-            cmin = clo[best_axis]
-            scale = scales[best_axis]
-            while i <= j:
-                if _bin_of(centroid[order[i], best_axis], cmin, scale) <= best_bin:
-                    i += 1
-                else:
-                    tmp = order[i]
-                    order[i] = order[j]
-                    order[j] = tmp
-                    j -= 1
-            n_left = i - start
-
-        left = n_nodes
-        right = n_nodes + 1
-        n_nodes += 2
-        node_left[node] = left
-        node_right[node] = right
-        # push right first so that the left subtree is built (and numbered) first
-        st_node[top] = right
-        st_start[top] = start + n_left
-        st_count[top] = count - n_left
-        st_depth[top] = depth + 1
-        st_node[top + 1] = left
-        st_start[top + 1] = start
-        st_count[top + 1] = n_left
-        st_depth[top + 1] = depth + 1
-        top += 2
-
-    return (
-        node_lower[:n_nodes].copy(),
-        node_upper[:n_nodes].copy(),
-        node_left[:n_nodes].copy(),
-        node_right[:n_nodes].copy(),
-        node_start[:n_nodes].copy(),
-        node_count[:n_nodes].copy(),
-        order,
-        max_depth,
-    )
+    # compact: top nodes keep their ids, each task's range follows in task order
+    remap = np.full(base, -1, np.intp)
+    m = n_top
+    for k in range(n_top):
+        remap[k] = k
+    for t in range(n_tasks):
+        for k in range(task_base[t], task_end[t]):
+            remap[k] = m
+            m += 1
+    out_lower = np.empty((m, 3))
+    out_upper = np.empty((m, 3))
+    out_left = np.empty(m, np.intp)
+    out_right = np.empty(m, np.intp)
+    out_start = np.empty(m, np.intp)
+    out_count = np.empty(m, np.intp)
+    for k in prange(base):
+        new = remap[k]
+        if new < 0:
+            continue
+        for a in range(3):
+            out_lower[new, a] = node_lower[k, a]
+            out_upper[new, a] = node_upper[k, a]
+        out_left[new] = remap[node_left[k]] if node_left[k] >= 0 else -1
+        out_right[new] = remap[node_right[k]] if node_right[k] >= 0 else -1
+        out_start[new] = node_start[k]
+        out_count[new] = node_count[k]
+    return out_lower, out_upper, out_left, out_right, out_start, out_count, order, lo, hi, \
+        max_depth
 
 
 @njit
@@ -520,7 +751,7 @@ def box_next_leaf(stack_nodes, top, qlo, qhi, node_lower, node_upper, node_left,
     while top > 0:
         top -= 1
         node = stack_nodes[top]
-        if not boxes_overlap(node_lower[node], node_upper[node], qlo, qhi):
+        if not boxes_overlap_row(qlo, qhi, node_lower, node_upper, node):
             continue
         if node_left[node] < 0:
             return node, top
@@ -534,7 +765,7 @@ def box_next_leaf(stack_nodes, top, qlo, qhi, node_lower, node_upper, node_left,
 def nearest_init(stack_nodes, stack_keys, node_lower, node_upper, p):
     """Start a nearest search from point ``p (3,)``: push the root; returns the stack top."""
     stack_nodes[0] = 0
-    stack_keys[0] = box_distance2(p, node_lower[0], node_upper[0])
+    stack_keys[0] = box_distance2_row(p, node_lower, node_upper, 0)
     return 1
 
 
@@ -556,8 +787,8 @@ def nearest_next_leaf(stack_nodes, stack_keys, top, best_d2, p, node_lower, node
         if left < 0:
             return node, top
         right = node_right[node]
-        dl = box_distance2(p, node_lower[left], node_upper[left])
-        dr = box_distance2(p, node_lower[right], node_upper[right])
+        dl = box_distance2_row(p, node_lower, node_upper, left)
+        dr = box_distance2_row(p, node_lower, node_upper, right)
         if dl <= dr:
             near, far, dn, df = left, right, dl, dr
         else:
@@ -576,7 +807,7 @@ def nearest_next_leaf(stack_nodes, stack_keys, top, best_d2, p, node_lower, node
 @njit
 def segment_init(stack_nodes, stack_keys, node_lower, node_upper, s, e):
     """Start a segment traversal ``s -> e``: push the root if touched; returns the stack top."""
-    t = segment_box_entry(s, e, node_lower[0], node_upper[0])
+    t = segment_box_entry_row(s, e, node_lower, node_upper, 0)
     if t == np.inf:
         return 0
     stack_nodes[0] = 0
@@ -602,17 +833,18 @@ def segment_next_leaf(stack_nodes, stack_keys, top, t_best, s, e, node_lower, no
         if left < 0:
             return node, top
         right = node_right[node]
-        tl = segment_box_entry(s, e, node_lower[left], node_upper[left])
-        tr = segment_box_entry(s, e, node_lower[right], node_upper[right])
+        tl = segment_box_entry_row(s, e, node_lower, node_upper, left)
+        tr = segment_box_entry_row(s, e, node_lower, node_upper, right)
         if tl <= tr:
             near, far, tn, tf = left, right, tl, tr
         else:
             near, far, tn, tf = right, left, tr, tl
-        if tf <= t_best:
+        # a missed box has t = inf: never pushed, even when t_best is inf
+        if tf <= t_best and tf < np.inf:
             stack_nodes[top] = far
             stack_keys[top] = tf
             top += 1
-        if tn <= t_best:
+        if tn <= t_best and tn < np.inf:
             stack_nodes[top] = near
             stack_keys[top] = tn
             top += 1
@@ -620,7 +852,9 @@ def segment_next_leaf(stack_nodes, stack_keys, top, t_best, s, e, node_lower, no
 
 
 # ----------------------------------------------------------------------------------------
-# batched queries of AABBTree
+# batched queries of AABBTree: their ``lower, upper (n, 3)`` arguments are the item boxes in
+# tree order (``lower[j]`` is the box of item ``order[j]``), so that leaf scans read memory
+# contiguously
 
 
 # kinds of batched pair queries: rows of (a, b) are query boxes (lower, upper) or segments
@@ -650,9 +884,9 @@ def _pairs_one(kind, a, b, lower, upper, node_lower, node_upper, node_left, node
         for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
             item = order[j]
             if kind == KIND_BOX:
-                meets = boxes_overlap(lower[item], upper[item], a, b)
+                meets = boxes_overlap_row(a, b, lower, upper, j)
             else:
-                meets = segment_box(a, b, lower[item], upper[item])
+                meets = segment_box_row(a, b, lower, upper, j)
             if meets:
                 if offset >= 0:
                     out[offset + found, 1] = item
@@ -710,20 +944,6 @@ def fill_pairs(kind, a, b, lower, upper, node_lower, node_upper, node_left, node
     return out
 
 
-@njit
-def _box_distance2_rows(p, lower, upper, item):
-    # squared distance from p to item box `item`
-    d2 = 0.0
-    for a in range(3):
-        if p[a] < lower[item, a]:
-            d = lower[item, a] - p[a]
-            d2 += d * d
-        elif p[a] > upper[item, a]:
-            d = p[a] - upper[item, a]
-            d2 += d * d
-    return d2
-
-
 @pjit
 def nearest_boxes(points, lower, upper, node_lower, node_upper, node_left, node_right,
                   node_start, node_count, order, max_depth, max_d2, n_chunks):
@@ -751,7 +971,7 @@ def nearest_boxes(points, lower, upper, node_lower, node_upper, node_left, node_
                     break
                 for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
                     item = order[j]
-                    d2 = _box_distance2_rows(p, lower, upper, item)
+                    d2 = box_distance2_row(p, lower, upper, j)
                     if d2 < bd2 or (d2 == bd2 and (bi < 0 or item < bi)):
                         bd2 = d2
                         bi = item
@@ -789,7 +1009,7 @@ def segments_boxes_first(starts, ends, lower, upper, node_lower, node_upper, nod
                     break
                 for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
                     item = order[j]
-                    t = segment_box_entry(s, e, lower[item], upper[item])
+                    t = segment_box_entry_row(s, e, lower, upper, j)
                     if t < bt or (t == bt and t < np.inf and item < bi):
                         bt = t
                         bi = item
