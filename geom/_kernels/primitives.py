@@ -17,6 +17,11 @@ A *line interval* ``(entry, leave)`` is the range of segment parameters ``t`` (t
 ``start + t * (end - start)``, unbounded in ``t``) where the line lies in a closed convex
 solid; an empty interval is ``entry = inf, leave = -inf``.
 
+``KERNELS[name]`` holds each batched kernel compiled twice, ``(serial, parallel)``;
+:func:`point_query` and :func:`segment_query` pick the serial one below
+``PARALLEL_MIN_ROWS`` rows (the thread pool's start-up costs more than small batches).
+The module-level names (``box_points``, ...) are the parallel dispatchers.
+
 The point kernels write ``distances[i]`` always, ``closest[i]`` when ``want_closest`` and
 ``normals[i]`` when ``want_normal`` (pass ``(0, 3)`` arrays for the unwanted ones). The
 segment kernels write ``hit, t, point, normal`` with the miss sentinels (False, inf, NaN).
@@ -669,6 +674,13 @@ KERNELS = {
         ("capsule_segments", capsule_segments),
     ]
 }
+# the public names are the parallel dispatchers (``.py_func`` is the plain Python version)
+plane_points, plane_segments = KERNELS["plane_points"][1], KERNELS["plane_segments"][1]
+box_points, box_segments = KERNELS["box_points"][1], KERNELS["box_segments"][1]
+cylinder_points = KERNELS["cylinder_points"][1]
+cylinder_segments = KERNELS["cylinder_segments"][1]
+capsule_points = KERNELS["capsule_points"][1]
+capsule_segments = KERNELS["capsule_segments"][1]
 
 
 # ---- NumPy set-up helpers used by the classes -----------------------------------------
