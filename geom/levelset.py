@@ -81,9 +81,11 @@ class LevelSet(Shape):
     each cell (monotone pieces between the derivative's roots, bisection), so
     no crossing of the interpolated surface inside the box is skipped; a double
     root (tangent touch) counts only when the cubic reaches 0 in floating
-    point. Only the part of a segment inside the grid box is searched: a
-    segment starting outside with a positive value that enters where the node
-    values are negative hits at the box face. ``index`` is the cell crossed.
+    point. ``index`` is the cell crossed. Outside the box the extension is
+    positive when every boundary node is; otherwise the parts of segments
+    outside the box are sphere traced (Hart 1996) with a Lipschitz bound of the
+    extension, so crossings of the extension's zero set there are found too
+    (``index`` -1), consistent with ``contains``.
     """
 
     distance_is_exact = False
@@ -95,6 +97,7 @@ class LevelSet(Shape):
         self.values = values
         self.origin = as_vector(origin, "origin")
         self.spacing = _as_spacing(spacing)
+        self._lipschitz = None  # see _outside_lipschitz
 
     @classmethod
     def from_shape(cls, shape, bounds, spacing):
@@ -175,7 +178,8 @@ class LevelSet(Shape):
         cells = np.empty(n, dtype=np.intp)
         normals = np.empty((n, 3))
         crossings = _kernel("first_crossings", n)
-        crossings(self.values, self.origin, self.spacing, starts, ends, t, cells, normals)
+        crossings(self.values, self.origin, self.spacing, self._outside_lipschitz(), starts, ends,
+                  t, cells, normals)
         result = SegmentHits.misses(n)
         hit = np.isfinite(t)
         result.hit[:] = hit
@@ -184,6 +188,23 @@ class LevelSet(Shape):
         result.normal[hit] = normals[hit]
         result.index[hit] = cells[hit]
         return result
+
+    def _outside_lipschitz(self):
+        """0 when every boundary node is positive (the extension outside the box is
+        then positive: nothing to search there); otherwise a Lipschitz bound of the
+        extended value: ``1 + sqrt(sum_a (max |node difference along a| / h_a)^2)``
+        (each component of the trilinear gradient is a convex combination of edge
+        differences; the distance to the box adds 1). Computed once, kept as a float.
+        """
+        if getattr(self, "_lipschitz", None) is None:
+            v = self.values
+            faces = (v[0], v[-1], v[:, 0], v[:, -1], v[:, :, 0], v[:, :, -1])
+            if min(face.min() for face in faces) > 0:
+                self._lipschitz = 0.0
+            else:
+                slopes = [np.abs(np.diff(v, axis=a)).max() / self.spacing[a] for a in range(3)]
+                self._lipschitz = 1.0 + float(np.sqrt(np.sum(np.square(slopes))))
+        return self._lipschitz
 
     def reinitialize(self, max_rounds=20, tolerance=None):
         """A new level set with ``|grad phi| = 1`` and (nearly) the same zero set.

@@ -156,9 +156,17 @@ def test_segment_special_cases():
     # a segment entering the box from outside crosses inside it
     hits = level_set.intersect_segments([3.0, 0.3, 0.4], [-1.0, 0.3, 0.4])
     assert hits.hit and hits.point[0] == pytest.approx(0.5, abs=1e-14)
-    # entering where the node values are negative: the hit is at the box face (documented)
+    # the solid reaches the box face x = 0: outside, phi(c) + |x - c| = -0.5 + |x| vanishes
+    # at x = -0.5, where a segment from outside crosses (index -1: no cell)
     hits = level_set.intersect_segments([-1.0, 0.3, 0.4], [3.0, 0.3, 0.4])
-    assert hits.hit and hits.point[0] == 0.0
+    assert hits.hit and hits.point[0] == pytest.approx(-0.5, abs=1e-14) and hits.index == -1
+    np.testing.assert_allclose(hits.normal, [-1, 0, 0], atol=1e-15)
+    hits = level_set.intersect_segments([-0.2, 0.3, 0.4], [-1.0, 0.3, 0.4])  # inside: exit
+    assert hits.hit and hits.point[0] == pytest.approx(-0.5, abs=1e-14)
+    assert not level_set.intersect_segments([-0.2, -3, 0.4], [-0.2, -5, 0.4]).hit  # all outside
+    # never entering the box, crossing the extension: sqrt(0.2^2 + y^2) = 0.5
+    hits = level_set.intersect_segments([-0.2, -1, 0.4], [-0.2, -0.1, 0.4])
+    assert hits.hit and hits.point[1] == pytest.approx(-np.sqrt(0.21), abs=1e-14)
 
 
 def test_outside_the_grid_value_is_continuous_and_positive(rng):
@@ -320,15 +328,17 @@ coordinate = st.floats(-1.45, 1.45, allow_nan=False)
 point3 = st.tuples(coordinate, coordinate, coordinate)
 
 
-@functools.lru_cache(maxsize=1)
-def coarse_level_set():
+@functools.lru_cache(maxsize=2)
+def coarse_level_set(cut):
+    if cut:  # the grid cuts the sphere: the solid reaches the box faces
+        return geom.LevelSet.from_shape(geom.Sphere(CENTER, 1.0), [[-0.6] * 3, [1.0] * 3], 0.15)
     return sphere_level_set(0.15)
 
 
 @settings(max_examples=80)
-@given(point3, point3)
-def test_level_set_properties(start, end):
-    level_set = coarse_level_set()
+@given(point3, point3, st.booleans())
+def test_level_set_properties(start, end, cut):
+    level_set = coarse_level_set(cut)
     s, e = np.array(start), np.array(end)
     assert level_set.contains(s) == (level_set.signed_distance(s) < 0)
     hits = level_set.intersect_segments(s, e)
@@ -336,7 +346,9 @@ def test_level_set_properties(start, end):
         assert hits.hit
     if hits.hit:
         assert abs(level_set.signed_distance(hits.point)) < 1e-12
-        assert hits.index >= 0
+        low, high = level_set.bounds()
+        in_box = np.all((hits.point >= low - 1e-12) & (hits.point <= high + 1e-12))
+        assert (hits.index >= 0) == in_box
         normal = level_set.normal(hits.point)
         assert np.linalg.norm(normal) == pytest.approx(1.0)
     normal = level_set.normal(s)

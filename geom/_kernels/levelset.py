@@ -272,8 +272,78 @@ def _first_root_in_cell(c0, c1, c2, c3):
 
 
 @njit
-def _segment_first_crossing(values, origin, spacing, sx, sy, sz, dx, dy, dz):
+def _bisect_outside(values, origin, spacing, sigma, sx, sy, sz, dx, dy, dz, lo, hi):
+    """Bisection for ``sigma * value <= 0``: positive at ``lo``, <= 0 at ``hi``; returns hi."""
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if sigma * value(values, origin, spacing, sx + mid * dx, sy + mid * dy,
+                         sz + mid * dz) <= 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@njit
+def _trace_outside(values, origin, spacing, lipschitz, sigma, sx, sy, sz, dx, dy, dz, ta, tb):
+    """First t in [ta, tb] where ``sigma *`` the extended value is <= 0, or -1.
+
+    Sphere tracing (Hart 1996, "Sphere tracing", The Visual Computer 12): the
+    extended value is ``lipschitz``-Lipschitz, so a step of ``g / (L |d|)`` cannot
+    pass a root. Near a simple root the steps shrink geometrically, so each step
+    also tries a secant probe 1.25 times the secant estimate ahead, accepted only
+    when that is within 8 safe steps; a probe (or step) that lands on the other
+    side is refined by bisection. At most 10000 steps: a segment grazing the
+    zero set that long counts as a miss.
+    """
+    length = np.sqrt(dx * dx + dy * dy + dz * dz)
+    t = ta
+    g = sigma * value(values, origin, spacing, sx + t * dx, sy + t * dy, sz + t * dz)
+    if g <= 0.0:
+        return t
+    if length == 0.0:
+        return -1.0
+    for _ in range(10000):
+        safe = g / (lipschitz * length)
+        t_new = min(t + safe, tb)
+        g_new = sigma * value(values, origin, spacing, sx + t_new * dx, sy + t_new * dy,
+                              sz + t_new * dz)
+        if g_new <= 0.0:
+            return _bisect_outside(values, origin, spacing, sigma, sx, sy, sz, dx, dy, dz, t,
+                                   t_new)
+        if t_new >= tb or t_new == t:
+            return -1.0
+        if g_new < g:
+            secant = g_new * (t_new - t) / (g - g_new)
+            if secant <= 8.0 * g_new / (lipschitz * length):
+                t_probe = min(t_new + 1.25 * secant, tb)
+                g_probe = sigma * value(values, origin, spacing, sx + t_probe * dx,
+                                        sy + t_probe * dy, sz + t_probe * dz)
+                if g_probe <= 0.0:
+                    return _bisect_outside(values, origin, spacing, sigma, sx, sy, sz, dx, dy,
+                                           dz, t_new, t_probe)
+        t, g = t_new, g_new
+    return -1.0
+
+
+@njit
+def _outside_hit(values, origin, spacing, sx, sy, sz, dx, dy, dz, t):
+    """``(t, -1, gradient)`` for a crossing found outside the grid box."""
+    _, gx, gy, gz, _ = value_gradient(values, origin, spacing, sx + t * dx, sy + t * dy,
+                                      sz + t * dz, True)
+    return t, -1, gx, gy, gz
+
+
+@njit
+def _segment_first_crossing(values, origin, spacing, lipschitz, sx, sy, sz, dx, dy, dz):
     """First crossing of one segment: ``(t, cell, gx, gy, gz)``; ``t = inf`` on a miss.
+
+    ``lipschitz > 0`` (a bound of the extended value's Lipschitz constant, given
+    when some boundary node is <= 0, so the extension outside the box can
+    vanish) also searches the parts of the segment outside the grid box, by
+    :func:`_trace_outside`; with 0 they are skipped (the extension is positive).
 
     Cells are walked in order along the segment (Amanatides & Woo 1987, "A fast
     voxel traversal algorithm", Eurographics), each boundary parameter computed
@@ -297,11 +367,12 @@ def _segment_first_crossing(values, origin, spacing, sx, sy, sz, dx, dy, dz):
     du[1] = dy / spacing[1]
     du[2] = dz / spacing[2]
     t_in, t_out = 0.0, 1.0
+    missed = False
     for a in range(3):
         last = shape[a] - 1.0
         if du[a] == 0.0:
             if u0[a] < 0.0 or u0[a] > last:
-                return np.inf, -1, 0.0, 0.0, 0.0
+                missed = True
         else:
             ta = (0.0 - u0[a]) / du[a]
             tb = (last - u0[a]) / du[a]
@@ -309,7 +380,15 @@ def _segment_first_crossing(values, origin, spacing, sx, sy, sz, dx, dy, dz):
                 ta, tb = tb, ta
             t_in = max(t_in, ta)
             t_out = min(t_out, tb)
-    if t_in > t_out:
+    missed = missed or t_in > t_out
+    if lipschitz > 0.0:
+        before = 1.0 if missed else t_in
+        if before > 0.0:
+            t = _trace_outside(values, origin, spacing, lipschitz, sigma, sx, sy, sz, dx, dy, dz,
+                               0.0, before)
+            if t >= 0.0:
+                return _outside_hit(values, origin, spacing, sx, sy, sz, dx, dy, dz, t)
+    if missed:
         return np.inf, -1, 0.0, 0.0, 0.0
     index = np.empty(3, dtype=np.int64)
     step = np.empty(3, dtype=np.int64)
@@ -390,13 +469,19 @@ def _segment_first_crossing(values, origin, spacing, sx, sy, sz, dx, dy, dz):
         if index[leave] < 0 or index[leave] > shape[leave] - 2:
             break
         t_cur = t_end
+    if lipschitz > 0.0 and t_out < 1.0:
+        t = _trace_outside(values, origin, spacing, lipschitz, sigma, sx, sy, sz, dx, dy, dz,
+                           t_out, 1.0)
+        if t >= 0.0:
+            return _outside_hit(values, origin, spacing, sx, sy, sz, dx, dy, dz, t)
     return np.inf, -1, 0.0, 0.0, 0.0
 
 
 @njit
-def _crossing_one(values, origin, spacing, starts, ends, p, out_t, out_cell, out_normal):
+def _crossing_one(values, origin, spacing, lipschitz, starts, ends, p, out_t, out_cell,
+                  out_normal):
     t, cell, gx, gy, gz = _segment_first_crossing(
-        values, origin, spacing, starts[p, 0], starts[p, 1], starts[p, 2],
+        values, origin, spacing, lipschitz, starts[p, 0], starts[p, 1], starts[p, 2],
         ends[p, 0] - starts[p, 0], ends[p, 1] - starts[p, 1], ends[p, 2] - starts[p, 2])
     out_t[p] = t
     out_cell[p] = cell
@@ -405,21 +490,27 @@ def _crossing_one(values, origin, spacing, starts, ends, p, out_t, out_cell, out
 
 
 @pjit
-def first_crossings(values, origin, spacing, starts, ends, out_t, out_cell, out_normal):
+def first_crossings(values, origin, spacing, lipschitz, starts, ends, out_t, out_cell,
+                    out_normal):
     """First crossing of each segment with the interpolated zero set.
 
-    ``starts, ends (n, 3)``; ``out_t (n,)`` (inf on a miss), ``out_cell (n,)`` intp,
-    ``out_normal (n, 3)`` (unit gradient of the interpolant at the crossing).
+    ``starts, ends (n, 3)``; ``out_t (n,)`` (inf on a miss), ``out_cell (n,)`` intp
+    (-1 for a crossing outside the box), ``out_normal (n, 3)`` (unit gradient of the
+    extended interpolant at the crossing). ``lipschitz``: see
+    :func:`_segment_first_crossing`.
     """
     for p in prange(starts.shape[0]):
-        _crossing_one(values, origin, spacing, starts, ends, p, out_t, out_cell, out_normal)
+        _crossing_one(values, origin, spacing, lipschitz, starts, ends, p, out_t, out_cell,
+                      out_normal)
 
 
 @njit
-def first_crossings_serial(values, origin, spacing, starts, ends, out_t, out_cell, out_normal):
+def first_crossings_serial(values, origin, spacing, lipschitz, starts, ends, out_t, out_cell,
+                           out_normal):
     """:func:`first_crossings` on one thread."""
     for p in range(starts.shape[0]):
-        _crossing_one(values, origin, spacing, starts, ends, p, out_t, out_cell, out_normal)
+        _crossing_one(values, origin, spacing, lipschitz, starts, ends, p, out_t, out_cell,
+                      out_normal)
 
 
 @njit
