@@ -453,6 +453,32 @@ def _net_edges(keys, nets):
 
 
 @njit
+def _merge_net_edges(keys_a, nets_a, keys_b, nets_b):
+    """:func:`_net_edges` of two key-sorted lists without repeated keys, by merging."""
+    out_keys = np.empty(keys_a.shape[0] + keys_b.shape[0], dtype=np.int64)
+    out_nets = np.empty(keys_a.shape[0] + keys_b.shape[0], dtype=np.int64)
+    i = 0
+    j = 0
+    count = 0
+    while i < keys_a.shape[0] or j < keys_b.shape[0]:
+        if j == keys_b.shape[0] or (i < keys_a.shape[0] and keys_a[i] < keys_b[j]):
+            key, net = keys_a[i], nets_a[i]
+            i += 1
+        elif i == keys_a.shape[0] or keys_b[j] < keys_a[i]:
+            key, net = keys_b[j], nets_b[j]
+            j += 1
+        else:
+            key, net = keys_a[i], nets_a[i] + nets_b[j]
+            i += 1
+            j += 1
+        if net != 0:
+            out_keys[count] = key
+            out_nets[count] = net
+            count += 1
+    return out_keys[:count], out_nets[:count]
+
+
+@njit
 def winding_boundaries(faces, n_vertices, node_left, node_right, node_start, node_count, order):
     """Boundary of every tree node's patch of faces, bottom-up (Jacobson et al. 2013, 3.3).
 
@@ -488,8 +514,9 @@ def winding_boundaries(faces, n_vertices, node_left, node_right, node_start, nod
         if left >= 0:
             right = node_right[node]
             anchors[node] = anchors[left] if anchors[left] >= 0 else anchors[right]
-            keys = np.concatenate((node_keys[left], node_keys[right]))
-            nets = np.concatenate((node_nets[left], node_nets[right]))
+            node_keys[node], node_nets[node] = _merge_net_edges(
+                node_keys[left], node_nets[left], node_keys[right], node_nets[right]
+            )
         else:
             count = node_count[node]
             keys = np.empty(3 * count, dtype=np.int64)
@@ -507,9 +534,7 @@ def winding_boundaries(faces, n_vertices, node_left, node_right, node_start, nod
                     keys[used] = np.int64(lo) * n_vertices + hi
                     nets[used] = 1 if u < v else -1
                     used += 1
-            keys = keys[:used]
-            nets = nets[:used]
-        node_keys[node], node_nets[node] = _net_edges(keys, nets)
+            node_keys[node], node_nets[node] = _net_edges(keys[:used], nets[:used])
     edge_offsets = np.zeros(k + 1, dtype=np.intp)
     for node in range(k):
         edge_offsets[node + 1] = edge_offsets[node] + node_keys[node].shape[0]
