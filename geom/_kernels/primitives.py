@@ -731,7 +731,8 @@ def orthonormal_rotation(rotation, name, tolerance=1e-9):
     Returns
     -------
     (3, 3) float64
-        The orthogonal polar factor ``U V^T`` of the SVD ``R = U S V^T`` (the closest
+        The input itself when it is orthonormal to rounding (``|R^T R - I| <= 8 eps``),
+        else the orthogonal polar factor ``U V^T`` of the SVD ``R = U S V^T`` (the closest
         rotation in the Frobenius norm; Higham, Accuracy and Stability of Numerical
         Algorithms, 2nd ed., section 8.1), which differs from the input by at most about
         ``tolerance`` and is orthonormal to rounding.
@@ -743,6 +744,8 @@ def orthonormal_rotation(rotation, name, tolerance=1e-9):
         )
     if not np.linalg.det(rotation) > 0:
         raise ValueError(f"{name} must be a proper rotation (determinant +1), got a reflection")
+    if error <= 8 * np.finfo(np.float64).eps:
+        return np.ascontiguousarray(rotation)  # orthonormal to rounding already: keep it
     u, _, vt = np.linalg.svd(rotation)
     return np.ascontiguousarray(u @ vt)
 
