@@ -1,0 +1,390 @@
+"""Triangle meshes, closed or open: :class:`TriangleMesh`.
+
+Exact where it decides (inside/outside, on the surface, which faces a segment crosses), fast
+by an :class:`geom.AABBTree` over the faces and batched numba kernels
+(:mod:`geom._kernels.mesh`).
+"""
+
+import numpy as np
+
+from . import _array
+from .bvh import AABBTree, _n_chunks
+from .results import ClosestPoints, SegmentHits
+from .shape import Shape
+
+__all__ = ["TriangleMesh"]
+
+# Points closer to the surface than this fraction of the coordinate scale get the surface's
+# (pseudo)normal instead of the direction (p - q) / |p - q|, which rounding dominates there.
+_SURFACE_TOLERANCE = 2.0**-33
+# normal returned where no surface normal is defined (every face near the point has zero area)
+_FALLBACK_AXIS = np.array([0.0, 0.0, 1.0])
+# default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
+_MERGE_TOLERANCE = 2.0**-40
+
+
+def _unit_rows(vectors):
+    """Rows scaled to unit length; zero rows stay zero (never NaN)."""
+    length = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
+    out = np.zeros_like(vectors)
+    ok = length > 0.0
+    out[ok] = vectors[ok] / length[ok, None]
+    return out
+
+
+def _merge_vertices(vertices, faces, tolerance):
+    """Merge vertices closer than ``tolerance``; faces keep their order.
+
+    Bit-identical coordinates (``-0.0 == 0.0``) always merge. With ``tolerance > 0``, vertices
+    linked by chains of pairs closer than ``tolerance`` merge too, onto the first of them (by
+    index): those vertices move by at most the chain's length. Returns the merged ``(v', 3)``
+    vertices (in order of first occurrence) and re-indexed faces.
+    """
+    if vertices.shape[0] == 0:
+        return vertices, faces
+    canonical = vertices + 0.0  # -0.0 + 0.0 == +0.0 under round-to-nearest
+    _, first, inverse = np.unique(canonical, axis=0, return_index=True, return_inverse=True)
+    representative = first[inverse.reshape(-1)]  # first vertex with the same coordinates
+    if tolerance > 0.0:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        from scipy.spatial import cKDTree
+
+        unique_rows = np.sort(first)
+        pairs = cKDTree(vertices[unique_rows]).query_pairs(tolerance, output_type="ndarray")
+        if pairs.size:
+            k = unique_rows.size
+            graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(k, k))
+            _, label = connected_components(graph, directed=False)
+            lowest = np.full(label.max() + 1, vertices.shape[0], dtype=np.intp)
+            np.minimum.at(lowest, label, unique_rows)
+            remap = np.arange(vertices.shape[0])
+            remap[unique_rows] = lowest[label]
+            representative = remap[representative]
+    kept, rank = np.unique(representative, return_inverse=True)
+    return np.ascontiguousarray(vertices[kept]), np.ascontiguousarray(rank.reshape(-1)[faces])
+
+
+class TriangleMesh(Shape):
+    """A triangle mesh, closed or open, with exact inside tests and exact segment crossings.
+
+    Parameters
+    ----------
+    vertices : (v, 3) array_like of float
+        Vertex coordinates, finite. Unused vertices are allowed.
+    faces : (m, 3) array_like of int
+        Vertex indices of each triangle, ``0 <= index < v``; ``m >= 1``. The face normal is
+        ``(b - a) x (c - a)`` for a face ``(a, b, c)``.
+
+    Attributes
+    ----------
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+    is_closed : bool
+        Every edge is shared by exactly two faces of opposite orientation (the mesh bounds a
+        solid and is consistently oriented). Faces with a repeated vertex index (e.g.
+        ``(i, i, j)``) are left out of this count and out of the inside test: they have zero
+        area, and under the symbolic perturbation that breaks ties their vertices stay
+        coincident, so a ray never crosses them. Faces with zero area but distinct indices
+        (coincident or collinear vertices) do count.
+    orientation : int
+        +1, or -1 for a closed mesh whose signed volume is negative (inside out): its face
+        normals are then flipped so that reported normals point out of the solid.
+    face_normals : (m, 3) float64
+        Unit outward normals (for open meshes: the faces' own ``(b - a) x (c - a)``
+        direction); zero rows for zero-area faces.
+    vertex_normals : (v, 3) float64
+        Angle-weighted pseudonormals (Baerentzen & Aanaes 2005); zero where undefined.
+    edge_normals : (m, 3, 3) float64
+        ``edge_normals[f, k]``: pseudonormal of face ``f``'s edge opposite its corner ``k``
+        (the sum of the unit normals of all faces on that edge, normalised).
+    tree : geom.AABBTree
+        Bounding-volume hierarchy over the face boxes.
+
+    Notes
+    -----
+    *Inside.* For a closed mesh, ``contains`` is an exact ray-parity test: a ray from the point
+    along +x to beyond the bounds, crossings counted by ``segment_triangle_crossing`` of
+    :mod:`geom._kernels.triangle` with Simulation of Simplicity (every shared edge or vertex
+    is counted once, never twice), and a point exactly on the surface (decided by exact
+    ``orient3d`` and ``orient2d``) is not inside. The answer is the exact answer for the
+    float64 input, with no tolerance. For a mesh that is not closed, ``contains`` is
+    ``winding_number >= 0.5`` (Jacobson et al. 2013), evaluated hierarchically (Barill et al.
+    2018) with the error bound documented in :mod:`geom._kernels.winding`.
+
+    *Distance.* Closest points are exact to rounding (a best-first tree search with the
+    barycentric closest-point kernel); zero-area faces count as their segment or point.
+    ``signed_distance`` carries the sign of ``contains`` (0 on the surface).
+
+    *Normals.* ``normal`` is ``sign * (p - q) / |p - q|`` (``q`` the closest point, ``sign``
+    -1 inside), the gradient of the signed distance. Within ``2**-33`` times the coordinate
+    scale of the surface (where rounding dominates ``p - q``) it is the surface's normal
+    instead: the face normal inside a face, the edge or vertex pseudonormal where the closest
+    point's barycentric coordinates have exact zeros. Where that is undefined (zero-area
+    faces, opposite faces cancelling) the face's vertex pseudonormals are averaged, and as a
+    last resort ``(0, 0, 1)`` is returned: never NaN.
+
+    *Segments.* ``intersect_segments`` reports the smallest ``t`` over the faces the segment
+    meets (closed triangles: edges and vertices count; a segment lying in a face's plane does
+    not hit that face), with the outward face normal of the face hit.
+
+    *Loading.* :meth:`load` and :meth:`from_trimesh` merge coincident vertices (STL stores
+    every triangle separately; without merging no STL would be closed): bit-identical ones,
+    and by default those within ``2**-40`` times the largest coordinate (exporter rounding
+    noise; featuretype.STL writes ``-2.7e-16`` for some zeros). Pass ``merge_tolerance=0`` to
+    keep geometry bit-exact. The constructor itself never merges.
+    """
+
+    def __init__(self, vertices, faces):
+        vertices = _array.as_array(vertices, "vertices")
+        if vertices.ndim != 2 or vertices.shape[1] != 3:
+            raise ValueError(f"vertices must have shape (v, 3), got {vertices.shape}")
+        faces = _array.as_array(faces, "faces", dtype=np.intp)
+        if faces.ndim != 2 or faces.shape[1] != 3:
+            raise ValueError(f"faces must have shape (m, 3) (triangles), got {faces.shape}")
+        if faces.shape[0] == 0:
+            raise ValueError("faces is empty: a TriangleMesh needs at least one face")
+        faces = _array.as_indices(faces, "faces", 3, vertices.shape[0])
+        self.vertices = vertices
+        self.faces = faces
+        self._build()
+
+    # -- construction ---------------------------------------------------------------------
+
+    @classmethod
+    def from_trimesh(cls, mesh, merge_vertices=True, merge_tolerance=None):
+        """A TriangleMesh from a ``trimesh.Trimesh`` (its ``vertices`` and ``faces``).
+
+        Parameters
+        ----------
+        mesh : trimesh.Trimesh
+        merge_vertices : bool
+            Merge coincident vertices (default True; face order is kept).
+        merge_tolerance : float, optional
+            Vertices closer than this merge onto the first of them. Default
+            ``2**-40`` times the largest absolute coordinate (about 1e-12 relative): only
+            rounding noise of the exporter, e.g. ``-2.7e-16`` written for ``0``. Pass 0 to merge
+            bit-identical coordinates only (geometry then unchanged).
+        """
+        vertices = _array.as_array(np.asarray(mesh.vertices), "vertices")
+        faces = _array.as_array(np.asarray(mesh.faces), "faces", dtype=np.intp)
+        if merge_tolerance is not None:
+            merge_tolerance = _array.as_nonnegative(merge_tolerance, "merge_tolerance")
+        if vertices.ndim == 2 and vertices.shape[1] == 3 and faces.ndim == 2 and merge_vertices:
+            if faces.size and faces.min() >= 0 and faces.max() < vertices.shape[0]:
+                if merge_tolerance is None:
+                    merge_tolerance = _MERGE_TOLERANCE * float(np.abs(vertices).max())
+                vertices, faces = _merge_vertices(vertices, faces, merge_tolerance)
+        return cls(vertices, faces)
+
+    @classmethod
+    def load(cls, path, merge_vertices=True, merge_tolerance=None):
+        """Read any mesh format trimesh reads (STL, OBJ, PLY, OFF, GLB, ...).
+
+        The file is read with ``trimesh.load(path, force="mesh", process=False)`` (scenes are
+        concatenated, nothing is repaired), then coincident vertices are merged as in
+        :meth:`from_trimesh` (STL stores every triangle apart: without merging no STL file
+        would be closed).
+        """
+        import trimesh
+
+        mesh = trimesh.load(path, force="mesh", process=False)
+        if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+            raise ValueError(f"path {str(path)!r} holds no triangles")
+        return cls.from_trimesh(mesh, merge_vertices=merge_vertices,
+                                merge_tolerance=merge_tolerance)
+
+    def _build(self):
+        v, f = self.vertices, self.faces
+        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        self._lower = np.minimum(np.minimum(a, b), c)
+        self._upper = np.maximum(np.maximum(a, b), c)
+        self._bounds = np.stack([self._lower.min(axis=0), self._upper.max(axis=0)])
+        self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
+        self.tree = AABBTree(self._lower, self._upper)
+
+        # faces with a repeated vertex index: degenerate by connectivity
+        self.repeated_index = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+
+        # edges opposite each corner k: (1, 2), (2, 0), (0, 1)
+        tails = f[:, [1, 2, 0]].reshape(-1)
+        heads = f[:, [2, 0, 1]].reshape(-1)
+        n_v = np.int64(v.shape[0])
+        low = np.minimum(tails, heads).astype(np.int64)
+        high = np.maximum(tails, heads).astype(np.int64)
+        key = low * n_v + high
+        edge_id, counts = np.unique(key, return_inverse=True, return_counts=True)[1:]
+        edge_id = edge_id.reshape(-1)
+
+        # closed: over faces without repeated indices, each undirected edge appears exactly
+        # twice, once in each direction
+        usable = np.repeat(~self.repeated_index, 3)
+        if usable.any():
+            used_id = edge_id[usable]
+            n_edges = counts.size
+            use_count = np.bincount(used_id, minlength=n_edges)
+            forward = np.bincount(used_id, weights=(tails < heads)[usable], minlength=n_edges)
+            present = use_count > 0
+            self.is_closed = bool(np.all(use_count[present] == 2) and np.all(forward[present] == 1))
+        else:
+            self.is_closed = False
+
+        raw_normals = np.cross(b - a, c - a)
+        unit = _unit_rows(raw_normals)
+        self.orientation = 1
+        if self.is_closed:
+            # signed volume (divergence theorem): sum of a . (b x c) / 6
+            volume = np.einsum("ij,ij->", a, np.cross(b, c)) / 6.0
+            if volume < 0.0:
+                self.orientation = -1
+                unit = -unit
+        self.face_normals = unit
+
+        # angle-weighted vertex pseudonormals (Baerentzen & Aanaes 2005, eq. 2): corner angles
+        # by atan2(|u x w|, u . w), stable for every angle
+        corners = (a, b, c)
+        angles = np.empty((f.shape[0], 3))
+        for k in range(3):
+            u = corners[(k + 1) % 3] - corners[k]
+            w = corners[(k + 2) % 3] - corners[k]
+            angles[:, k] = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1),
+                                      np.einsum("ij,ij->i", u, w))
+        vertex_sum = np.zeros((v.shape[0], 3))
+        flat_vertices = f.reshape(-1)
+        weighted = (angles[:, :, None] * unit[:, None, :]).reshape(-1, 3)
+        for axis in range(3):
+            vertex_sum[:, axis] = np.bincount(flat_vertices, weights=weighted[:, axis],
+                                              minlength=v.shape[0])
+        self.vertex_normals = _unit_rows(vertex_sum)
+
+        # edge pseudonormals: every face on an edge weighs pi (Baerentzen & Aanaes 2005), i.e.
+        # the sum of the unit normals of the faces on it
+        n_edges = counts.size
+        per_edge = np.repeat(unit, 3, axis=0)
+        edge_sum = np.zeros((n_edges, 3))
+        for axis in range(3):
+            edge_sum[:, axis] = np.bincount(edge_id, weights=per_edge[:, axis], minlength=n_edges)
+        self.edge_normals = np.ascontiguousarray(_unit_rows(edge_sum)[edge_id].reshape(-1, 3, 3))
+
+        # last-resort normal of each face: its own, else the mean of its vertex pseudonormals
+        fallback = unit.copy()
+        flat = ~np.any(unit != 0.0, axis=1)
+        if flat.any():
+            fallback[flat] = _unit_rows(self.vertex_normals[f[flat]].sum(axis=1))
+            still = ~np.any(fallback != 0.0, axis=1)
+            fallback[still] = _FALLBACK_AXIS
+        self.fallback_normals = fallback
+
+    # -- properties -----------------------------------------------------------------------
+
+    @property
+    def n_faces(self):
+        """Number of faces ``m``."""
+        return self.faces.shape[0]
+
+    def bounds(self):
+        """``(2, 3)`` float64: lower and upper corner of the faces' vertices."""
+        return self._bounds.copy()
+
+    def __repr__(self):
+        return (f"TriangleMesh(vertices={self.vertices.shape[0]}, faces={self.n_faces}, "
+                f"is_closed={self.is_closed})")
+
+    def _tree_arrays(self):
+        t = self.tree
+        return (t.node_lower, t.node_upper, t.node_left, t.node_right, t.node_start,
+                t.node_count, t.order, t.max_depth)
+
+    # -- queries --------------------------------------------------------------------------
+
+    def _closest(self, points):
+        from ._kernels import mesh as _k
+
+        return _k.closest_points(points, self.vertices, self.faces, *self._tree_arrays(),
+                                 _n_chunks(points.shape[0]))
+
+    def _closest_point(self, points):
+        q, d2, face, _ = self._closest(points)
+        return ClosestPoints(q, np.sqrt(d2), face)
+
+    def winding_number(self, points):
+        """Generalized winding number (Jacobson et al. 2013) of the surface at each point.
+
+        1 inside and 0 outside a closed, outward-oriented mesh; for open meshes, soups and
+        non-manifold meshes a smooth measure of insideness (``contains`` uses ``>= 0.5``).
+
+        Parameters
+        ----------
+        points : (n, 3) or (3,) array_like of float
+
+        Returns
+        -------
+        (n,) float64 (a float for one point)
+        """
+        p, single = _array.as_points(points)
+        if p.shape[0] == 0:
+            return np.zeros(0)
+        return _array.unbatch(self._winding_number(p), single)
+
+    def _winding_number(self, points):
+        raise NotImplementedError(
+            "TriangleMesh.winding_number needs geom._kernels.winding, which has not landed yet"
+        )
+
+    def _contains(self, points):
+        if not self.is_closed:
+            return self._winding_number(points) >= 0.5
+        from ._kernels import mesh as _k
+
+        return _k.contains_closed(points, self.vertices, self.faces, self.repeated_index,
+                                  *self._tree_arrays(), _n_chunks(points.shape[0]))
+
+    def _signed_distance(self, points):
+        distance = self._closest_point(points).distance
+        return np.where(self._contains(points), -distance, distance)
+
+    def _normal(self, points):
+        q, d2, face, bary = self._closest(points)
+        distance = np.sqrt(d2)
+        inside = self._contains(points)
+        sign = np.where(inside, -1.0, 1.0)
+        n = np.empty_like(points)
+        far = distance > _SURFACE_TOLERANCE * self.scale
+        n[far] = (points[far] - q[far]) * (sign[far] / distance[far])[:, None]
+
+        near = ~far
+        if near.any():
+            f = face[near]
+            b = bary[near]
+            zero = b == 0.0
+            n_zero = zero.sum(axis=1)
+            surface = self.face_normals[f].copy()
+            edge = n_zero == 1
+            if edge.any():
+                k = np.argmax(zero[edge], axis=1)
+                surface[edge] = self.edge_normals[f[edge], k]
+            corner = n_zero >= 2
+            if corner.any():
+                k = np.argmax(~zero[corner], axis=1)
+                surface[corner] = self.vertex_normals[self.faces[f[corner], k]]
+            missing = ~np.any(surface != 0.0, axis=1)
+            surface[missing] = self.fallback_normals[f[missing]]
+            n[near] = surface
+        return n
+
+    def _intersect_segments(self, starts, ends):
+        from ._kernels import mesh as _k
+
+        hit, t, face = _k.first_hits(starts, ends, self.vertices, self.faces,
+                                     *self._tree_arrays(), _n_chunks(starts.shape[0]))
+        result = SegmentHits.misses(starts.shape[0])
+        if hit.any():
+            s, e, th = starts[hit], ends[hit], t[hit]
+            point = s + th[:, None] * (e - s)
+            point[th == 1.0] = e[th == 1.0]
+            result.point[hit] = point
+            result.normal[hit] = self.fallback_normals[face[hit]]
+            result.t[hit] = th
+            result.index[hit] = face[hit]
+            result.hit[hit] = True
+        return result
