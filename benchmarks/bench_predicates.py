@@ -9,8 +9,9 @@ coplanar small-integer points (grid meshes: every determinant is exactly 0). For
 rows per second of the batched ``geom.predicates.orient3d`` (parallel over rows) and of
 ``orient3d_sos`` (distinct indices), NumPy's inexact ``np.linalg.det`` for scale, how many
 rows the static filter could not decide, how many of those the cheap "every float operation
-was exact" stage settled, how many needed expansion arithmetic, and how many signs the plain
-float determinant gets wrong. There is no installed peer with exact predicates to compare.
+was exact" stage settled, how many Shewchuk's adaptive stages B/C settled, how many needed
+full expansion arithmetic, and how many signs the plain float determinant gets wrong.
+There is no installed peer with exact predicates to compare.
 """
 
 import argparse
@@ -20,23 +21,34 @@ import numpy as np
 
 from geom import predicates
 from geom._jit import njit
-from geom._kernels.predicates import _UNKNOWN, _orient3d_filter, _orient3d_if_float_exact
+from geom._kernels.predicates import (
+    _UNKNOWN,
+    _orient3d_adapt,
+    _orient3d_filter,
+    _orient3d_if_float_exact,
+)
 
 
 @njit(cache=False)
 def _stage_counts(a, b, c, d):
     uncertain = 0
     float_exact = 0
+    adaptive = 0
     for i in range(a.shape[0]):
         ax, ay, az, bx, by, bz = a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2]
         cx, cy, cz, dx, dy, dz = c[i, 0], c[i, 1], c[i, 2], d[i, 0], d[i, 1], d[i, 2]
-        det, errbound = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+        det, errbound, permanent = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
         if not (det > errbound or -det > errbound):
             uncertain += 1
             sign = _orient3d_if_float_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
             if sign != _UNKNOWN:
                 float_exact += 1
-    return uncertain, float_exact
+            elif (
+                _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent)
+                != _UNKNOWN
+            ):
+                adaptive += 1
+    return uncertain, float_exact, adaptive
 
 
 def inputs(kind, n, rng):
@@ -74,7 +86,8 @@ def main():
     print(f"{n} rows per kind\n")
     header = (
         f"{'input':<14} {'orient3d':>12} {'orient3d_sos':>13} {'numpy det':>11} "
-        f"{'uncertain':>10} {'float-exact':>12} {'expansion':>10} {'float wrong':>12}"
+        f"{'uncertain':>10} {'float-exact':>12} {'stage B/C':>10} {'expansion':>10} "
+        f"{'float wrong':>12}"
     )
     print(header)
     print("-" * len(header))
@@ -85,12 +98,13 @@ def main():
         t_sos, _ = timed(lambda a=a, b=b, c=c, d=d: predicates.orient3d_sos(a, b, c, d, indices))
         matrices = np.stack([a - d, b - d, c - d], axis=1)
         t_numpy, dets = timed(lambda m=matrices: np.linalg.det(m))
-        uncertain, float_exact = _stage_counts(a, b, c, d)
+        uncertain, float_exact, adaptive = _stage_counts(a, b, c, d)
         wrong = np.count_nonzero(np.sign(dets) != signs)
         print(
             f"{kind:<14} {n / t_exact / 1e6:>9.1f} M/s {n / t_sos / 1e6:>10.1f} M/s "
             f"{n / t_numpy / 1e6:>8.1f} M/s {uncertain / n:>10.2%} {float_exact / n:>12.2%} "
-            f"{(uncertain - float_exact) / n:>10.2%} {wrong / n:>12.2%}"
+            f"{adaptive / n:>10.2%} {(uncertain - float_exact - adaptive) / n:>10.2%} "
+            f"{wrong / n:>12.2%}"
         )
     print("\nM/s = million predicates per second (best of 3, every core numba is given).")
 

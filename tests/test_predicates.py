@@ -132,6 +132,16 @@ def test_exact_stages_separately(rng):
             stage_two += 1
             assert fast == want
     assert stage_two > 150
+    # Shewchuk's adaptive stages B and C: exact sign or undecided, deciding most hard cases
+    decided = 0
+    for a, b, c, d in cases:
+        coords = (*a, *b, *c, *d)
+        permanent = kernels._orient3d_filter(*coords)[2]
+        sign = kernels._orient3d_adapt(*coords, permanent)
+        if sign != kernels._UNKNOWN:
+            decided += 1
+            assert sign == exact_orient3d(a, b, c, d)
+    assert decided > 250
     for a, b, c, _ in cases[:100]:
         want = exact_orient2d(a[:2], b[:2], c[:2])
         assert kernels._orient2d_expansion(a[0], a[1], b[0], b[1], c[0], c[1]) == want

@@ -21,10 +21,12 @@ point together with the static error bound of the paper (``ccwerrboundA``,
 ``o3derrboundA``); when ``|det|`` exceeds the bound its sign is exact. Otherwise the sign is
 computed exactly: first a cheap check whether every floating-point operation of the
 determinant was exact (error-free transformations with zero tails; this settles small
-integer and grid coordinates, where determinants are often exactly zero), then expansion
+integer and grid coordinates, where determinants are often exactly zero); for orient3d
+then Shewchuk's adaptive stages B and C (exact determinant of the rounded differences,
+then first-order tail corrections, each with the paper's error bound); finally expansion
 arithmetic (two_sum, Dekker's split and two_product, scale_expansion and
 fast_expansion_sum with zero elimination, all from section 2 of the paper; own
-implementation). Only the expansion stage allocates a scratch buffer.
+implementation). Only stages B-C and the expansion stage allocate a scratch buffer.
 
 Notes
 -----
@@ -60,11 +62,15 @@ _EPSILON = 2.0**-53
 _SPLITTER = 2.0**27 + 1.0
 _CCW_ERRBOUND_A = (3.0 + 16.0 * _EPSILON) * _EPSILON
 _O3D_ERRBOUND_A = (7.0 + 56.0 * _EPSILON) * _EPSILON
+_O3D_ERRBOUND_B = (3.0 + 28.0 * _EPSILON) * _EPSILON
+_O3D_ERRBOUND_C = (26.0 + 288.0 * _EPSILON) * _EPSILON * _EPSILON
+_RESULT_ERRBOUND = (3.0 + 8.0 * _EPSILON) * _EPSILON
 # Margin for subnormal products (each has absolute error <= 2**-1075): 32x that, see Notes.
 _UNDERFLOW_SLACK = 2.0**-1070
 # Products at least this large have a representable Dekker tail (2**-1022 * 2**53 * 2**1).
 _PRODUCT_MIN = 2.0**-968
 _UNKNOWN = 2
+_DIFFERENCE_MIN = 2.0**-250
 
 
 # ---- error-free transformations (Shewchuk 1997, section 2) ------------------------------
@@ -510,18 +516,145 @@ def _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
         + (abs(adxbdy) + abs(bdxady)) * abs_cdz
     )
     errbound = _O3D_ERRBOUND_A * permanent + _UNDERFLOW_SLACK * (1.0 + abs_adz + abs_bdz + abs_cdz)
-    return det, errbound
+    return det, errbound, permanent
+
+
+@njit(inline="always")
+def _tiny(x):
+    return x != 0.0 and abs(x) < _DIFFERENCE_MIN
+
+
+@njit(inline="always")
+def _no_tiny(v0, v1, v2, v3, v4, v5, v6, v7, v8):
+    """No nonzero value below 2**-250: then no partial product of three (with the 2**-212
+    of two Dekker tails) falls below 2**-968, where Dekker's tails stay exact."""
+    return not (
+        _tiny(v0) or _tiny(v1) or _tiny(v2) or _tiny(v3) or _tiny(v4)
+        or _tiny(v5) or _tiny(v6) or _tiny(v7) or _tiny(v8)
+    )  # fmt: skip
+
+
+@njit
+def _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent):
+    """Stages B and C of Shewchuk's orient3dadapt: a sign, or _UNKNOWN.
+
+    Stage B: the determinant of the rounded differences, exactly (expansions of at most
+    24 components), with error bound o3derrboundB * permanent for the neglected difference
+    tails. If every tail is zero that determinant is the exact one. Stage C: the first-order
+    tail corrections in floating point, bound o3derrboundC * permanent + resulterrbound *
+    |det|. Each bound also gets an underflow margin (see the module Notes; 64 times the
+    filter's, for the larger number of products). Overflow makes the values non-finite,
+    and non-finite values never pass a bound.
+    """
+    adx = ax - dx
+    ady = ay - dy
+    adz = az - dz
+    bdx = bx - dx
+    bdy = by - dy
+    bdz = bz - dz
+    cdx = cx - dx
+    cdy = cy - dy
+    cdz = cz - dz
+    slack = 64.0 * _UNDERFLOW_SLACK * (1.0 + abs(adz) + abs(bdz) + abs(cdz))
+    buf = np.empty(320)
+    d = buf[0:9]
+    d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8] = (
+        adx,
+        ady,
+        adz,
+        bdx,
+        bdy,
+        bdz,
+        cdx,
+        cdy,
+        cdz,
+    )
+    scratch = buf[16:112]
+    minor = buf[112:128]
+    t0 = buf[128:144]
+    t1 = buf[144:160]
+    t2 = buf[160:176]
+    t01 = buf[176:208]
+    fin = buf[208:256]
+    # adz*(bdx*cdy - bdy*cdx) + bdz*(cdx*ady - cdy*adx) + cdz*(adx*bdy - ady*bdx)
+    m = _minor2(1, d[3:4], 1, d[7:8], 1, d[4:5], 1, d[6:7], minor, scratch)
+    l0 = _scale_expansion(m, minor, adz, t0)
+    m = _minor2(1, d[6:7], 1, d[1:2], 1, d[7:8], 1, d[0:1], minor, scratch)
+    l1 = _scale_expansion(m, minor, bdz, t1)
+    m = _minor2(1, d[0:1], 1, d[4:5], 1, d[1:2], 1, d[3:4], minor, scratch)
+    l2 = _scale_expansion(m, minor, cdz, t2)
+    l01 = _expansion_sum(l0, t0, l1, t1, t01)
+    lfin = _expansion_sum(l01, t01, l2, t2, fin)
+    det = 0.0
+    for i in range(lfin):
+        det += fin[i]
+    errbound = _O3D_ERRBOUND_B * permanent + slack
+    if det > errbound:
+        return 1
+    if -det > errbound:
+        return -1
+    adxtail = _two_diff(ax, dx)[1]
+    adytail = _two_diff(ay, dy)[1]
+    adztail = _two_diff(az, dz)[1]
+    bdxtail = _two_diff(bx, dx)[1]
+    bdytail = _two_diff(by, dy)[1]
+    bdztail = _two_diff(bz, dz)[1]
+    cdxtail = _two_diff(cx, dx)[1]
+    cdytail = _two_diff(cy, dy)[1]
+    cdztail = _two_diff(cz, dz)[1]
+    if (
+        adxtail == 0.0
+        and adytail == 0.0
+        and adztail == 0.0
+        and bdxtail == 0.0
+        and bdytail == 0.0
+        and bdztail == 0.0
+        and cdxtail == 0.0
+        and cdytail == 0.0
+        and cdztail == 0.0
+        and abs(det) < math.inf
+        and permanent < math.inf
+        and _no_tiny(adx, ady, adz, bdx, bdy, bdz, cdx, cdy, cdz)
+    ):
+        # exact: the differences were exact, and no product was small enough to underflow
+        return _expansion_sign(lfin, fin)
+    errbound = _O3D_ERRBOUND_C * permanent + _RESULT_ERRBOUND * abs(det) + slack
+    det += (
+        (
+            adz * ((bdx * cdytail + cdy * bdxtail) - (bdy * cdxtail + cdx * bdytail))
+            + adztail * (bdx * cdy - bdy * cdx)
+        )
+        + (
+            bdz * ((cdx * adytail + ady * cdxtail) - (cdy * adxtail + adx * cdytail))
+            + bdztail * (cdx * ady - cdy * adx)
+        )
+        + (
+            cdz * ((adx * bdytail + bdy * adxtail) - (ady * bdxtail + bdx * adytail))
+            + cdztail * (adx * bdy - ady * bdx)
+        )
+    )
+    if det > errbound:
+        return 1
+    if -det > errbound:
+        return -1
+    return _UNKNOWN
 
 
 @njit
 def orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
     """:func:`orient3d` on 12 scalar coordinates."""
-    det, errbound = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+    det, errbound, permanent = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
     if det > errbound:
         return 1
     if -det > errbound:
         return -1
-    return _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
+    sign = _orient3d_if_float_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
+    if sign != _UNKNOWN:
+        return sign
+    sign = _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent)
+    if sign != _UNKNOWN:
+        return sign
+    return _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
 
 
 @njit
@@ -551,7 +684,7 @@ def orient3d_accurate(a, b, c, d):
     """
     ax, ay, az, bx, by, bz = a[0], a[1], a[2], b[0], b[1], b[2]
     cx, cy, cz, dx, dy, dz = c[0], c[1], c[2], d[0], d[1], d[2]
-    det, errbound = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+    det, errbound, _ = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
     if errbound <= _ACCURATE * abs(det):
         return det
     return _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[1]
@@ -560,10 +693,9 @@ def orient3d_accurate(a, b, c, d):
 @njit
 def orient3d_value(a, b, c, d):
     """The floating-point value of ``det[a-d, b-d, c-d]`` (not exact; for weights only)."""
-    det, _ = _orient3d_filter(
-        a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2]
-    )
-    return det
+    return _orient3d_filter(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2])[
+        0
+    ]
 
 
 # ---- Simulation of Simplicity -----------------------------------------------------------
