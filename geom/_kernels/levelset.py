@@ -556,7 +556,8 @@ def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
     nearest on each side, combined as the distance to the plane through those
     points: ``1 / sqrt(sum_axes 1 / d_a^2)``); they are never changed. Every
     other node is swept in the 8 orders of Zhao 2005 until no value changes by
-    more than ``tolerance`` in a round of sweeps (or ``max_rounds`` rounds).
+    more than ``tolerance`` in a round of sweeps (or ``max_rounds`` rounds),
+    skipping nodes none of whose neighbours changed (locking, Bak et al. 2010).
     Returns ``(distance (nx, ny, nz), rounds)``; distances stay inf when phi
     has no sign change.
     """
@@ -593,6 +594,10 @@ def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
                 if inverse > 0.0:
                     distance[i, j, k] = 1.0 / np.sqrt(inverse)
                     fixed[i, j, k] = True
+    # locking (Bak, McLaughlin & Renzi 2010, "Some improvements for the fast sweeping
+    # method", SIAM J. Sci. Comput. 32): a node is updated only when a neighbour changed
+    # by more than the tolerance since its last update
+    active = ~fixed
     rounds = 0
     for _ in range(max_rounds):
         rounds += 1
@@ -604,8 +609,9 @@ def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
             for i in range(i0, i1, di):
                 for j in range(j0, j1, dj):
                     for k in range(k0, k1, dk):
-                        if fixed[i, j, k]:
+                        if not active[i, j, k]:
                             continue
+                        active[i, j, k] = False
                         a = np.inf
                         if i > 0:
                             a = distance[i - 1, j, k]
@@ -627,10 +633,21 @@ def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
                         old = distance[i, j, k]
                         if u < old:
                             distance[i, j, k] = u
-                            if old == np.inf:
-                                change = np.inf
-                            else:
-                                change = max(change, old - u)
+                            decrease = old - u  # inf when old was inf
+                            change = max(change, decrease)
+                            if decrease > tolerance:
+                                if i > 0:
+                                    active[i - 1, j, k] = not fixed[i - 1, j, k]
+                                if i < nx - 1:
+                                    active[i + 1, j, k] = not fixed[i + 1, j, k]
+                                if j > 0:
+                                    active[i, j - 1, k] = not fixed[i, j - 1, k]
+                                if j < ny - 1:
+                                    active[i, j + 1, k] = not fixed[i, j + 1, k]
+                                if k > 0:
+                                    active[i, j, k - 1] = not fixed[i, j, k - 1]
+                                if k < nz - 1:
+                                    active[i, j, k + 1] = not fixed[i, j, k + 1]
         if change <= tolerance:
             break
     return distance, rounds
