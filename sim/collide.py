@@ -155,16 +155,47 @@ def _push_out(collider, points):
     return _place_outside(shape, surface, normals, collider.margin), normals
 
 
+def _nearest_hits(colliders, begins, ends):
+    """The nearest crossing of each path over all colliders.
+
+    Returns
+    -------
+    rows : (k,) intp
+        Paths that hit something.
+    t : (k,) float64, point : (k, 3), normal : (k, 3), which : (k,) intp
+        The crossing's parameter, point, outward normal and collider index.
+    """
+    all_hits = [c.shape.intersect_segments(begins, ends) for c in colliders]
+    if len(all_hits) == 1:
+        hits = all_hits[0]
+        rows = np.flatnonzero(hits.hit)
+        return (rows, hits.t[rows], hits.point[rows], hits.normal[rows],
+                np.zeros(rows.size, dtype=np.intp))
+    ts = np.stack([np.where(h.hit, h.t, np.inf) for h in all_hits])
+    nearest = np.argmin(ts, axis=0)
+    rows = np.flatnonzero(np.isfinite(ts[nearest, np.arange(ts.shape[1])]))
+    which = nearest[rows]
+    t = ts[which, rows]
+    point = np.empty((rows.size, 3))
+    normal = np.empty((rows.size, 3))
+    for ci, hits in enumerate(all_hits):
+        mine = which == ci
+        point[mine] = hits.point[rows[mine]]
+        normal[mine] = hits.normal[rows[mine]]
+    return rows, t, point, normal, which
+
+
 def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
     """Resolve the paths ``x0 -> x1`` against ``colliders``; return new ``(x, v)``.
 
     Parameters
     ----------
     colliders : tuple of Collider
-    x0, x1 : (n, 3) float64
-        Positions at the start and the end of the step.
-    v1 : (n, 3) float64
-        Velocities at the end of the step.
+    x0 : (n, 3) float64
+        Positions at the start of the step (not modified).
+    x1, v1 : (n, 3) float64
+        Positions and velocities at the end of the step; these arrays are
+        updated in place and returned (the stepper passes fresh arrays).
     free : (n,) bool
         False for pinned particles (never moved).
     known_clear : bool
@@ -174,52 +205,43 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
     Returns
     -------
     x, v : (n, 3) float64
-        New arrays (the inputs are not modified).
     """
-    starts = x0.copy()
-    x = x1.copy()
-    v = v1.copy()
-    # Particles that start inside: push them (and their whole step) out.
+    x, v = x1, v1
+    starts = x0
+    # Particles that start inside: push them out, their step gets the response there.
     if not known_clear:
         for c in colliders:
             inside = c.shape.contains(starts) & free
             if inside.any():
                 index = np.flatnonzero(inside)
+                if starts is x0:
+                    starts = x0.copy()
                 placed, normals = _push_out(c, starts[index])
                 displacement = _respond(x[index] - starts[index], normals, c.restitution,
                                         c.friction)
                 x[index] = placed + displacement
                 starts[index] = placed
                 v[index] = _respond(v[index], normals, c.restitution, c.friction)
-    # Follow each path through up to MAX_BOUNCES crossings.
-    active = np.flatnonzero(free)
-    ends = x[active]
-    begins = starts[active]
+    # Follow each path through up to MAX_BOUNCES crossings. The first query runs over
+    # every particle; later ones only over the particles that hit something.
+    active = None  # all particles
+    begins, ends = starts, x
     for _ in range(MAX_BOUNCES):
+        rows, t, point, normal, which = _nearest_hits(colliders, begins, ends)
+        if active is None:
+            keep = free[rows]
+            rows, t, point, normal, which = rows[keep], t[keep], point[keep], normal[keep], \
+                which[keep]
+            active = rows
+        else:
+            x[active] = ends  # paths without a further hit end where they were going
+            active = active[rows]
         if active.size == 0:
-            break
-        k = active.size
-        best_t = np.full(k, np.inf)
-        best = np.full(k, -1, dtype=np.intp)
-        point = np.empty((k, 3))
-        normal = np.empty((k, 3))
-        for ci, c in enumerate(colliders):
-            hits = c.shape.intersect_segments(begins, ends)
-            closer = hits.hit & (hits.t < best_t)
-            best_t[closer] = hits.t[closer]
-            best[closer] = ci
-            point[closer] = hits.point[closer]
-            normal[closer] = hits.normal[closer]
-        hit = best >= 0
-        x[active[~hit]] = ends[~hit]
-        if not hit.any():
-            active, begins = active[:0], begins[:0]
-            break
-        active, begins, ends = active[hit], begins[hit], ends[hit]
-        best_t, best, point, normal = best_t[hit], best[hit], point[hit], normal[hit]
+            return _verify(colliders, x, v, free)
+        begins, ends = begins[rows], ends[rows]
         path = ends - begins
         for ci, c in enumerate(colliders):
-            mine = np.flatnonzero(best == ci)
+            mine = np.flatnonzero(which == ci)
             if mine.size == 0:
                 continue
             normal[mine] = _clean_normals(c.shape, point[mine], normal[mine])
@@ -229,15 +251,19 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
             rest = ends[mine] - placed
             # Entering crossings: the rest of the path gets the collision response.
             into = mine[entering]
-            remaining = (1.0 - best_t[into])[:, None] * path[into]
+            remaining = (1.0 - t[into])[:, None] * path[into]
             rest[entering] = _respond(remaining, normal[into], c.restitution, c.friction)
             v[active[into]] = _respond(v[active[into]], normal[into], c.restitution, c.friction)
             begins[mine] = placed
             ends[mine] = placed + rest
     # Particles still colliding after MAX_BOUNCES stop at their last contact (outside).
     x[active] = begins
-    # Insurance for inexact shapes (see Collider.verify); repeated for neighbouring colliders.
-    for _ in range(2):
+    return _verify(colliders, x, v, free)
+
+
+def _verify(colliders, x, v, free):
+    """Project particles found inside a collider with ``verify`` back out (see Collider)."""
+    for _ in range(2):  # a second pass for neighbouring colliders
         moved = False
         for c in colliders:
             if not c.verify:

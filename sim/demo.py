@@ -171,50 +171,55 @@ def _camera(azimuth, elevation):
     return right, up, forward
 
 
-def _heightfield_triangles(field, stride):
-    """Triangles ``(m, 3, 3)`` of a heightfield's surface on every ``stride``-th node."""
-    xs, zs, ys = field.xs[::stride], field.zs[::stride], field.ys[::stride, ::stride]
-    gx, gz = np.meshgrid(xs, zs, indexing="ij")
-    nodes = np.stack([gx, ys, gz], axis=-1)
-    a, b = nodes[:-1, :-1], nodes[1:, :-1]
-    c, d = nodes[1:, 1:], nodes[:-1, 1:]
-    first = np.stack([a, c, b], axis=-2).reshape(-1, 3, 3)
-    second = np.stack([a, d, c], axis=-2).reshape(-1, 3, 3)
-    return np.concatenate([first, second])
+def _ray_cast(shapes, colours, camera, limits, depth_range, size, light):
+    """Render ``shapes`` by casting one segment per pixel with ``intersect_segments``.
 
+    Each pixel's segment runs along the camera's forward axis through the whole
+    scene; the nearest hit over all shapes is shaded with its normal (ambient +
+    Lambert) and a shadow segment towards the light. ``colours`` is a list of
+    callables ``colour(points (m, 3)) -> (m, 3) RGB``, one per shape.
 
-def _shade(triangles, colours, light):
-    """Lambert shading of ``colours (m, 4)`` with the triangles' facing normals."""
-    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
-    if normals.shape[0] and normals[:, 1].mean() < 0:
-        normals = -normals
-    lambert = np.abs(normals @ light)
-    shaded = colours.copy()
-    shaded[:, :3] *= (0.35 + 0.65 * lambert)[:, None]
-    return np.clip(shaded, 0, 1)
-
-
-def _render_background(plt, triangles, colours, camera, limits, size, dpi=100):
-    """The triangles drawn back to front into an RGBA image of ``size`` pixels."""
-    from matplotlib.collections import PolyCollection
-
+    Returns an ``(height, width, 4)`` uint8 image (row 0 at the top).
+    """
     right, up, forward = camera
-    depth = triangles.mean(axis=1) @ forward
-    order = np.argsort(-depth)
-    flat = np.stack([triangles @ right, triangles @ up], axis=-1)[order]
-    fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-    ax = fig.add_axes([0, 0, 1, 1])
-    ax.set_axis_off()
-    fig.patch.set_facecolor("#0d1117")
-    ax.add_collection(PolyCollection(flat, facecolors=colours[order], edgecolors=colours[order],
-                                     linewidths=0.3, antialiased=True))
-    ax.set_xlim(limits[0])
-    ax.set_ylim(limits[1])
-    fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba()).copy()
-    plt.close(fig)
-    return image
+    width, height = size
+    (u0, u1), (v0, v1) = limits
+    us = u0 + (np.arange(width) + 0.5) * (u1 - u0) / width  # pixel centres
+    vs = v0 + (np.arange(height) + 0.5) * (v1 - v0) / height
+    gu, gv = np.meshgrid(us, vs[::-1])
+    plane = gu.reshape(-1, 1) * right + gv.reshape(-1, 1) * up
+    starts = plane + depth_range[0] * forward
+    ends = plane + depth_range[1] * forward
+    best_t = np.full(starts.shape[0], np.inf)
+    which = np.full(starts.shape[0], -1)
+    normal = np.zeros_like(starts)
+    for index, shape in enumerate(shapes):
+        hits = shape.intersect_segments(starts, ends)
+        closer = hits.hit & (hits.t < best_t)
+        best_t[closer], which[closer], normal[closer] = hits.t[closer], index, hits.normal[closer]
+    hit = which >= 0
+    points = starts[hit] + best_t[hit, None] * (ends[hit] - starts[hit])
+    normals = normal[hit]
+    reach = depth_range[1] - depth_range[0]
+    lit = np.ones(points.shape[0], dtype=bool)
+    lifted = points + 1e-6 * reach * normals
+    for shape in shapes:
+        lit &= ~shape.intersect_segments(lifted, lifted + light * reach).hit
+    base = np.empty((points.shape[0], 3))
+    for index, colour in enumerate(colours):
+        mine = which[hit] == index
+        base[mine] = colour(points[mine])
+    diffuse = np.maximum(normals @ light, 0.0) * lit
+    halfway = light - forward
+    halfway /= np.linalg.norm(halfway)
+    shine = np.maximum(normals @ halfway, 0.0) ** 40 * lit
+    rgb = base * (0.28 + 0.72 * diffuse)[:, None] + 0.25 * shine[:, None]
+    image = np.empty((starts.shape[0], 4))
+    sky = np.linspace(0.16, 0.04, height)[:, None].repeat(width, axis=1).reshape(-1)
+    image[:, :3] = sky[:, None] * np.array([0.55, 0.7, 1.0])
+    image[hit, :3] = rgb
+    image[:, 3] = 1.0
+    return (np.clip(image, 0, 1) * 255).astype(np.uint8).reshape(height, width, 4)
 
 
 def _visible(points, shapes, forward, reach):
@@ -249,19 +254,27 @@ def terrain(out, quick=False, quiet=False):
     def ground(x, z):
         return float(field.height(np.array([x]), np.array([z]))[0])
 
-    sphere_xz = (2.8, 3.2)
-    ball = geom.Sphere((sphere_xz[0], ground(*sphere_xz) + 0.9, sphere_xz[1]), 1.2)
+    # Put the mesh where the ground is flattest (deterministic), the sphere elsewhere.
+    candidates = np.array([(cx, cz) for cx in np.linspace(2.5, 7.5, 11)
+                           for cz in np.linspace(2.5, 7.5, 11)])
+    ring = np.array([(dx, dz) for dx in (-1.2, 0, 1.2) for dz in (-1.2, 0, 1.2)])
+    samples = candidates[:, None, :] + ring[None]
+    ground_near = field.height(samples[..., 0], samples[..., 1])
+    flattest = candidates[np.argmin(ground_near.max(axis=1) - ground_near.min(axis=1))]
+    mesh_xz = tuple(flattest)
+    farthest = candidates[np.argmax(np.linalg.norm(candidates - flattest, axis=1))]
+    sphere_xz = tuple(flattest + 0.55 * (farthest - flattest))
+    ball = geom.Sphere((sphere_xz[0], ground(*sphere_xz) + 0.8, sphere_xz[1]), 1.1)
     loaded = geom.TriangleMesh.load(mesh_path)
     vertices = np.asarray(loaded.vertices, dtype=float)
     faces = np.asarray(loaded.faces)
     lower, upper = vertices.min(axis=0), vertices.max(axis=0)
-    scale = 3.0 / float((upper - lower).max())
-    mesh_xz = (6.8, 6.3)
+    scale = 2.8 / float((upper - lower).max())
     centre = (lower + upper) / 2
     placed = (vertices - centre) * scale
     placed[:, 1] -= placed[:, 1].min()
-    footprint = [ground(mesh_xz[0] + dx, mesh_xz[1] + dz) for dx in (-1, 0, 1) for dz in (-1, 0, 1)]
-    placed += [mesh_xz[0], min(footprint) - 0.15, mesh_xz[1]]
+    under = field.height(placed[:, 0] + mesh_xz[0], placed[:, 2] + mesh_xz[1])
+    placed += [mesh_xz[0], float(np.nanmin(under)) - 0.1, mesh_xz[1]]  # sits on the ground
     part = geom.TriangleMesh(placed, faces)
     colliders = [
         Collider(field, restitution=0.35, friction=0.4),
@@ -278,7 +291,7 @@ def terrain(out, quick=False, quiet=False):
 
     def spawn(count):
         x = np.column_stack([rng.uniform(0.3, size - 0.3, count),
-                             rng.uniform(high + 1.0, high + 9.0, count),
+                             rng.uniform(high + 0.5, high + 6.0, count),
                              rng.uniform(0.3, size - 0.3, count)])
         return x, rng.normal(scale=0.3, size=(count, 3))
 
@@ -286,38 +299,32 @@ def terrain(out, quick=False, quiet=False):
     state = State(x, v)
     system = SecondOrder([Gravity((0.0, -9.81, 0.0)), Drag(0.02)])
 
-    # Scene: shaded triangles of the terrain, the sphere and the mesh.
-    camera = _camera(azimuth=-58.0, elevation=32.0)
+    # Scene, ray cast once per picture size with the shapes' own intersect_segments.
+    camera = _camera(azimuth=-58.0, elevation=30.0)
     right, up, forward = camera
-    terrain_triangles = _heightfield_triangles(field, 4 if quick else 2)
-    heights = terrain_triangles[:, :, 1].mean(axis=1)
     earth = colormaps["gist_earth"]
-    terrain_colours = earth(0.25 + 0.6 * (heights - low) / max(high - low, 1e-12))
-    import trimesh
 
-    globe = trimesh.creation.icosphere(subdivisions=2 if quick else 3)
-    ball_triangles = np.asarray(globe.vertices)[np.asarray(globe.faces)] * ball.radius
-    ball_triangles += ball.center
-    part_triangles = placed[faces]
-    triangles = np.concatenate([terrain_triangles, ball_triangles, part_triangles])
-    colours = np.concatenate([
-        terrain_colours,
-        np.tile([0.55, 0.68, 0.85, 1.0], (ball_triangles.shape[0], 1)),
-        np.tile([0.93, 0.55, 0.35, 1.0], (part_triangles.shape[0], 1)),
-    ])
-    light = np.array([-0.4, 0.85, -0.35])
-    colours = _shade(triangles, colours, light / np.linalg.norm(light))
-    corners = np.array([[0, low, 0], [size, low, 0], [0, low, size], [size, low, size],
-                        [0, high + 9, 0], [size, high + 9, 0], [0, high + 9, size],
-                        [size, high + 9, size]], dtype=float)
-    sx, sy = corners @ right, corners @ up
+    def terrain_colour(points):
+        return earth(0.3 + 0.55 * (points[:, 1] - low) / max(high - low, 1e-12))[:, :3]
+
+    def flat(rgb):
+        return lambda points: np.tile(rgb, (points.shape[0], 1))
+
+    paints = [terrain_colour, flat([0.62, 0.72, 0.88]), flat([0.95, 0.55, 0.33])]
+    light = np.array([-0.45, 0.8, -0.4])
+    light /= np.linalg.norm(light)
+    top = high + 6.0
+    corners = np.array([[x_, y_, z_] for x_ in (0, size) for y_ in (low, top)
+                        for z_ in (0, size)], dtype=float)
+    sx, sy, depth = corners @ right, corners @ up, corners @ forward
     pad = 0.03 * (sx.max() - sx.min())
     limits = ((sx.min() - pad, sx.max() + pad), (sy.min() - pad, sy.max() + pad))
+    depth_range = (depth.min() - 1.0, depth.max() + 1.0)
     aspect = (limits[1][1] - limits[1][0]) / (limits[0][1] - limits[0][0])
-    gif_size = (240 if quick else 480,) * 1
-    gif_size = (gif_size[0], int(round(gif_size[0] * aspect)))
-    png_size = (480 if quick else 960, int(round((480 if quick else 960) * aspect)))
-    backgrounds = {s: _render_background(plt, triangles, colours, camera, limits, s)
+    gif_width, png_width = (240, 480) if quick else (480, 960)
+    gif_size = (gif_width, int(round(gif_width * aspect)))
+    png_size = (png_width, int(round(png_width * aspect)))
+    backgrounds = {s: _ray_cast(shapes, paints, camera, limits, depth_range, s, light)
                    for s in {gif_size, png_size}}
     reach = 4 * size + 20
     rain = colormaps["plasma"]
@@ -333,7 +340,7 @@ def terrain(out, quick=False, quiet=False):
         depth = p[shown] @ forward
         order = np.argsort(-depth)
         q = p[shown][order]
-        tint = rain(np.clip((q[:, 1] - low) / (high + 9 - low), 0, 1) * 0.85 + 0.1)
+        tint = rain(np.clip((q[:, 1] - low) / (top - low), 0, 1) * 0.8 + 0.15)
         ax.scatter(q @ right, q @ up, s=marker, c=tint, linewidths=0)
         ax.set_xlim(limits[0])
         ax.set_ylim(limits[1])

@@ -89,11 +89,10 @@ def _first_order(system, state, dt, method, tolerance, max_iterations):
 def _second_order(system, state, dt, method, tolerance, max_iterations):
     x0, v0, mass, t0 = state.x, state.v, state.mass, state.t
     free = ~state.pinned
-    inverse_mass = state.inverse_mass[:, None]
-    v0 = v0 * free[:, None]
+    if not free.all():
+        v0 = v0 * free[:, None]
     if method in ("forward_euler", "symplectic_euler"):
-        acceleration = system.force(x0, v0, t0, mass) * inverse_mass
-        v1 = v0 + dt * acceleration
+        v1 = v0 + dt * system.acceleration(x0, v0, t0, mass)
         x1 = x0 + dt * (v0 if method == "forward_euler" else v1)
         return x1, v1, 0, []
     t1 = t0 + dt
@@ -118,8 +117,7 @@ def _second_order(system, state, dt, method, tolerance, max_iterations):
     iterations, residuals = 1, []
     scale = 1.0 + float(np.max(np.abs(v0), initial=0.0))
     while True:
-        force = system.force(x1, v1, t1, mass)
-        residual = (v1 - v0) - dt * force * inverse_mass  # velocity units
+        residual = (v1 - v0) - dt * system.acceleration(x1, v1, t1, mass)  # velocity units
         norm = float(np.max(np.abs(residual[free]), initial=0.0))
         residuals.append(norm)
         if norm <= tolerance * max(scale, float(np.max(np.abs(v1), initial=0.0))):
@@ -204,16 +202,19 @@ def step(system, state, dt, method="symplectic_euler", colliders=(), *, toleranc
         raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
 
     free = ~state.pinned
+    pinned = not free.all()
     if isinstance(system, FirstOrder):
         x1, iterations, residuals = _first_order(
             system, state, dt, method, tolerance, int(max_iterations))
-        x1 = np.where(free[:, None], x1, state.x)
+        if pinned:
+            x1 = np.where(free[:, None], x1, state.x)
         v1 = (x1 - state.x) / dt
     else:
         x1, v1, iterations, residuals = _second_order(
             system, state, dt, method, tolerance, int(max_iterations))
-        x1 = np.where(free[:, None], x1, state.x)
-        v1 = np.where(free[:, None], v1, 0.0)
+        if pinned:
+            x1 = np.where(free[:, None], x1, state.x)
+            v1 = np.where(free[:, None], v1, 0.0)
     if colliders:
         known_clear = all(any(c is k for k in state._clear_of) for c in colliders)
         x1, v1 = resolve_collisions(colliders, state.x, x1, v1, free, known_clear)

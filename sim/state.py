@@ -251,15 +251,40 @@ class SecondOrder:
                 raise ValueError(f"forces must have force() and jacobians() methods, got {f!r}")
         self.forces = forces
 
-    def force(self, x, v, t, mass):
-        """Total force ``(n, d)`` on particles of ``mass (n,)``; pinned ones get zero."""
-        total = np.zeros_like(x)
-        weights = np.where(np.isinf(mass), 0.0, mass)[:, None]
+    def _split(self, x, v, t):
+        """Sums of the per-unit-mass fields and of the other forces, ``(n, d)`` or None."""
+        fields = forces = None
         for f in self.forces:
             value = _check_output(f.force(x, v, t), x.shape, f"{type(f).__name__}.force")
             if getattr(f, "per_unit_mass", False):
-                value = value * weights
-            total += value
+                fields = value if fields is None else fields + value
+            else:
+                forces = value if forces is None else forces + value
+        return fields, forces
+
+    def force(self, x, v, t, mass):
+        """Total force ``(n, d)`` on particles of ``mass (n,)``; pinned ones get zero."""
+        fields, forces = self._split(x, v, t)
+        total = np.zeros_like(x) if forces is None else np.array(forces, dtype=np.float64)
+        if fields is not None:
+            total += fields * np.where(np.isinf(mass), 0.0, mass)[:, None]
+        if forces is not None and np.isinf(mass).any():
+            total[np.isinf(mass)] = 0.0
+        return total
+
+    def acceleration(self, x, v, t, mass):
+        """``F / m`` ``(n, d)``; per-unit-mass fields are added as they are (no m g / m
+        rounding); pinned particles get zero."""
+        fields, forces = self._split(x, v, t)
+        pinned = np.isinf(mass)
+        if forces is None:
+            total = np.zeros_like(x) if fields is None else np.array(fields, dtype=np.float64)
+        else:
+            total = forces / mass[:, None]  # 0 for pinned (inf mass)
+            if fields is not None:
+                total += fields
+        if pinned.any():
+            total[pinned] = 0.0
         return total
 
     def jacobians(self, x, v, t):

@@ -1,0 +1,148 @@
+"""Particle-steps per second of sim.step with a mesh and a heightfield collider.
+
+For each collider (a ~20k-face icosphere mesh and the terrain heightfield) this
+times, over the same particles falling under gravity:
+
+- ``free``: ``sim.step`` without colliders (the integrator alone);
+- ``collide``: ``sim.step`` with the collider, default ``verify=True`` and with
+  ``verify=False`` (trusting the exact crossings, no final ``contains`` pass);
+- ``one query``: one batched ``shape.intersect_segments(x0, x1)`` over the
+  same paths;
+
+and reports particle-steps per second, the share of the step spent inside the
+shape's queries (instrumented), and the goal ratio
+``(collide - free) / one query`` (goal: <= 1.5).
+
+    /work/venv/bin/python benchmarks/bench_sim.py [--quick] [--particles N] [--steps K]
+"""
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import geom
+import sim
+
+FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
+QUERIES = ("intersect_segments", "contains", "signed_distance", "normal", "closest_point")
+
+
+class Timer:
+    """Wraps a shape's public queries (instance attributes) and sums their time."""
+
+    def __init__(self, shape):
+        self.total = 0.0
+        self.calls = {name: 0 for name in QUERIES}
+        for name in QUERIES:
+            method = getattr(shape, name)
+
+            def timed(*args, _method=method, _name=name):
+                start = time.perf_counter()
+                try:
+                    return _method(*args)
+                finally:
+                    self.total += time.perf_counter() - start
+                    self.calls[_name] += 1
+
+            setattr(shape, name, timed)
+
+
+def make_mesh():
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=2.0)
+    vertices = np.asarray(sphere.vertices) + [5.0, 1.0, 5.0]
+    return geom.TriangleMesh(vertices, np.asarray(sphere.faces)), "icosphere(5) mesh"
+
+
+def make_sphere():
+    return geom.Sphere((5.0, 1.0, 5.0), 2.0), "analytic sphere"
+
+
+def make_heightfield():
+    field = geom.Heightfield.from_image(FIXTURES / "terrain.png", spacing=10.0 / 128,
+                                        height_scale=2.5)
+    return field, "terrain heightfield 129x129"
+
+
+def particles(n, rng, shape):
+    """Particles over the 10 x 10 footprint, outside the shape, some falling into it."""
+    x = np.column_stack([rng.uniform(0.5, 9.5, n), rng.uniform(0.0, 4.0, n),
+                         rng.uniform(0.5, 9.5, n)])
+    inside = shape.contains(x)
+    x[inside, 1] += 4.0  # lift the ones that start inside
+    x = x[~shape.contains(x)]
+    return x, rng.normal(scale=1.0, size=x.shape) + [0, -3.0, 0]
+
+
+def run_steps(system, state, dt, steps, colliders):
+    start = time.perf_counter()
+    for _ in range(steps):
+        state = sim.step(system, state, dt, colliders=colliders)
+    return (time.perf_counter() - start) / steps, state
+
+
+def bench(make, n, steps, dt, rng):
+    shape, name = make()
+    x, v = particles(n, rng, shape)
+    n = x.shape[0]
+    system = sim.SecondOrder([sim.Gravity((0.0, -9.81, 0.0))])
+    state = sim.State(x, v)
+    # Warm up the kernels (numba compile/cache load).
+    sim.step(system, state, dt, colliders=[sim.Collider(shape, 0.5, 0.3)])
+    free, _ = run_steps(system, state, dt, steps, ())
+    rows = []
+    for verify in (True, False):
+        timed_shape, _ = make()
+        timer = Timer(timed_shape)
+        collider = sim.Collider(timed_shape, 0.5, 0.3, verify=verify)
+        sim.step(system, state, dt, colliders=[collider])
+        timer.total = 0.0
+        timer.calls = dict.fromkeys(QUERIES, 0)
+        # Step once without timing to get a state in contact, then time.
+        per_step, final = run_steps(system, state, dt, steps, [collider])
+        geometry = timer.total / steps
+        calls = {k: c / steps for k, c in timer.calls.items() if c}
+        rows.append((verify, per_step, geometry, calls))
+    # One batched intersect_segments call over the same paths.
+    moved = sim.step(system, state, dt)
+    shape.intersect_segments(state.x, moved.x)
+    start = time.perf_counter()
+    for _ in range(steps):
+        shape.intersect_segments(state.x, moved.x)
+    query = (time.perf_counter() - start) / steps
+    print(f"\n{name}: {n} particles, dt = {dt}, {steps} timed steps")
+    print(f"  free step (no colliders)        {free * 1e3:8.2f} ms   "
+          f"{n / free / 1e6:6.2f} M particle-steps/s")
+    print(f"  one intersect_segments call     {query * 1e3:8.2f} ms")
+    for verify, per_step, geometry, calls in rows:
+        ratio = (per_step - free) / query
+        print(f"  collide verify={str(verify):5s}            {per_step * 1e3:8.2f} ms   "
+              f"{n / per_step / 1e6:6.2f} M particle-steps/s   geometry {geometry * 1e3:7.2f} ms "
+              f"({100 * geometry / per_step:4.1f}% of the step)   "
+              f"(collide - free) / query = {ratio:4.2f}")
+        print("      queries per step: "
+              + ", ".join(f"{k} {c:g}" for k, c in calls.items()))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="20k particles, 3 steps")
+    parser.add_argument("--particles", type=int, default=None)
+    parser.add_argument("--steps", type=int, default=None)
+    parser.add_argument("--mesh-only", action="store_true", help="skip the heightfield")
+    args = parser.parse_args()
+    n = args.particles or (20_000 if args.quick else 100_000)
+    steps = args.steps or (3 if args.quick else 10)
+    rng = np.random.default_rng(7)
+    makers = [make_mesh, make_heightfield, make_sphere]
+    if args.mesh_only:
+        makers = [make_mesh, make_sphere]
+    for make in makers:
+        bench(make, n, steps, 0.01, rng)
+
+
+if __name__ == "__main__":
+    main()
