@@ -11,7 +11,8 @@ rows per second of the batched ``geom.predicates.orient3d`` (parallel over rows)
 rows the static filter could not decide, how many of those the cheap "every float operation
 was exact" stage settled, how many Shewchuk's adaptive stages B/C settled, how many needed
 full expansion arithmetic, and how many signs the plain float determinant gets wrong.
-There is no installed peer with exact predicates to compare.
+There is no installed peer with exact predicates to compare. Last, rows per second of the
+batched triangle kernels (closest point, exact segment hit, SoS crossing) on random rows.
 """
 
 import argparse
@@ -19,7 +20,7 @@ import time
 
 import numpy as np
 
-from geom import predicates
+from geom import predicates, triangle
 from geom._jit import njit
 from geom._kernels.predicates import (
     _UNKNOWN,
@@ -107,6 +108,22 @@ def main():
             f"{wrong / n:>12.2%}"
         )
     print("\nM/s = million predicates per second (best of 3, every core numba is given).")
+
+    # the triangle kernels built on them, pairwise over rows (random triangles and segments)
+    tris = rng.standard_normal((n, 3, 3))
+    starts, ends = rng.standard_normal((2, n, 3))
+    idx = np.arange(3 * n).reshape(n, 3)
+    triangle.closest_points(starts[:10], tris[:10])
+    triangle.intersect_segments(starts[:10], ends[:10], tris[:10])
+    triangle.segment_crossings(starts[:10], ends[:10], tris[:10], idx[:10])
+    print(f"\n{'triangle kernel (random rows)':<34} {'rate':>12}")
+    for name, run in (
+        ("closest_points", lambda: triangle.closest_points(starts, tris)),
+        ("intersect_segments", lambda: triangle.intersect_segments(starts, ends, tris)),
+        ("segment_crossings (SoS)", lambda: triangle.segment_crossings(starts, ends, tris, idx)),
+    ):
+        seconds, _ = timed(run)
+        print(f"{name:<34} {n / seconds / 1e6:>9.1f} M/s")
 
 
 if __name__ == "__main__":
