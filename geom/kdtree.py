@@ -110,6 +110,10 @@ class KDTree:
         return self.data.shape[1]
 
     @property
+    def n_nodes(self):
+        return self.node_left.shape[0]
+
+    @property
     def maxes(self):
         return self.node_upper[0].copy()
 
@@ -314,12 +318,12 @@ class KDTree:
             pairs = np.empty((0, 2), np.intp)
         else:
             r2 = radius * radius
-            chunks = _n_chunks(n)
-            counts = _k.count_pairs(r2, self.data, *self._nodes(), self.max_depth, chunks)
+            chunks = _n_chunks(self.n_nodes)
+            no_offsets = np.empty(0, np.intp)
+            counts = _k.pairs_pass(r2, *self._nodes(), self.max_depth, no_offsets, chunks)
             offsets = np.zeros(n + 1, np.intp)
-            np.cumsum(counts, out=offsets[1:])
-            pairs = _k.fill_pairs(r2, self.data, *self._nodes(), self.max_depth, offsets,
-                                  chunks)
+            np.cumsum(counts[:, 0], out=offsets[1:])
+            pairs = _k.pairs_pass(r2, *self._nodes(), self.max_depth, offsets, chunks)
         if output_type == "set":
             return set(map(tuple, pairs.tolist()))
         return pairs

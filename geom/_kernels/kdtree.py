@@ -23,8 +23,7 @@ __all__ = [
     "knn",
     "count_ball",
     "fill_ball",
-    "count_pairs",
-    "fill_pairs",
+    "pairs_pass",
 ]
 
 
@@ -362,38 +361,86 @@ def fill_ball(queries, r2, min_index, sorted_data, order, node_lower, node_upper
     return out
 
 
-@pjit
-def count_pairs(r2, data, sorted_data, order, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, max_depth, n_chunks):
-    """For each point i, the number of points j > i with ``|p_i - p_j|^2 <= r2``."""
-    n = data.shape[0]
-    counts = np.zeros(n, np.intp)
-    dummy = np.empty(0, np.intp)
-    bounds = _chunks(n, n_chunks)
-    for c in prange(n_chunks):
-        stack = np.empty(max_depth + 2, np.intp)
-        for i in range(bounds[c], bounds[c + 1]):
-            counts[i] = _ball_one(data[i], r2, i, sorted_data, order, node_lower, node_upper,
-                                  node_left, node_right, node_start, node_count, stack, dummy,
-                                  -1)
-    return counts
+@njit
+def _boxes_d2(node_lower, node_upper, a, b):
+    # squared distance between the boxes of nodes a and b
+    d2 = 0.0
+    for k in range(node_lower.shape[1]):
+        gap = max(node_lower[a, k] - node_upper[b, k], node_lower[b, k] - node_upper[a, k])
+        if gap > 0.0:
+            d2 += gap * gap
+    return d2
 
 
-@pjit
-def fill_pairs(r2, data, sorted_data, order, node_lower, node_upper, node_left, node_right,
-               node_start, node_count, max_depth, offsets, n_chunks):
-    """Pairs ``(i, j)``, i < j, ``|p_i - p_j|^2 <= r2``, in lexicographic order: ``(m, 2)``."""
-    n = data.shape[0]
-    partners = np.empty(offsets[n], np.intp)
-    out = np.empty((offsets[n], 2), np.intp)
-    bounds = _chunks(n, n_chunks)
-    for c in prange(n_chunks):
-        stack = np.empty(max_depth + 2, np.intp)
-        for i in range(bounds[c], bounds[c + 1]):
-            _ball_one(data[i], r2, i, sorted_data, order, node_lower, node_upper, node_left,
-                      node_right, node_start, node_count, stack, partners, offsets[i])
-            partners[offsets[i]:offsets[i + 1]].sort()
-            for r in range(offsets[i], offsets[i + 1]):
+@njit
+def _leaf_pairs(leaf, r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
+                node_start, node_count, stack, near, counts, offsets, out):
+    # Pairs (i, j), i < j, |p_i - p_j|^2 <= r2, for every point i of `leaf`: counted into
+    # counts[i] (out empty), or written to out[offsets[i]:] sorted by j. Each point's row is
+    # written only by the call for its own leaf, so leaves can run in parallel.
+    n_near = 0
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        if _boxes_d2(node_lower, node_upper, node, leaf) > r2:
+            continue
+        if node_left[node] < 0:
+            near[n_near] = node
+            n_near += 1
+            continue
+        stack[top] = node_right[node]
+        stack[top + 1] = node_left[node]
+        top += 2
+    fill = out.shape[0] > 0
+    for p in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
+        i = order[p]
+        x = sorted_data[p]
+        found = 0
+        for b in range(n_near):
+            other = near[b]
+            if _box_d2(x, node_lower, node_upper, other) > r2:
+                continue
+            for q in range(node_start[other], node_start[other] + node_count[other]):
+                j = order[q]
+                if j > i and _point_d2(x, sorted_data, q) <= r2:
+                    if fill:
+                        out[offsets[i] + found, 1] = j
+                    found += 1
+        if fill:
+            row = out[offsets[i]:offsets[i] + found, 1]
+            row.sort()
+            for r in range(offsets[i], offsets[i] + found):
                 out[r, 0] = i
-                out[r, 1] = partners[r]
-    return out
+        else:
+            counts[i] = found
+
+
+@pjit
+def pairs_pass(r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
+               node_start, node_count, max_depth, offsets, n_chunks):
+    """All pairs ``(i, j)``, i < j, with ``|p_i - p_j|^2 <= r2``, leaf by leaf.
+
+    With ``offsets`` empty: returns the counts ``(n,)`` intp of partners j > i of each point
+    i. With ``offsets (n + 1,)`` from those counts: returns the pairs ``(m, 2)`` intp in
+    lexicographic order. Each leaf finds the leaves within ``r`` of its box once, then tests
+    its points against theirs (pruned by point-to-box distance).
+    """
+    n = sorted_data.shape[0]
+    leaves = np.nonzero(node_left < 0)[0]
+    n_leaves = leaves.shape[0]
+    counts = np.zeros(n, np.intp)
+    total = offsets[n] if offsets.shape[0] > 0 else 0
+    out = np.empty((total, 2), np.intp)
+    chunks = min(n_chunks, n_leaves)
+    bounds = _chunks(n_leaves, chunks)
+    for c in prange(chunks):
+        stack = np.empty(max_depth + 2, np.intp)
+        near = np.empty(n_leaves, np.intp)
+        for r in range(bounds[c], bounds[c + 1]):
+            _leaf_pairs(leaves[r], r2, sorted_data, order, node_lower, node_upper, node_left,
+                        node_right, node_start, node_count, stack, near, counts, offsets, out)
+    if offsets.shape[0] > 0:
+        return out
+    return counts.reshape(n, 1)
