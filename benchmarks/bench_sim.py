@@ -78,10 +78,13 @@ def particles(n, rng, shape):
 
 
 def run_steps(system, state, dt, steps, colliders):
-    start = time.perf_counter()
+    """Median wall time of one step (the machine is shared: medians resist noise)."""
+    times = []
     for _ in range(steps):
+        start = time.perf_counter()
         state = sim.step(system, state, dt, colliders=colliders)
-    return (time.perf_counter() - start) / steps, state
+        times.append(time.perf_counter() - start)
+    return float(np.median(times)), state
 
 
 def bench(make, n, steps, dt, rng):
@@ -103,16 +106,18 @@ def bench(make, n, steps, dt, rng):
         timer.calls = dict.fromkeys(QUERIES, 0)
         # Step once without timing to get a state in contact, then time.
         per_step, final = run_steps(system, state, dt, steps, [collider])
-        geometry = timer.total / steps
+        geometry = timer.total / steps  # mean
         calls = {k: c / steps for k, c in timer.calls.items() if c}
         rows.append((verify, per_step, geometry, calls))
     # One batched intersect_segments call over the same paths.
     moved = sim.step(system, state, dt)
     shape.intersect_segments(state.x, moved.x)
-    start = time.perf_counter()
+    times = []
     for _ in range(steps):
+        start = time.perf_counter()
         shape.intersect_segments(state.x, moved.x)
-    query = (time.perf_counter() - start) / steps
+        times.append(time.perf_counter() - start)
+    query = float(np.median(times))
     print(f"\n{name}: {n} particles, dt = {dt}, {steps} timed steps")
     print(f"  free step (no colliders)        {free * 1e3:8.2f} ms   "
           f"{n / free / 1e6:6.2f} M particle-steps/s")

@@ -231,3 +231,30 @@ def test_collider_bad_input():
     with pytest.raises(ValueError, match="colliders need 3-D"):
         sim.step(sim.SecondOrder([sim.Gravity((0, -1))]), sim.State(np.zeros((2, 2))), 0.1,
                  colliders=[sim.Collider(plane)])
+
+
+@pytest.mark.parametrize("name", ["torus.STL", "featuretype.STL", "fandisk.obj",
+                                  "unit_sphere.STL"])
+def test_rain_on_meshes_never_ends_a_step_inside(name, fixtures_dir):
+    loaded = geom.TriangleMesh.load(fixtures_dir / name)
+    vertices = np.asarray(loaded.vertices)
+    lower, upper = vertices.min(axis=0), vertices.max(axis=0)
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    vertices = ((vertices - (lower + upper) / 2) * (2.0 / (upper - lower).max())) @ q.T
+    mesh = geom.TriangleMesh(vertices, np.asarray(loaded.faces))
+    assert mesh.is_closed
+    x = rng.uniform(-1.1, 1.1, (500, 3))
+    x[:, 1] += 2.5
+    state = sim.State(x, rng.normal(size=(500, 3)))
+    system = sim.SecondOrder([sim.Gravity((0.0, -G, 0.0))])
+    touched = 0
+    for verify, friction in ((False, 0.3), (True, 0.0)):
+        collider = sim.Collider(mesh, restitution=0.5, friction=friction, verify=verify)
+        for _ in range(8):
+            free = sim.step(system, state, 0.15)
+            state = sim.step(system, state, 0.15, colliders=[collider])
+            assert not mesh.contains(state.x).any()
+            touched += int(np.sum(np.any(free.x != state.x, axis=1)))
+    assert touched > 50  # the mesh was really in the way
