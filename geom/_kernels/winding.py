@@ -53,17 +53,21 @@ Exact face term. The solid angle of triangle (A, B, C) seen from ``p`` is
 ``a = A - p`` etc. (Van Oosterom & Strackee 1983, "The solid angle of a plane
 triangle", IEEE Trans. Biomed. Eng. 30(2)); it is positive when ``p`` lies on
 the side opposite to the face normal ``(B-A) x (C-A)`` (inside an outward
-oriented solid). The sign of the determinant is exact: when its rounded value is
-too small to be sure of (below ``1e-14 |a||b||c|``, a conservative bound on its
-rounding error), :func:`geom._kernels.predicates.orient3d_xyz` decides it. A face
-whose exact determinant is 0 (``p`` in its plane, on its edges or at a corner, and
-every zero-area face: collinear or repeated corners) contributes exactly 0: that is
-the principal value on the face (the mean of the two one-sided limits), so a point
-on a closed surface gets the fraction of the sphere of directions pointing into the
-solid (1/2 on a face, 1/4 on a cube's edge, 1/8 at its corner, up to rounding of
-the other faces' terms), and degenerate faces never give NaN or noise. Away from
-the surface the error of each face term is a few ulps times the conditioning of
-the determinant (near a face, its relative error grows like 1/distance).
+oriented solid). The sign of the determinant is exact wherever it matters: when
+its rounded value is too small to be sure of (below ``1e-14 |a||b||c|``, a
+conservative bound on its rounding error) and the denominator is below
+``|a||b||c|``, :func:`geom._kernels.predicates.orient3d_xyz` decides it (with a
+larger denominator, as for every far point, the term is below 2e-14 whatever the
+sign). A face whose exact determinant is 0 with ``p`` in the closed face (on it, on
+its edges, at a corner), and every zero-area face (collinear or repeated corners)
+whenever ``p`` is not far from it, contributes exactly 0: that is the principal value
+on the face (the mean of the two one-sided limits), so a point on a closed surface
+gets the fraction of the sphere of directions pointing into the solid (1/2 on a
+face, 1/4 on a cube's edge, 1/8 at its corner, up to rounding of the other faces'
+terms), and degenerate faces never give NaN (at most 2e-14 of noise from far away).
+Away from the surface the error of each face term is a few ulps times the
+conditioning of the determinant (near a face, its relative error grows like
+1/distance).
 
 Far field (Barill, Dickson, Schmidt, Levin & Jacobson 2018, "Fast winding
 numbers for soups and clouds", ACM TOG 37(4), section 3). The exact term of a
@@ -150,8 +154,9 @@ def triangle_half_solid_angle(px, py, pz, vertices, ia, ib, ic):
     Returns
     -------
     float
-        0.0 exactly when the exact determinant is 0 (``p`` in the face's plane or at
-        a corner, or a zero-area face): never NaN.
+        0.0 exactly when the exact determinant is 0 and the denominator is below
+        ``|a||b||c|`` (``p`` on the closed face, a zero-area face seen from nearby);
+        at most 2e-14 otherwise when the exact determinant is 0; never NaN.
     """
     ax = vertices[ia, 0] - px
     ay = vertices[ia, 1] - py
@@ -166,9 +171,18 @@ def triangle_half_solid_angle(px, py, pz, vertices, ia, ib, ic):
     la = math.sqrt(ax * ax + ay * ay + az * az)
     lb = math.sqrt(bx * bx + by * by + bz * bz)
     lc = math.sqrt(cx * cx + cy * cy + cz * cz)
-    if abs(det) <= _DET_FILTER * (la * lb * lc):
-        # the rounded sign may be wrong: take the exact one (Shewchuk's orient3d of the
-        # corners and p is the sign of this very determinant)
+    lengths = la * lb * lc
+    denom = (
+        lengths
+        + (ax * bx + ay * by + az * bz) * lc
+        + (ax * cx + ay * cy + az * cz) * lb
+        + (bx * cx + by * cy + bz * cz) * la
+    )
+    if abs(det) <= _DET_FILTER * lengths and denom < lengths:
+        # the rounded sign may be wrong and matters (with denom >= |a||b||c|, as for every
+        # far point, a wrong sign moves atan2 by at most 2 |det| / denom <= 2e-14): take the
+        # exact one (Shewchuk's orient3d of the corners and p is the sign of this very
+        # determinant)
         sign = orient3d_xyz(
             vertices[ia, 0], vertices[ia, 1], vertices[ia, 2],
             vertices[ib, 0], vertices[ib, 1], vertices[ib, 2],
@@ -178,12 +192,8 @@ def triangle_half_solid_angle(px, py, pz, vertices, ia, ib, ic):
         if sign == 0:
             return 0.0  # p in the face's plane, at a corner, or a zero-area face
         det = sign * max(abs(det), _TINY)
-    denom = (
-        la * lb * lc
-        + (ax * bx + ay * by + az * bz) * lc
-        + (ax * cx + ay * cy + az * cz) * lb
-        + (bx * cx + by * cy + bz * cz) * la
-    )
+    elif det == 0.0:
+        return 0.0  # atan2(0, -0) would be pi
     return math.atan2(det, denom)
 
 
