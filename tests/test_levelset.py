@@ -258,11 +258,14 @@ def test_reinitialize_restores_a_distance_and_keeps_the_zero_set(distortion, rng
     assert np.array_equal(fixed.values < 0, values < 0)
 
 
-def test_reinitialize_against_scikit_fmm():
+@pytest.mark.parametrize("solid", ["sphere", "two spheres"])
+def test_reinitialize_against_scikit_fmm(solid):
     skfmm = pytest.importorskip("skfmm")
     h = np.array([0.05, 0.04, 0.06])
-    sphere = geom.Sphere(CENTER, 1.0)
-    exact = geom.LevelSet.from_shape(sphere, [LOWER, UPPER], h)
+    shape = geom.Sphere(CENTER, 1.0)
+    if solid == "two spheres":  # not convex: the fronts meet at a saddle
+        shape = geom.union(geom.Sphere([-0.3, 0, 0], 0.8), geom.Sphere([0.7, 0.1, 0], 0.6))
+    exact = geom.LevelSet.from_shape(shape, [LOWER, UPPER], h)
     x = exact.origin[0] + h[0] * np.arange(exact.shape[0])
     values = exact.values * (1 + 0.5 * x)[:, None, None]
     ours = geom.LevelSet(values, exact.origin, h).reinitialize().values
@@ -353,3 +356,19 @@ def test_level_set_properties(start, end, cut):
         assert np.linalg.norm(normal) == pytest.approx(1.0)
     normal = level_set.normal(s)
     assert np.all(np.isfinite(normal)) and np.linalg.norm(normal) == pytest.approx(1.0)
+
+
+def test_translation_equivariance(rng):
+    values = rng.normal(size=(5, 6, 7))
+    shift = np.array([10.25, -3.5, 7.0])
+    here = geom.LevelSet(values, [0.0, 0.0, 0.0], [0.5, 0.25, 1.0])
+    there = geom.LevelSet(values, shift, [0.5, 0.25, 1.0])
+    points = rng.uniform(-0.5, 4.0, (500, 3))
+    np.testing.assert_allclose(there.signed_distance(points + shift),
+                               here.signed_distance(points), atol=1e-12)
+    np.testing.assert_allclose(there.normal(points + shift), here.normal(points), atol=1e-9)
+    ends = rng.uniform(-0.5, 4.0, (500, 3))
+    a = here.intersect_segments(points, ends)
+    b = there.intersect_segments(points + shift, ends + shift)
+    assert np.array_equal(a.hit, b.hit) and np.array_equal(a.index, b.index)
+    np.testing.assert_allclose(b.t[b.hit], a.t[a.hit], atol=1e-9)

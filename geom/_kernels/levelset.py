@@ -295,8 +295,9 @@ def _trace_outside(values, origin, spacing, lipschitz, sigma, sx, sy, sz, dx, dy
     pass a root. Near a simple root the steps shrink geometrically, so each step
     also tries a secant probe 1.25 times the secant estimate ahead, accepted only
     when that is within 8 safe steps; a probe (or step) that lands on the other
-    side is refined by bisection. At most 10000 steps: a segment grazing the
-    zero set that long counts as a miss.
+    side is refined by bisection. A safe step below the ulp of t means the zero
+    set is reached to rounding: a hit there. At most 10000 steps: a segment
+    grazing the zero set that long counts as a miss.
     """
     length = np.sqrt(dx * dx + dy * dy + dz * dz)
     t = ta
@@ -313,7 +314,9 @@ def _trace_outside(values, origin, spacing, lipschitz, sigma, sx, sy, sz, dx, dy
         if g_new <= 0.0:
             return _bisect_outside(values, origin, spacing, sigma, sx, sy, sz, dx, dy, dz, t,
                                    t_new)
-        if t_new >= tb or t_new == t:
+        if t_new == t:
+            return t  # the safe step is below t's ulp: on the zero set to rounding
+        if t_new >= tb:
             return -1.0
         if g_new < g:
             secant = g_new * (t_new - t) / (g - g_new)
@@ -551,10 +554,11 @@ def _eikonal_update(a, ha, b, hb, c, hc):
 def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
     """Unsigned distance to the zero set of ``phi (nx, ny, nz)`` by fast sweeping.
 
-    Nodes next to a sign change keep the distance to the interface located
-    linearly along the grid edges (per axis ``h phi_i / (phi_i - phi_j)``, the
-    nearest on each side, combined as the distance to the plane through those
-    points: ``1 / sqrt(sum_axes 1 / d_a^2)``); they are never changed. Every
+    Nodes with value 0 get 0; nodes with a neighbour of strictly the other sign
+    keep the distance to the interface located linearly along the grid edges
+    (per axis ``h phi_i / (phi_i - phi_j)``, the nearest on each side, combined
+    as the distance to the plane through those points:
+    ``1 / sqrt(sum_axes 1 / d_a^2)``); they are never changed. Every
     other node is swept in the 8 orders of Zhao 2005 until no value changes by
     more than ``tolerance`` in a round of sweeps (or ``max_rounds`` rounds),
     skipping nodes none of whose neighbours changed (locking, Bak et al. 2010).
@@ -587,7 +591,9 @@ def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
                         if ii < 0 or jj < 0 or kk < 0 or ii >= nx or jj >= ny or kk >= nz:
                             continue
                         other = phi[ii, jj, kk]
-                        if (value > 0.0) != (other > 0.0) or other == 0.0:
+                        # a strict sign change; a zero neighbour is itself fixed at 0,
+                        # and the sweep gives this node a better value than h
+                        if (value > 0.0) != (other > 0.0) and other != 0.0:
                             best = min(best, spacing[a] * value / (value - other))
                     if best < np.inf:
                         inverse += 1.0 / (best * best)
