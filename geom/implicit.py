@@ -352,8 +352,12 @@ class Implicit(Shape):
 
     # ---- segments ----------------------------------------------------------------------
 
-    def _intersect_segments(self, starts, ends):
+    def _intersect_segments(self, starts, ends, block=1 << 16):
         n = starts.shape[0]
+        if n > block:  # bounded memory: (block, samples + 1) work arrays at a time
+            parts = [self._intersect_segments(starts[i:i + block], ends[i:i + block])
+                     for i in range(0, n, block)]
+            return SegmentHits(*(np.concatenate(field) for field in zip(*parts, strict=True)))
         direction = ends - starts
         length = np.linalg.norm(direction, axis=1)
         f_start = self._evaluate(starts)

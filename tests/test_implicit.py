@@ -469,3 +469,12 @@ def test_implicit_properties_on_a_distance_function(start, end):
         first = torus(s[None])[0]
         if first != 0:
             assert np.all(np.sign(values[values != 0]) == np.sign(first))
+
+
+def test_large_batches_are_processed_in_blocks(rng):
+    shape = geom.Implicit(squared)
+    starts, ends = random_segments(rng, 1000)
+    whole = shape._intersect_segments(starts, ends)
+    blocks = shape._intersect_segments(starts, ends, block=128)
+    for a, b in zip(whole, blocks, strict=True):
+        np.testing.assert_array_equal(a, b)
