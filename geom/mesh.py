@@ -100,6 +100,10 @@ class TriangleMesh(Shape):
         (the sum of the unit normals of all faces on that edge, normalised).
     tree : geom.AABBTree
         Bounding-volume hierarchy over the face boxes.
+    winding_parts : int
+        The per-node data of the hierarchical winding number (:mod:`geom._kernels.winding`)
+        is kept as attributes ``winding_0 ... winding_<parts-1>``; built in the constructor
+        for meshes that are not closed, on first use otherwise (0 until then).
 
     Notes
     -----
@@ -110,7 +114,9 @@ class TriangleMesh(Shape):
     ``orient3d`` and ``orient2d``) is not inside. The answer is the exact answer for the
     float64 input, with no tolerance. For a mesh that is not closed, ``contains`` is
     ``winding_number >= 0.5`` (Jacobson et al. 2013), evaluated hierarchically (Barill et al.
-    2018) with the error bound documented in :mod:`geom._kernels.winding`.
+    2018, ``beta = 2``) and re-evaluated exactly (every face, to rounding) wherever the
+    hierarchical error bound of :mod:`geom._kernels.winding` cannot decide the comparison.
+    A point on an open surface has winding number about 1/2 and may go either way.
 
     *Distance.* Closest points are exact to rounding (a best-first tree search with the
     barycentric closest-point kernel); zero-area faces count as their segment or point.
@@ -197,11 +203,13 @@ class TriangleMesh(Shape):
     def _build(self):
         v, f = self.vertices, self.faces
         a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-        self._lower = np.minimum(np.minimum(a, b), c)
-        self._upper = np.maximum(np.maximum(a, b), c)
-        self._bounds = np.stack([self._lower.min(axis=0), self._upper.max(axis=0)])
+        lower = np.minimum(np.minimum(a, b), c)
+        upper = np.maximum(np.maximum(a, b), c)
+        self._bounds = np.stack([lower.min(axis=0), upper.max(axis=0)])
         self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
-        self.tree = AABBTree(self._lower, self._upper)
+        # the tree's arrays are kept as plain attributes tree_<name> (see the tree property)
+        for name, value in vars(AABBTree(lower, upper)).items():
+            setattr(self, "tree_" + name, value)
 
         # faces with a repeated vertex index: degenerate by connectivity
         self.repeated_index = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
@@ -239,6 +247,9 @@ class TriangleMesh(Shape):
                 self.orientation = -1
                 unit = -unit
         self.face_normals = unit
+        self.winding_parts = 0
+        if not self.is_closed:
+            self._winding()
 
         # angle-weighted vertex pseudonormals (Baerentzen & Aanaes 2005, eq. 2): corner angles
         # by atan2(|u x w|, u . w), stable for every angle
@@ -290,10 +301,22 @@ class TriangleMesh(Shape):
         return (f"TriangleMesh(vertices={self.vertices.shape[0]}, faces={self.n_faces}, "
                 f"is_closed={self.is_closed})")
 
+    @property
+    def tree(self):
+        """The :class:`geom.AABBTree` over the face boxes (item ``i`` is face ``i``).
+
+        Its arrays live on the mesh as plain attributes ``tree_<name>`` (so a pickle holds
+        arrays only); this reassembles the tree around them without rebuilding anything.
+        """
+        tree = AABBTree.__new__(AABBTree)
+        tree.__dict__.update({name[5:]: value for name, value in vars(self).items()
+                              if name.startswith("tree_")})
+        return tree
+
     def _tree_arrays(self):
-        t = self.tree
-        return (t.node_lower, t.node_upper, t.node_left, t.node_right, t.node_start,
-                t.node_count, t.order, t.max_depth)
+        return (self.tree_node_lower, self.tree_node_upper, self.tree_node_left,
+                self.tree_node_right, self.tree_node_start, self.tree_node_count,
+                self.tree_order, self.tree_max_depth)
 
     # -- queries --------------------------------------------------------------------------
 
@@ -307,33 +330,63 @@ class TriangleMesh(Shape):
         q, d2, face, _ = self._closest(points)
         return ClosestPoints(q, np.sqrt(d2), face)
 
-    def winding_number(self, points):
+    def winding_number(self, points, beta=2.0):
         """Generalized winding number (Jacobson et al. 2013) of the surface at each point.
 
-        1 inside and 0 outside a closed, outward-oriented mesh; for open meshes, soups and
-        non-manifold meshes a smooth measure of insideness (``contains`` uses ``>= 0.5``).
+        1 inside and 0 outside a closed, outward-oriented mesh (-1 inside an inside-out one);
+        for open meshes, soups and non-manifold meshes a smooth measure of insideness
+        (``contains`` uses ``>= 0.5``). About 1/2 on the surface itself.
 
         Parameters
         ----------
         points : (n, 3) or (3,) array_like of float
+        beta : float or None
+            Accuracy of the hierarchical evaluation (Barill et al. 2018): clusters farther
+            than ``beta`` times their radius use their far-field expansion, with the error
+            bound documented in :mod:`geom._kernels.winding`. None: exact sum (to rounding).
 
         Returns
         -------
         (n,) float64 (a float for one point)
         """
         p, single = _array.as_points(points)
+        if beta is not None:
+            beta = _array.as_finite_scalar(beta, "beta")
+            if not beta > 1.0:
+                raise ValueError(f"beta must be greater than 1 (or None for exact), got {beta}")
         if p.shape[0] == 0:
             return np.zeros(0)
-        return _array.unbatch(self._winding_number(p), single)
+        return _array.unbatch(self._winding_number(p, beta), single)
 
-    def _winding_number(self, points):
-        raise NotImplementedError(
-            "TriangleMesh.winding_number needs geom._kernels.winding, which has not landed yet"
-        )
+    def _winding(self):
+        # per-node data of the hierarchical winding number, built once (open meshes: in the
+        # constructor, so it travels with a pickle), kept as attributes winding_<k>
+        if self.winding_parts == 0:
+            from ._kernels.winding import build_winding_data
+
+            data = build_winding_data(self.vertices, self.faces, self.tree)
+            for k, part in enumerate(data):
+                setattr(self, f"winding_{k}", part)
+            self.winding_parts = len(data)
+        return tuple(getattr(self, f"winding_{k}") for k in range(self.winding_parts))
+
+    def _winding_number(self, points, beta=2.0, return_bound=False):
+        from ._kernels.winding import evaluate_winding
+
+        return evaluate_winding(points, self.vertices, self.faces, self.tree, self._winding(),
+                                beta=beta, return_bound=return_bound)
+
+    def _contains_open(self, points):
+        # winding number >= 1/2, hierarchical where its error bound decides, exact elsewhere
+        winding, bound = self._winding_number(points, 2.0, return_bound=True)
+        unsure = np.abs(winding - 0.5) <= bound + 1e-12
+        if unsure.any():
+            winding[unsure] = self._winding_number(points[unsure], None)
+        return winding >= 0.5
 
     def _contains(self, points):
         if not self.is_closed:
-            return self._winding_number(points) >= 0.5
+            return self._contains_open(points)
         from ._kernels import mesh as _k
 
         return _k.contains_closed(points, self.vertices, self.faces, self.repeated_index,

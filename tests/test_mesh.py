@@ -189,7 +189,7 @@ def test_load_merges_coincident_vertices(fixtures_module):
 def test_pickle_keeps_plain_attributes_and_answers(meshes):
     mesh = meshes["fandisk.obj"]
     for value in vars(mesh).values():
-        assert isinstance(value, (np.ndarray, int, float, bool, geom.AABBTree, tuple)), value
+        assert isinstance(value, (np.ndarray, int, float, bool)), value
     copy = pickle.loads(pickle.dumps(mesh))
     p = np.random.default_rng(0).uniform(-1, 1, (50, 3))
     np.testing.assert_array_equal(mesh.signed_distance(p), copy.signed_distance(p))
@@ -529,3 +529,46 @@ def test_cone_rigid_motion_parity(seed, k):
     hits = mesh.intersect_segments(p, 2 * apex - p)
     changed = inside != mesh.contains(2 * apex - p)
     assert np.all(hits.hit[changed])
+
+
+# ---------------------------------------------------------------------------------------
+# meshes that are not closed: generalized winding number
+
+
+@pytest.mark.parametrize("name", ["soup.stl", "bunny.ply", "chair_model.obj", "shared.STL",
+                                  "two_objects.obj"])
+def test_open_meshes_winding_number_and_contains(meshes, name):
+    mesh = meshes[name]
+    rng = np.random.default_rng(6)
+    lo, hi = mesh.bounds()
+    p = rng.uniform(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo), (200, 3))
+    exact = ref.winding_numbers(p, mesh.vertices, mesh.faces)
+    np.testing.assert_allclose(mesh.winding_number(p, beta=None), exact, atol=1e-10)
+    np.testing.assert_allclose(mesh.winding_number(p), exact, atol=0.02)
+    decided = np.abs(exact - 0.5) > 1e-9
+    np.testing.assert_array_equal(mesh.contains(p)[decided], (exact >= 0.5)[decided])
+    sd = mesh.signed_distance(p)
+    np.testing.assert_array_equal(sd < 0, mesh.contains(p))
+    assert np.all(np.isfinite(mesh.normal(p)))
+    hits = mesh.intersect_segments(p, p[::-1])
+    assert np.all(np.isfinite(hits.normal[hits.hit]))
+
+
+def test_winding_number_of_closed_meshes(meshes):
+    mesh = meshes["fandisk.obj"]
+    rng = np.random.default_rng(7)
+    lo, hi = mesh.bounds()
+    p = rng.uniform(lo, hi, (200, 3))
+    w = mesh.winding_number(p, beta=None)
+    np.testing.assert_allclose(w, mesh.contains(p).astype(float), atol=1e-9)
+    assert mesh.winding_number(p[0]).shape == ()
+    with pytest.raises(ValueError, match="beta"):
+        mesh.winding_number(p, beta=0.5)
+
+
+def test_double_sided_chair_is_never_inside(meshes):
+    # every face has an opposite twin: the winding number is 0 everywhere off the surface
+    mesh = meshes["chair_model.obj"]
+    p = np.random.default_rng(8).uniform(*mesh.bounds(), (300, 3))
+    assert not mesh.contains(p).any()
+    np.testing.assert_allclose(mesh.winding_number(p, beta=None), 0.0, atol=1e-9)
