@@ -277,20 +277,28 @@ def test_reinitialize_against_scikit_fmm(solid):
     assert ours_error < np.abs(reference - exact.values)[band].max() + h.min()
 
 
-def test_level_set_of_a_triangle_mesh_agrees_in_sign(rng):
-    try:
-        from geom.mesh import TriangleMesh
-    except Exception as error:  # the mesh helper's module has not landed
-        pytest.skip(f"geom.mesh.TriangleMesh not available yet: {error}")
-    trimesh = pytest.importorskip("trimesh")
-    source = trimesh.creation.icosphere(subdivisions=3, radius=0.8)
-    source.vertices[:, 0] *= 1.3
-    mesh = TriangleMesh(source.vertices, source.faces)
-    h = 0.05
-    level_set = geom.LevelSet.from_shape(mesh, [[-1.3, -1.0, -1.0], [1.3, 1.0, 1.0]], h)
-    points = rng.uniform(-1.2, 1.2, (5000, 3))
-    far = np.abs(mesh.signed_distance(points)) > 2 * h
+@pytest.mark.parametrize("name", ["ellipsoid", "torus.STL"])
+def test_level_set_of_a_triangle_mesh_agrees_in_sign(name, fixtures_dir, rng):
+    import trimesh
+
+    if name == "ellipsoid":
+        source = trimesh.creation.icosphere(subdivisions=3, radius=0.8)
+        source.vertices[:, 0] *= 1.3
+        mesh = geom.TriangleMesh(source.vertices, source.faces)
+    else:  # not convex, a hole through it
+        mesh = geom.TriangleMesh.load(fixtures_dir / name)
+    assert mesh.is_closed
+    low, high = mesh.bounds()
+    margin = 0.1 * (high - low).max()
+    h = (high - low).max() / 40
+    level_set = geom.LevelSet.from_shape(mesh, [low - margin, high + margin], h)
+    points = rng.uniform(low - margin, high + margin, (5000, 3))
+    exact = mesh.signed_distance(points)
+    far = np.abs(exact) > 2 * h
+    assert far.sum() > 2000
     assert np.array_equal(level_set.contains(points[far]), mesh.contains(points[far]))
+    # the interpolated distance is within a cell of the mesh's
+    assert np.abs(level_set.signed_distance(points) - exact).max() < h
 
 
 def test_bad_input():
