@@ -634,6 +634,47 @@ def _outside_box(px, py, pz, node_lower, node_upper, node):
 
 
 @njit
+def _far_field(row, yx, yy, yz, d2, distance, expansion):
+    """4 pi times the far-field terms of one cluster (``row`` of the packed table)."""
+    # Barill et al. 2018, eq. (7)-(9): Taylor expansion about the centroid c of
+    # K(x - p) = (x - p) / |x - p|^3 = K(y + h), y = c - p, h = x - c, integrated
+    # against n dA. Term 1 (dipole): K(y) . N.
+    d3 = d2 * distance
+    total = (yx * row[_N] + yy * row[_N + 1] + yz * row[_N + 2]) / d3
+    if expansion == 1:
+        return total
+    # Term 2: sum_ij dK_i/dy_j M_ij, dK_i/dy_j = (delta_ij - 3 y_i y_j / |y|^2) / |y|^3
+    quad = (row[_QUAD] * yx * yx + row[_QUAD + 1] * yy * yy + row[_QUAD + 2] * yz * yz
+            + row[_QUAD + 3] * yx * yy + row[_QUAD + 4] * yx * yz + row[_QUAD + 5] * yy * yz)
+    total += (row[_TRACE] - 3.0 * quad / d2) / d3
+    if expansion == 2:
+        return total
+    # Term 3: 1/2 sum_ijl d2K_i/dy_j dy_l S_ijl with d2K_i/dy_j dy_l =
+    # 15 y_i y_j y_l / |y|^7 - 3 (delta_ij y_l + delta_il y_j + delta_jl y_i) / |y|^5
+    cubic = (row[_CUBIC] * yx * yx * yx + row[_CUBIC + 1] * yy * yy * yy
+             + row[_CUBIC + 2] * yz * yz * yz + row[_CUBIC + 3] * yx * yx * yy
+             + row[_CUBIC + 4] * yx * yx * yz + row[_CUBIC + 5] * yy * yy * yx
+             + row[_CUBIC + 6] * yy * yy * yz + row[_CUBIC + 7] * yz * yz * yx
+             + row[_CUBIC + 8] * yz * yz * yy + row[_CUBIC + 9] * yx * yy * yz)
+    linear = row[_LINEAR] * yx + row[_LINEAR + 1] * yy + row[_LINEAR + 2] * yz
+    return total + 0.5 * (15.0 * cubic / d2 - 3.0 * linear) / (d3 * d2)
+
+
+@njit
+def _far_field_bound(area, radius, gap, expansion):
+    """2 pi times the bound on the error of :func:`_far_field` (module Notes)."""
+    # Remainder after t terms: area * r^t / t! * |D^(t+1) G| with
+    # |D^q (1/|y|)| <= q! / |y|^(q+1) (Legendre polynomials are bounded by 1):
+    # area (t + 1) r^t / (4 pi gap^(t + 2)), times 2 pi
+    ratio = radius / gap
+    if expansion == 1:
+        return area * ratio / (gap * gap)
+    if expansion == 2:
+        return 1.5 * area * ratio * ratio / (gap * gap)
+    return 2.0 * area * ratio * ratio * ratio / (gap * gap)
+
+
+@njit
 def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left, node_right,
                  node_start, node_count, order, table, edge_offsets, edge_pairs, edge_nets,
                  anchors, beta, expansion, cap_limit, stack):
@@ -654,37 +695,9 @@ def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left,
         d2 = yx * yx + yy * yy + yz * yz
         radius = row[_R]
         if d2 > beta2 * (radius * radius):
-            # Barill et al. 2018, eq. (7)-(9): Taylor expansion about the centroid c of
-            # K(x - p) = (x - p) / |x - p|^3 = K(y + h), y = c - p, h = x - c, integrated
-            # against n dA. Term 1 (dipole): K(y) . N.
             distance = math.sqrt(d2)
-            d3 = d2 * distance
-            far += (yx * row[_N] + yy * row[_N + 1] + yz * row[_N + 2]) / d3
-            gap = distance - radius
-            # Remainder after t terms: area * r^t / t! * |D^(t+1) G| with
-            # |D^q (1/|y|)| <= q! / |y|^(q+1) (Legendre polynomials are bounded by 1);
-            # accumulated times 2 pi (the final division by 2 pi gives the bound).
-            if expansion == 1:
-                bound += row[_A] * radius / (gap * gap * gap)
-                continue
-            # Term 2: sum_ij dK_i/dy_j M_ij, dK_i/dy_j = (delta_ij - 3 y_i y_j / |y|^2) / |y|^3
-            quad = (row[_QUAD] * yx * yx + row[_QUAD + 1] * yy * yy + row[_QUAD + 2] * yz * yz
-                    + row[_QUAD + 3] * yx * yy + row[_QUAD + 4] * yx * yz
-                    + row[_QUAD + 5] * yy * yz)
-            far += (row[_TRACE] - 3.0 * quad / d2) / d3
-            if expansion == 2:
-                bound += 1.5 * row[_A] * radius * radius / (gap * gap * gap * gap)
-                continue
-            # Term 3: 1/2 sum_ijl d2K_i/dy_j dy_l S_ijl with d2K_i/dy_j dy_l =
-            # 15 y_i y_j y_l / |y|^7 - 3 (delta_ij y_l + delta_il y_j + delta_jl y_i) / |y|^5
-            cubic = (row[_CUBIC] * yx * yx * yx + row[_CUBIC + 1] * yy * yy * yy
-                     + row[_CUBIC + 2] * yz * yz * yz + row[_CUBIC + 3] * yx * yx * yy
-                     + row[_CUBIC + 4] * yx * yx * yz + row[_CUBIC + 5] * yy * yy * yx
-                     + row[_CUBIC + 6] * yy * yy * yz + row[_CUBIC + 7] * yz * yz * yx
-                     + row[_CUBIC + 8] * yz * yz * yy + row[_CUBIC + 9] * yx * yy * yz)
-            linear = row[_LINEAR] * yx + row[_LINEAR + 1] * yy + row[_LINEAR + 2] * yz
-            far += 0.5 * (15.0 * cubic / d2 - 3.0 * linear) / (d3 * d2)
-            bound += 2.0 * row[_A] * radius * radius * radius / (gap * gap * gap * gap * gap)
+            far += _far_field(row, yx, yy, yz, d2, distance, expansion)
+            bound += _far_field_bound(row[_A], radius, distance - radius, expansion)
         elif (edge_offsets[node + 1] - edge_offsets[node] < node_count[node]
               and edge_offsets[node + 1] - edge_offsets[node] <= cap_limit
               and _outside_box(px, py, pz, node_lower, node_upper, node)):
@@ -896,10 +909,12 @@ def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound
         winding = winding_numbers_exact(points, vertices, faces)
         bound = np.zeros(points.shape[0])
     else:
+        if cap_limit is None:
+            cap_limit = _cap_limit(beta)
         winding, bound = winding_numbers(
             points, vertices, faces, np.ascontiguousarray(tree.node_lower, dtype=np.float64),
             np.ascontiguousarray(tree.node_upper, dtype=np.float64), *_tree_arrays(tree),
-            *data, beta, int(expansion), _cap_limit(beta) if cap_limit is None else cap_limit,
+            *data, beta, int(expansion), int(cap_limit),
         )
     if return_bound:
         return winding, bound
