@@ -478,3 +478,23 @@ def test_large_batches_are_processed_in_blocks(rng):
     blocks = shape._intersect_segments(starts, ends, block=128)
     for a, b in zip(whole, blocks, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_csg_with_a_triangle_mesh_against_dense_sampling(rng):
+    import trimesh
+
+    source = trimesh.creation.icosphere(subdivisions=2, radius=0.9)
+    mesh = geom.TriangleMesh(source.vertices, source.faces)
+    box = geom.Box([0.6, 0.0, 0.0], [0.5, 0.4, 0.3])
+    for shape in (geom.union(mesh, box), geom.difference(mesh, box),
+                  geom.intersection(mesh, geom.Sphere([0.5, 0.2, 0.0], 0.7))):
+        starts, ends = random_segments(rng, 150, scale=1.6)
+        hits = shape.intersect_segments(starts, ends)
+        samples = np.linspace(0.0, 1.0, 2001)
+        dense = starts[:, None] + samples[None, :, None] * (ends - starts)[:, None]
+        states = shape.contains(dense.reshape(-1, 3)).reshape(len(starts), len(samples))
+        for hit, t, state in zip(hits.hit, hits.t, states, strict=True):
+            changed = np.nonzero(state != state[0])[0]
+            if changed.size:
+                assert hit and samples[changed[0] - 1] - 1e-9 <= t <= samples[changed[0]] + 1e-9
+        assert hits.hit.sum() > 30
