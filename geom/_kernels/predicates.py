@@ -32,11 +32,13 @@ Notes
 -----
 The paper's bounds ignore underflow. A product that falls into the subnormal range has an
 absolute error of at most 2**-1075, which is then multiplied by at most one coordinate
-difference; the filter adds this (with a wide margin) to the bound, so it stays valid for
-tiny inputs. The exact fallback first scales each axis by a power of two so that the largest
-coordinate on it lies in [0.5, 1): scaling a column of the determinant by a positive number
-keeps its sign, and it removes overflow (coordinates near 1e300 are fine) and underflow of
-uniformly tiny inputs (near 1e-300). The fallback is exact when, after that scaling, no
+difference; the filter adds 2**-1020 * (1 + |adz| + |bdz| + |cdz|) to the bound (a margin of
+about 2**50, kept in the normal range because subnormal arithmetic is slow), so it stays
+valid for tiny inputs, which then go to the exact stages. The exact fallback first scales
+each axis by a power of two so that the largest coordinate on it lies in [0.5, 1):
+scaling a column of the determinant by a positive number keeps its sign, and it removes
+overflow (coordinates near 1e300 are fine) and underflow of uniformly tiny inputs (near
+1e-300). The fallback is exact when, after that scaling, no
 partial product underflows, which holds when on every axis each nonzero coordinate is at
 least about 2**-250 times the largest one on that axis among the points of the predicate.
 """
@@ -65,8 +67,10 @@ _O3D_ERRBOUND_A = (7.0 + 56.0 * _EPSILON) * _EPSILON
 _O3D_ERRBOUND_B = (3.0 + 28.0 * _EPSILON) * _EPSILON
 _O3D_ERRBOUND_C = (26.0 + 288.0 * _EPSILON) * _EPSILON * _EPSILON
 _RESULT_ERRBOUND = (3.0 + 8.0 * _EPSILON) * _EPSILON
-# Margin for subnormal products (each has absolute error <= 2**-1075): 32x that, see Notes.
-_UNDERFLOW_SLACK = 2.0**-1070
+# Margin for subnormal products (each has absolute error <= 2**-1075), see Notes. It is
+# itself a normal number (2**-1020 is far above what is needed): arithmetic on subnormal
+# operands is very slow on x86, and this term is added on every call.
+_UNDERFLOW_SLACK = 2.0**-1020
 # Products at least this large have a representable Dekker tail (2**-1022 * 2**53 * 2**1).
 _PRODUCT_MIN = 2.0**-968
 _UNKNOWN = 2
@@ -542,9 +546,9 @@ def _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent):
     24 components), with error bound o3derrboundB * permanent for the neglected difference
     tails. If every tail is zero that determinant is the exact one. Stage C: the first-order
     tail corrections in floating point, bound o3derrboundC * permanent + resulterrbound *
-    |det|. Each bound also gets an underflow margin (see the module Notes; 64 times the
-    filter's, for the larger number of products). Overflow makes the values non-finite,
-    and non-finite values never pass a bound.
+    |det|. Each bound also gets an underflow margin (see the module Notes; twice the
+    filter's, still about 2**50 times what the larger number of products needs). Overflow
+    makes the values non-finite, and non-finite values never pass a bound.
     """
     adx = ax - dx
     ady = ay - dy
@@ -555,7 +559,7 @@ def _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent):
     cdx = cx - dx
     cdy = cy - dy
     cdz = cz - dz
-    slack = 64.0 * _UNDERFLOW_SLACK * (1.0 + abs(adz) + abs(bdz) + abs(cdz))
+    slack = 2.0 * _UNDERFLOW_SLACK * (1.0 + abs(adz) + abs(bdz) + abs(cdz))
     buf = np.empty(320)
     d = buf[0:9]
     d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8] = (
@@ -657,7 +661,7 @@ def orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
     return _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
 
 
-@njit
+@njit(inline="always")
 def orient3d(a, b, c, d):
     """Exact sign of ``det[a-d, b-d, c-d]`` for float64 arrays of shape (3,).
 
