@@ -6,7 +6,8 @@
 Three kinds of input: generic (random normal points), near-coplanar floats
 (d = a + s (b - a) + r (c - a) rounded, the float filter's worst case) and exactly
 coplanar small-integer points (grid meshes: every determinant is exactly 0). For each:
-rows per second of the batched ``geom.predicates.orient3d`` (parallel over rows) and of
+rows per second of the batched ``geom.predicates.orient3d`` (parallel over rows), the cost
+of one scalar kernel call in a serial compiled loop, and rows per second of
 ``orient3d_sos`` (distinct indices), NumPy's inexact ``np.linalg.det`` for scale, how many
 rows the static filter could not decide, how many of those the cheap "every float operation
 was exact" stage settled, how many Shewchuk's adaptive stages B/C settled, how many needed
@@ -27,6 +28,7 @@ from geom._kernels.predicates import (
     _orient3d_adapt,
     _orient3d_filter,
     _orient3d_if_float_exact,
+    orient3d,
 )
 
 
@@ -50,6 +52,14 @@ def _stage_counts(a, b, c, d):
             ):
                 adaptive += 1
     return uncertain, float_exact, adaptive
+
+
+@njit(cache=False)
+def _serial_orient3d(a, b, c, d):
+    total = 0
+    for i in range(a.shape[0]):
+        total += orient3d(a[i], b[i], c[i], d[i])
+    return total
 
 
 def inputs(kind, n, rng):
@@ -86,7 +96,7 @@ def main():
     print(f"first calls (compile or cache load): {time.perf_counter() - start:.2f} s")
     print(f"{n} rows per kind\n")
     header = (
-        f"{'input':<14} {'orient3d':>12} {'orient3d_sos':>13} {'numpy det':>11} "
+        f"{'input':<14} {'orient3d':>12} {'kernel':>9} {'orient3d_sos':>13} {'numpy det':>11} "
         f"{'uncertain':>10} {'float-exact':>12} {'stage B/C':>10} {'expansion':>10} "
         f"{'float wrong':>12}"
     )
@@ -96,18 +106,25 @@ def main():
     for kind in ("generic", "near-coplanar", "integer-flat"):
         a, b, c, d = inputs(kind, n, rng)
         t_exact, signs = timed(lambda a=a, b=b, c=c, d=d: predicates.orient3d(a, b, c, d))
+        _serial_orient3d(a[:10], b[:10], c[:10], d[:10])
+        t_kernel, _ = timed(lambda a=a, b=b, c=c, d=d: _serial_orient3d(a, b, c, d))
         t_sos, _ = timed(lambda a=a, b=b, c=c, d=d: predicates.orient3d_sos(a, b, c, d, indices))
         matrices = np.stack([a - d, b - d, c - d], axis=1)
         t_numpy, dets = timed(lambda m=matrices: np.linalg.det(m))
         uncertain, float_exact, adaptive = _stage_counts(a, b, c, d)
         wrong = np.count_nonzero(np.sign(dets) != signs)
         print(
-            f"{kind:<14} {n / t_exact / 1e6:>9.1f} M/s {n / t_sos / 1e6:>10.1f} M/s "
+            f"{kind:<14} {n / t_exact / 1e6:>9.1f} M/s {t_kernel / n * 1e9:>6.0f} ns "
+            f"{n / t_sos / 1e6:>10.1f} M/s "
             f"{n / t_numpy / 1e6:>8.1f} M/s {uncertain / n:>10.2%} {float_exact / n:>12.2%} "
             f"{adaptive / n:>10.2%} {(uncertain - float_exact - adaptive) / n:>10.2%} "
             f"{wrong / n:>12.2%}"
         )
-    print("\nM/s = million predicates per second (best of 3, every core numba is given).")
+    print(
+        "\nM/s = million predicates per second through the batched wrapper (validation included,"
+        "\nbest of 3, every core numba is given); kernel = ns per scalar orient3d call in a"
+        "\nserial compiled loop (what a mesh kernel pays)."
+    )
 
     # the triangle kernels built on them, pairwise over rows (random triangles and segments)
     tris = rng.standard_normal((n, 3, 3))
