@@ -167,14 +167,33 @@ class AABBTree:
         return self._pairs(_k.KIND_BOX, qlo, qhi)
 
     def _pairs(self, kind, a, b):
+        # single pass: each chunk of query rows fills its own block of a pool; chunks that run
+        # out of room continue in another round with larger blocks (usually one round)
         q = a.shape[0]
         if q == 0 or self.n == 0:
             return np.empty((0, 2), np.intp)
-        chunks = _n_chunks(q)
-        counts = _k.count_pairs(kind, a, b, *self._arrays(), self.max_depth, chunks)
-        offsets = np.zeros(q + 1, np.intp)
-        np.cumsum(counts, out=offsets[1:])
-        return _k.fill_pairs(kind, a, b, *self._arrays(), self.max_depth, offsets, chunks)
+        bounds = np.linspace(0, q, _n_chunks(q) + 1).astype(np.intp)
+        begin, end = bounds[:-1].copy(), bounds[1:].copy()
+        counts = np.zeros(q, np.intp)
+        capacity = int(8 * (end - begin).max()) + 1024
+        pieces = [[] for _ in range(len(begin))]  # per chunk: row blocks in query order
+        chunk_ids = np.arange(len(begin))
+        while len(begin):
+            pool, used, stop, counts = _k.pairs_round(kind, a, b, *self._arrays(),
+                                                      self.max_depth, begin, end, capacity,
+                                                      counts)
+            for r, chunk in enumerate(chunk_ids):
+                pieces[chunk].append(pool[r * capacity:r * capacity + used[r]])
+            left = stop < end
+            if not left.any():
+                break
+            done_rows = max(int((stop - begin).sum()), 1)
+            rate = int(used.sum()) / done_rows
+            begin, end, chunk_ids = stop[left], end[left], chunk_ids[left]
+            capacity = max(2 * capacity, int(1.5 * rate * (end - begin).max()) + 1024)
+        pairs = np.concatenate([block for chunk in pieces for block in chunk])
+        pairs[:, 0] = np.repeat(np.arange(q, dtype=np.intp), counts)
+        return pairs
 
     def query_segments(self, starts, ends):
         """All (segment, item) pairs where the segment may touch the item box.

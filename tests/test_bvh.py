@@ -443,3 +443,45 @@ def test_leaf_iterators_return_exactly_the_touched_leaves(rng):
         expected = [k for k in leaves
                     if kernels.boxes_overlap(qlo, qhi, tree.node_lower[k], tree.node_upper[k])]
         assert sorted(visited) == sorted(expected)
+
+
+def test_parallel_build_equals_serial_build(rng):
+    """Large inputs are built as parallel subtrees; the tree is the same as the serial one."""
+    lo, hi = random_boxes(rng, 30000)
+    serial = kernels.build_sah(lo, hi, 4, 1)
+    parallel = kernels.build_sah(lo, hi, 4, 4)
+    for tree_arrays in (serial, parallel):
+        node_lower, node_upper, left, right, start, count, order, slo, shi, depth = tree_arrays
+        inner = left >= 0
+        assert np.all(left[inner] > np.nonzero(inner)[0])
+        assert np.all(right[inner] > np.nonzero(inner)[0])
+        assert np.all(node_lower[left[inner]] >= node_lower[inner])
+        assert np.all(node_upper[right[inner]] <= node_upper[inner])
+        assert np.array_equal(count[inner], count[left[inner]] + count[right[inner]])
+        assert np.array_equal(slo, lo[order]) and np.array_equal(shi, hi[order])
+
+    def leaf_sets(tree_arrays):
+        left, start, count, order = tree_arrays[2], tree_arrays[4], tree_arrays[5], tree_arrays[6]
+        leaves = left < 0
+        return sorted(
+            tuple(sorted(order[s:s + c])) for s, c in zip(start[leaves], count[leaves], strict=True)
+        )
+
+    assert leaf_sets(serial) == leaf_sets(parallel)
+    assert serial[-1] == parallel[-1]  # same depth
+    tree = geom.AABBTree(lo, hi)
+    check_structure(tree)
+    qlo, qhi = random_boxes(rng, 300, scale=0.1)
+    assert as_set(tree.query(qlo, qhi)) == brute_pairs(qlo, qhi, lo, hi)
+
+
+def test_query_with_many_results_per_query(rng):
+    """Far more pairs than the first round's buffers hold: later rounds complete them."""
+    lo, hi = random_boxes(rng, 3000)
+    tree = geom.AABBTree(lo, hi)
+    qlo = np.vstack([np.full((40, 3), -1.0), rng.random((40, 3)) * 0.5])
+    qhi = np.vstack([np.full((40, 3), 2.0), qlo[40:] + 0.5])
+    pairs = tree.query(qlo, qhi)
+    assert as_set(pairs) == brute_pairs(qlo, qhi, lo, hi)
+    assert np.all(np.diff(pairs[:, 0]) >= 0)
+    assert np.array_equal(np.bincount(pairs[:, 0], minlength=80)[:40], np.full(40, 3000))

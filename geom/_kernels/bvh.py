@@ -39,11 +39,14 @@ The plain pattern, for any test ``wanted(box)``::
             stack[top + 1] = node_right[node]
             top += 2
 
-Performance: do not take row views such as ``node_lower[node]`` inside hot loops: numba builds
-an array struct for every view, which measured 10x slower than scalar indexing on this
-traversal. Use the ``*_row(..., lower, upper, row)`` helpers (``box_distance2_row``,
-``boxes_overlap_row``, ``segment_box_entry_row``, ``segment_box_row``) on the node arrays or
-on your own item arrays instead; the ``(3,)`` versions are for one-off tests.
+Performance (measured on these traversals): taking row views such as ``node_lower[node]`` in
+the loop, or calling a small njit helper that takes whole arrays and is not inlined by LLVM,
+was 5-10x slower than indexing scalars (``node_lower[node, 0]``). The ``*_row(..., lower,
+upper, row)`` helpers here (``box_distance2_row``, ``boxes_overlap_row``,
+``segment_box_entry_row``, ``segment_box_row``) only forward scalars to a scalar function
+(``*_scalar``) and inline; use them on the node arrays or on your own item arrays. The ``(3,)``
+versions (``box_distance2(p, lo, hi)``, ``segment_box(s, e, lo, hi)``) are for one-off tests.
+Allocate stacks once per chunk of queries, not once per query (see the template below).
 
 Generic traversals without passing functions (the "leaf iterator" API)
 ----------------------------------------------------------------------
@@ -96,6 +99,28 @@ segment touches, e.g. to count crossings)::
             break
         for j in ...:                       # exact segment-primitive test, update t_best
 
+A whole batched kernel in another module (template; ``my_distance2`` is the caller's own njit
+function taking scalars or row indices)::
+
+    from geom._jit import njit, pjit, prange
+    from geom._kernels.bvh import nearest_init, nearest_next_leaf, stack_size
+
+    @pjit
+    def closest_items(points, my_data, node_lower, node_upper, node_left, node_right,
+                      node_start, node_count, order, max_depth, n_chunks):
+        q = points.shape[0]
+        best = np.full(q, -1, np.intp)
+        for c in prange(n_chunks):                          # chunks of query rows
+            stack_nodes = np.empty(stack_size(max_depth), np.intp)
+            stack_keys = np.empty(stack_size(max_depth))
+            for i in range(c * q // n_chunks, (c + 1) * q // n_chunks):
+                p = points[i]
+                ...                                         # the loop above
+        return best
+
+called with the tree's arrays (``tree.node_lower, ..., tree.order, tree.max_depth``) and e.g.
+``n_chunks = min(q, 8 * numba.get_num_threads())`` (at least 1).
+
 Boxes ``[qlo, qhi]`` (closed: touching counts; no ordering): ``box_init(stack_nodes)`` and
 ``box_next_leaf(stack_nodes, top, qlo, qhi, node_lower, node_upper, node_left, node_right)``.
 
@@ -131,8 +156,7 @@ __all__ = [
     "segment_next_leaf",
     "KIND_BOX",
     "KIND_SEGMENT",
-    "count_pairs",
-    "fill_pairs",
+    "pairs_round",
     "nearest_boxes",
     "segments_boxes_first",
 ]
@@ -865,8 +889,9 @@ KIND_SEGMENT = 1
 
 @njit
 def _pairs_one(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
-               node_start, node_count, order, stack_nodes, stack_keys, out, offset):
-    # count (offset < 0) or write (from out[offset]) the items one query box / segment meets
+               node_start, node_count, order, stack_nodes, stack_keys, out, offset, limit):
+    # the items one query box / segment meets, written to out[offset:, 1] while the row is
+    # below `limit`; returns how many there are (also those not written)
     found = 0
     if kind == KIND_BOX:
         top = box_init(stack_nodes)
@@ -882,14 +907,13 @@ def _pairs_one(kind, a, b, lower, upper, node_lower, node_upper, node_left, node
         if leaf < 0:
             break
         for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
-            item = order[j]
             if kind == KIND_BOX:
                 meets = boxes_overlap_row(a, b, lower, upper, j)
             else:
                 meets = segment_box_row(a, b, lower, upper, j)
             if meets:
-                if offset >= 0:
-                    out[offset + found, 1] = item
+                if offset + found < limit:
+                    out[offset + found, 1] = order[j]
                 found += 1
     return found
 
@@ -903,45 +927,47 @@ def _chunks(n, n_chunks):
 
 
 @pjit
-def count_pairs(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, order, max_depth, n_chunks):
-    """Number of items each query meets: ``(q,)`` intp.
+def pairs_round(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
+                node_start, node_count, order, max_depth, begin, end, capacity, counts):
+    """One round of a single-pass pair query over chunks of query rows.
 
-    ``kind`` is ``KIND_BOX`` (rows of ``a, b (q, 3)`` are closed query boxes lower, upper) or
-    ``KIND_SEGMENT`` (segment starts, ends; conservative :func:`segment_box` test).
+    Chunk ``c`` handles query rows ``begin[c]:end[c]`` and writes its items into its own
+    block of ``capacity`` rows of the returned pool (column 1; column 0 is left for the
+    caller). It stops before the first query whose items do not fit, so a chunk's block holds
+    the complete results of rows ``begin[c]:stop[c]``, in order. ``kind`` is ``KIND_BOX``
+    (rows of ``a, b (q, 3)`` are closed query boxes lower, upper) or ``KIND_SEGMENT``
+    (segment starts, ends; conservative :func:`segment_box` test).
+
+    Returns
+    -------
+    pool : (len(begin) * capacity, 2) intp
+    used : (len(begin),) intp
+        Rows of each block in use.
+    stop : (len(begin),) intp
+        First query row of each chunk not done (``end[c]`` when the chunk is finished).
+    counts : the argument, with the item count of every finished query row set
     """
-    q = a.shape[0]
-    counts = np.zeros(q, np.intp)
-    dummy = np.empty((0, 2), np.intp)
-    bounds = _chunks(q, n_chunks)
+    n_chunks = begin.shape[0]
+    pool = np.empty((n_chunks * capacity, 2), np.intp)
+    used = np.zeros(n_chunks, np.intp)
+    stop = end.copy()
     for c in prange(n_chunks):
         stack_nodes = np.empty(stack_size(max_depth), np.intp)
         stack_keys = np.empty(stack_size(max_depth))
-        for i in range(bounds[c], bounds[c + 1]):
-            counts[i] = _pairs_one(kind, a[i], b[i], lower, upper, node_lower, node_upper,
-                                   node_left, node_right, node_start, node_count, order,
-                                   stack_nodes, stack_keys, dummy, -1)
-    return counts
-
-
-@pjit
-def fill_pairs(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
-               node_start, node_count, order, max_depth, offsets, n_chunks):
-    """(query, item) pairs counted by :func:`count_pairs`, query i's rows at
-    ``offsets[i]:offsets[i+1]`` (items in traversal order): ``(m, 2)`` intp."""
-    q = a.shape[0]
-    out = np.empty((offsets[q], 2), np.intp)
-    bounds = _chunks(q, n_chunks)
-    for c in prange(n_chunks):
-        stack_nodes = np.empty(stack_size(max_depth), np.intp)
-        stack_keys = np.empty(stack_size(max_depth))
-        for i in range(bounds[c], bounds[c + 1]):
+        base = c * capacity
+        limit = base + capacity
+        row = base
+        for i in range(begin[c], end[c]):
             found = _pairs_one(kind, a[i], b[i], lower, upper, node_lower, node_upper,
                                node_left, node_right, node_start, node_count, order,
-                               stack_nodes, stack_keys, out, offsets[i])
-            for r in range(offsets[i], offsets[i] + found):
-                out[r, 0] = i
-    return out
+                               stack_nodes, stack_keys, pool, row, limit)
+            if row + found > limit:
+                stop[c] = i
+                break
+            counts[i] = found
+            row += found
+        used[c] = row - base
+    return pool, used, stop, counts
 
 
 @pjit
