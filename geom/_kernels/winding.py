@@ -503,9 +503,9 @@ def winding_boundaries(faces, n_vertices, node_left, node_right, node_start, nod
     -------
     edge_offsets : (k + 1,) intp
         Node ``i``'s boundary edges are rows ``edge_offsets[i]:edge_offsets[i + 1]``.
-    edge_pairs : (e, 2) intp
+    edge_pairs : (e, 2) int32
         Vertex indices ``(lo, hi)``, ``lo < hi``.
-    edge_nets : (e,) intp
+    edge_nets : (e,) int32
         Net multiplicity of the directed edge ``lo -> hi`` in the boundary chain (the
         number of the node's faces using it from lo to hi minus those using it from hi
         to lo); never 0.
@@ -548,8 +548,8 @@ def winding_boundaries(faces, n_vertices, node_left, node_right, node_start, nod
     edge_offsets = np.zeros(k + 1, dtype=np.intp)
     for node in range(k):
         edge_offsets[node + 1] = edge_offsets[node] + node_keys[node].shape[0]
-    edge_pairs = np.empty((edge_offsets[k], 2), dtype=np.intp)
-    edge_nets = np.empty(edge_offsets[k], dtype=np.intp)
+    edge_pairs = np.empty((edge_offsets[k], 2), dtype=np.int32)  # 12 bytes per edge
+    edge_nets = np.empty(edge_offsets[k], dtype=np.int32)
     for node in range(k):
         for row in range(node_keys[node].shape[0]):
             key = node_keys[node][row]
@@ -839,10 +839,13 @@ def build_winding_data(vertices, faces, tree):
         ``(table (k,28), max_depth int, edge_offsets (k+1,), edge_pairs (e,2),
         edge_nets (e,), anchors (k,))``: the packed far-field data (from
         :func:`winding_precompute`), and the output of :func:`winding_boundaries`; plain
-        numpy arrays and an int (pickles cheaply, 28 floats per node plus the boundaries).
+        numpy arrays and an int (pickles cheaply; 224 bytes per node plus 12 per boundary
+        edge: about 220 bytes per face with the default leaf size of 4).
     """
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.intp)
+    if vertices.shape[0] >= 2**31:
+        raise ValueError(f"vertices: at most 2**31 - 1 rows supported, got {vertices.shape[0]}")
     arrays = _tree_arrays(tree)
     *moments, max_depth = winding_precompute(vertices, faces, *arrays)
     boundaries = winding_boundaries(faces, vertices.shape[0], *arrays)
