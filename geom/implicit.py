@@ -193,8 +193,9 @@ class Implicit(Shape):
     ``length / samples``) can be missed. The first sign change is refined by
     Illinois regula falsi with bisection safeguard to a few ulps of ``t``.
     Tangent segments (a double root, no sign change): every sample that is a
-    local minimum of ``f`` (on the start's side; with a Lipschitz bound every
-    interval it cannot exclude) is refined by golden-section search; if ``f``
+    local minimum of ``f`` on the start's side (and the first / last interval
+    when ``|f|`` grows from the start / falls into the end; with a Lipschitz
+    bound every interval it cannot exclude) is refined by golden-section search; if ``f``
     reaches ``<= 0`` there, the root before the minimum is the hit; if the
     first-order distance ``|f| / |grad f|`` at the minimum is at most
     ``touch_tolerance * length``, the minimum is reported as a touch. A segment
@@ -456,14 +457,21 @@ class Implicit(Shape):
         # candidates for a touch without a sign change, each an interval [lo, hi]
         positive = ~nonpositive
         if self.lipschitz is None:
-            # sample i is a local minimum of g: g[i-1] > g[i] <= g[i+1]
+            # sample i is a local minimum of g: g[i-1] > g[i] <= g[i+1] (interval i-1..i+1);
+            # also g rising from the start (0..1) or falling into the end (count-1..count)
             local_min = (values[:, :-2] > values[:, 1:-1]) & (values[:, 1:-1] <= values[:, 2:])
-            local_min &= positive[:, 2:] & positive[:, :-2] & positive[:, 1:-1]
-            cand_row, cand_i = np.nonzero(local_min)
-            cand_i = cand_i + 1
-            keep = cand_i + 1 < first[cand_row]
-            cand_row, cand_i = cand_row[keep], cand_i[keep]
-            lo_t, hi_t = t[cand_row, cand_i - 1], t[cand_row, cand_i + 1]
+            row_mid, i_mid = np.nonzero(local_min)
+            row_start = np.nonzero(values[:, 0] < values[:, 1])[0]
+            row_end = np.nonzero(values[:, -2] > values[:, -1])[0]
+            cand_row = np.concatenate([row_start, row_mid, row_end])
+            lo_i = np.concatenate([np.zeros(row_start.size, dtype=np.intp), i_mid,
+                                   np.full(row_end.size, count - 1)])
+            hi_i = np.concatenate([np.ones(row_start.size, dtype=np.intp), i_mid + 2,
+                                   np.full(row_end.size, count)])
+            keep = hi_i < first[cand_row]  # every sample of the interval on the start's side
+            order = np.lexsort((lo_i[keep], cand_row[keep]))
+            cand_row, lo_i, hi_i = cand_row[keep][order], lo_i[keep][order], hi_i[keep][order]
+            lo_t, hi_t = t[cand_row, lo_i], t[cand_row, hi_i]
         else:
             width = (t[:, 1:] - t[:, :-1]) * length[rows, None]
             unproven = positive[:, :-1] & positive[:, 1:]

@@ -109,6 +109,12 @@ def test_tangent_segments_touch(lipschitz, rng):
     # a clear miss just outside the sphere
     far = shape.intersect_segments(starts * (1 + 1e-3), ends * (1 + 1e-3))
     assert not far.hit.any()
+    # the touch in the first or the last sample interval
+    starts = np.array([[-0.005, RADIUS, 0.0], [-2.0, RADIUS, 0.0]]) @ rotation.T
+    ends = np.array([[2.0, RADIUS, 0.0], [0.005, RADIUS, 0.0]]) @ rotation.T
+    hits = shape.intersect_segments(starts, ends)
+    assert hits.hit.all()
+    np.testing.assert_allclose(hits.t, [0.005 / 2.005, 2.0 / 2.005], atol=1e-6)
 
 
 def test_tangent_at_a_sample_and_on_the_surface():
