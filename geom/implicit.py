@@ -180,7 +180,9 @@ class Implicit(Shape):
     Euclidean closest point only where the gradient lines are straight (distance
     functions, radial functions such as ``|x|^2 - r^2``); in general it is an
     approximation. A point with zero gradient is first moved by ``h`` along
-    ``FALLBACK_NORMAL``. ``index`` is -1.
+    ``FALLBACK_NORMAL``. ``index`` is -1. Where Newton does not converge (no zero
+    set nearby, a wildly varying ``f``) the point after 100 steps is returned:
+    check ``function(point)`` when that matters.
 
     ``intersect_segments``: with a Lipschitz bound, sphere tracing (Hart 1996,
     "Sphere tracing", The Visual Computer 12) steps by ``|f| / L``, which cannot
