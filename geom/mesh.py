@@ -316,7 +316,8 @@ class TriangleMesh(Shape):
     def _tree_arrays(self):
         return (self.tree_node_lower, self.tree_node_upper, self.tree_node_left,
                 self.tree_node_right, self.tree_node_start, self.tree_node_count,
-                self.tree_order, self.tree_max_depth)
+                self.tree_order, self.tree_max_depth, self.tree_sorted_lower,
+                self.tree_sorted_upper)
 
     # -- queries --------------------------------------------------------------------------
 

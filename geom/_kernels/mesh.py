@@ -10,10 +10,9 @@ import numpy as np
 
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import (
+    box_distance2,
     nearest_init,
     nearest_next_leaf,
-    segment_init,
-    segment_next_leaf,
     stack_size,
 )
 from geom._kernels.predicates import orient2d, orient3d
@@ -98,12 +97,15 @@ def point_on_triangle(p, a, b, c):
 
 @njit
 def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, node_right,
-                      node_start, node_count, order, stack_nodes, stack_keys, out_q, out_bary):
+                      node_start, node_count, order, sorted_lower, sorted_upper, stack_nodes,
+                      stack_keys, out_q, out_bary):
     """Closest point of the mesh to ``p (3,)``; fills ``out_q (3,)``, ``out_bary (3,)``.
 
     Returns ``(d2, face)``: the squared distance and the face holding the closest point (the
     smallest index among equally near faces). Ordered depth-first search of the face tree
-    (:func:`geom._kernels.bvh.nearest_next_leaf`), exact leaf test by
+    (:func:`geom._kernels.bvh.nearest_next_leaf`); in a leaf, faces whose box
+    (``sorted_lower[j]``, ``sorted_upper[j]``, the boxes in tree order) is farther than the
+    best so far are skipped, the others tested by
     :func:`geom._kernels.triangle.closest_point_triangle`.
     """
     best_d2 = np.inf
@@ -115,6 +117,8 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
         if leaf < 0:
             break
         for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
+            if box_distance2(p, sorted_lower[j], sorted_upper[j]) > best_d2:
+                continue
             f = order[j]
             qx, qy, qz, u, v, w, d2 = closest_point_triangle(
                 p, vertices[faces[f, 0]], vertices[faces[f, 1]], vertices[faces[f, 2]]
@@ -133,7 +137,8 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
 
 @pjit
 def closest_points(points, vertices, faces, node_lower, node_upper, node_left, node_right,
-                   node_start, node_count, order, max_depth, n_chunks):
+                   node_start, node_count, order, max_depth, sorted_lower, sorted_upper,
+                   n_chunks):
     """Closest mesh point to each query point.
 
     Parameters
@@ -164,8 +169,8 @@ def closest_points(points, vertices, faces, node_lower, node_upper, node_left, n
         for i in range(bounds[c], bounds[c + 1]):
             d2[i], face[i] = closest_point_one(points[i], vertices, faces, node_lower,
                                                node_upper, node_left, node_right, node_start,
-                                               node_count, order, stack_nodes, stack_keys, q[i],
-                                               bary[i])
+                                               node_count, order, sorted_lower, sorted_upper,
+                                               stack_nodes, stack_keys, q[i], bary[i])
     return q, d2, face, bary
 
 
@@ -174,33 +179,63 @@ def closest_points(points, vertices, faces, node_lower, node_upper, node_left, n
 
 
 @njit
-def _ray_touches_box(p, lo, hi):
-    # the ray p + s (1, 0, 0), 0 <= s, meets the closed box [lo, hi] (exact comparisons)
-    return hi[0] >= p[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]
+def _ray_touches_box(p, axis, direction, lo, hi):
+    # the axis-parallel ray p + s * direction * unit(axis), s >= 0, meets the closed box
+    # [lo, hi] (exact comparisons)
+    for k in range(3):
+        if k == axis:
+            if direction > 0:
+                if hi[k] < p[k]:
+                    return False
+            elif lo[k] > p[k]:
+                return False
+        elif lo[k] > p[k] or hi[k] < p[k]:
+            return False
+    return True
 
 
 @njit
-def contains_one(p, far_x, vertices, faces, skip, node_lower, node_upper, node_left, node_right,
-                 node_start, node_count, order, stack, far):
+def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, node_right,
+                 node_start, node_count, order, sorted_lower, sorted_upper, stack, far):
     """Whether ``p (3,)`` lies strictly inside the closed mesh (exact).
 
-    Counts the crossings of the segment ``p -> far`` (``far = (far_x, p_y, p_z)``, ``far_x``
-    beyond the mesh's bounds; ``far (3,)`` is scratch space) with every face whose box the
-    ray touches, by the symbolic (SoS) crossing kernel
-    :func:`geom._kernels.triangle.segment_triangle_crossing`; the parity of the count decides.
-    A point on a face (exact :func:`point_on_triangle`) is on the surface: not inside.
-    Faces with ``skip[f]`` (a repeated vertex index) are left out.
+    Counts the crossings of an axis-parallel segment from ``p`` to a point ``far`` beyond
+    the mesh's bounds (``far (3,)`` is scratch space), along the axis direction that leaves
+    the bounds soonest, with every face whose box the segment touches, by the symbolic (SoS)
+    crossing kernel :func:`geom._kernels.triangle.segment_triangle_crossing`; the parity of
+    the count decides (any ray gives the same parity under the symbolic perturbation). A
+    point on a face (exact :func:`point_on_triangle`) is on the surface: not inside. Faces
+    with ``skip[f]`` (a repeated vertex index) are left out. ``sorted_lower/upper (m, 3)``
+    are the face boxes in tree order.
     """
-    far[0] = far_x
-    far[1] = p[1]
-    far[2] = p[2]
+    lo = node_lower[0]
+    hi = node_upper[0]
+    axis = 0
+    direction = 1
+    best = np.inf
+    for k in range(3):
+        if hi[k] - p[k] < best:
+            best = hi[k] - p[k]
+            axis = k
+            direction = 1
+        if p[k] - lo[k] < best:
+            best = p[k] - lo[k]
+            axis = k
+            direction = -1
+    for k in range(3):
+        far[k] = p[k]
+    # strictly beyond the bounds: adding |x| + 1 to x cannot be absorbed by rounding
+    if direction > 0:
+        far[axis] = hi[axis] + (abs(hi[axis]) + 1.0)
+    else:
+        far[axis] = lo[axis] - (abs(lo[axis]) + 1.0)
     crossings = 0
     stack[0] = 0
     top = 1
     while top > 0:
         top -= 1
         node = stack[top]
-        if not _ray_touches_box(p, node_lower[node], node_upper[node]):
+        if not _ray_touches_box(p, axis, direction, node_lower[node], node_upper[node]):
             continue
         if node_left[node] >= 0:
             stack[top] = node_right[node]
@@ -208,6 +243,10 @@ def contains_one(p, far_x, vertices, faces, skip, node_lower, node_upper, node_l
             top += 2
             continue
         for j in range(node_start[node], node_start[node] + node_count[node]):
+            flo = sorted_lower[j]
+            fhi = sorted_upper[j]
+            if not _ray_touches_box(p, axis, direction, flo, fhi):
+                continue
             f = order[j]
             if skip[f]:
                 continue
@@ -217,14 +256,7 @@ def contains_one(p, far_x, vertices, faces, skip, node_lower, node_upper, node_l
             a = vertices[ia]
             b = vertices[ib]
             c = vertices[ic]
-            # exact box test of the face against the ray, and whether p is in the face's box
-            if max(a[0], b[0], c[0]) < p[0]:
-                continue
-            if min(a[1], b[1], c[1]) > p[1] or max(a[1], b[1], c[1]) < p[1]:
-                continue
-            if min(a[2], b[2], c[2]) > p[2] or max(a[2], b[2], c[2]) < p[2]:
-                continue
-            if min(a[0], b[0], c[0]) <= p[0] and point_on_triangle(p, a, b, c):
+            if flo[axis] <= p[axis] <= fhi[axis] and point_on_triangle(p, a, b, c):
                 return False
             crossings += abs(segment_triangle_crossing(p, far, a, b, c, ia, ib, ic))
     return crossings % 2 == 1
@@ -232,7 +264,8 @@ def contains_one(p, far_x, vertices, faces, skip, node_lower, node_upper, node_l
 
 @pjit
 def contains_closed(points, vertices, faces, skip, node_lower, node_upper, node_left,
-                    node_right, node_start, node_count, order, max_depth, n_chunks):
+                    node_right, node_start, node_count, order, max_depth, sorted_lower,
+                    sorted_upper, n_chunks):
     """Exact strict inside test of a closed mesh for each point: ``(n,)`` bool.
 
     ``skip (m,)`` bool marks faces left out of the count (a repeated vertex index).
@@ -242,8 +275,6 @@ def contains_closed(points, vertices, faces, skip, node_lower, node_upper, node_
     inside = np.zeros(n, np.bool_)
     lo = node_lower[0]
     hi = node_upper[0]
-    # strictly beyond the bounds: |hi_x| + 1 >= |hi_x| cannot be absorbed when added to hi_x
-    far_x = hi[0] + (abs(hi[0]) + 1.0)
     bounds = _chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
         stack = np.empty(stack_size(max_depth), np.intp)
@@ -253,9 +284,9 @@ def contains_closed(points, vertices, faces, skip, node_lower, node_upper, node_
             if (p[0] <= lo[0] or p[0] >= hi[0] or p[1] <= lo[1] or p[1] >= hi[1]
                     or p[2] <= lo[2] or p[2] >= hi[2]):
                 continue  # not strictly inside the bounds: not strictly inside the solid
-            inside[i] = contains_one(p, far_x, vertices, faces, skip, node_lower, node_upper,
-                                     node_left, node_right, node_start, node_count, order, stack,
-                                     far)
+            inside[i] = contains_one(p, vertices, faces, skip, node_lower, node_upper,
+                                     node_left, node_right, node_start, node_count, order,
+                                     sorted_lower, sorted_upper, stack, far)
     return inside
 
 
@@ -263,10 +294,113 @@ def contains_closed(points, vertices, faces, skip, node_lower, node_upper, node_
 # segments: first hit
 
 
+# unit roundoff, and the outward widening of slab parameters: t = fl(fl(lo - s) * fl(1 / fl(e
+# - s))) carries four roundings, |error| <= gamma_4 |t| (Higham, Accuracy and Stability of
+# Numerical Algorithms, 3.1; Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2)); widened by
+# twice that for margin, plus an absolute term for parameters that underflow
+_U = 2.0**-53
+_SLAB_WIDEN = 2.0 * (4.0 * _U / (1.0 - 4.0 * _U))
+_SLAB_TINY = 1e-300
+
+
+@njit
+def _slab_entry(s, e, inverse, lo, hi, t_max):
+    """Conservative entry parameter of the segment ``s -> e`` into the closed box ``[lo, hi]``.
+
+    ``inverse (3,)`` holds ``1 / (e - s)`` per axis (inf where ``e - s`` is 0 or tiny).
+    Returns a value never larger than the exact entry parameter, or inf when the segment
+    certainly misses the box or enters it after ``t_max``.
+    """
+    t0 = 0.0
+    t1 = min(t_max, 1.0)
+    for a in range(3):
+        d = e[a] - s[a]
+        if d == 0.0:
+            if s[a] < lo[a] or s[a] > hi[a]:
+                return np.inf
+            continue
+        inv = inverse[a]
+        if inv == np.inf or inv == -np.inf:  # 1 / d overflows: divide instead
+            ta = (lo[a] - s[a]) / d
+            tb = (hi[a] - s[a]) / d
+        else:
+            ta = (lo[a] - s[a]) * inv
+            tb = (hi[a] - s[a]) * inv
+        if ta > tb:
+            ta, tb = tb, ta
+        ta = ta - abs(ta) * _SLAB_WIDEN - _SLAB_TINY
+        tb = tb + abs(tb) * _SLAB_WIDEN + _SLAB_TINY
+        if ta > t0:
+            t0 = ta
+        if tb < t1:
+            t1 = tb
+        if t0 > t1:
+            return np.inf
+    return t0
+
+
+@njit
+def first_hit_one(s, e, vertices, faces, node_lower, node_upper, node_left, node_right,
+                  node_start, node_count, order, sorted_lower, sorted_upper, stack_nodes,
+                  stack_keys, inverse):
+    """First face the segment ``s -> e`` meets: ``(t, face)``, ``(inf, -1)`` on a miss.
+
+    Front-to-back traversal by conservative slab entry parameter (:func:`_slab_entry`, with
+    the inverse direction computed once into the scratch ``inverse (3,)``), pruning boxes
+    entered after the best hit so far; faces whose own box passes are tested exactly by
+    :func:`geom._kernels.triangle.segment_triangle_hit`. Ties go to the smaller face index.
+    """
+    for a in range(3):
+        d = e[a] - s[a]
+        inverse[a] = 1.0 / d if d != 0.0 else np.inf
+    best_t = np.inf
+    best_face = -1
+    t_root = _slab_entry(s, e, inverse, node_lower[0], node_upper[0], 1.0)
+    if t_root == np.inf:
+        return best_t, best_face
+    stack_nodes[0] = 0
+    stack_keys[0] = t_root
+    top = 1
+    while top > 0:
+        top -= 1
+        if stack_keys[top] > best_t:
+            continue
+        node = stack_nodes[top]
+        left = node_left[node]
+        if left < 0:
+            for j in range(node_start[node], node_start[node] + node_count[node]):
+                if _slab_entry(s, e, inverse, sorted_lower[j], sorted_upper[j], best_t) == np.inf:
+                    continue
+                f = order[j]
+                h, t, u, v, w = segment_triangle_hit(
+                    s, e, vertices[faces[f, 0]], vertices[faces[f, 1]], vertices[faces[f, 2]]
+                )
+                if h and (t < best_t or (t == best_t and f < best_face)):
+                    best_t = t
+                    best_face = f
+            continue
+        right = node_right[node]
+        tl = _slab_entry(s, e, inverse, node_lower[left], node_upper[left], best_t)
+        tr = _slab_entry(s, e, inverse, node_lower[right], node_upper[right], best_t)
+        if tl <= tr:
+            near, far, tn, tf = left, right, tl, tr
+        else:
+            near, far, tn, tf = right, left, tr, tl
+        if tf < np.inf:
+            stack_nodes[top] = far
+            stack_keys[top] = tf
+            top += 1
+        if tn < np.inf:
+            stack_nodes[top] = near
+            stack_keys[top] = tn
+            top += 1
+    return best_t, best_face
+
+
 @pjit
 def first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left, node_right,
-               node_start, node_count, order, max_depth, n_chunks):
-    """First face each segment meets.
+               node_start, node_count, order, max_depth, sorted_lower, sorted_upper, n_chunks):
+    """First face each segment meets (see :func:`first_hit_one`).
 
     Parameters
     ----------
@@ -279,13 +413,6 @@ def first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left,
         Smallest segment parameter of a hit (inf on a miss).
     face : (n,) intp
         The face hit there (smallest index among ties; -1 on a miss).
-
-    Notes
-    -----
-    Tree traversal front to back by conservative box entry parameter
-    (:func:`geom._kernels.bvh.segment_next_leaf`), pruning boxes entered after the best hit;
-    each face tested by :func:`geom._kernels.triangle.segment_triangle_hit` (closed
-    triangles, exact decision; a segment in the face's plane does not hit it).
     """
     n = starts.shape[0]
     hit = np.zeros(n, np.bool_)
@@ -296,27 +423,13 @@ def first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left,
         size = stack_size(max_depth)
         stack_nodes = np.empty(size, np.intp)
         stack_keys = np.empty(size)
+        inverse = np.empty(3)
         for i in range(bounds[c], bounds[c + 1]):
-            s = starts[i]
-            e = ends[i]
-            best_t = np.inf
-            best_face = -1
-            top = segment_init(stack_nodes, stack_keys, node_lower, node_upper, s, e)
-            while True:
-                leaf, top = segment_next_leaf(stack_nodes, stack_keys, top, best_t, s, e,
-                                              node_lower, node_upper, node_left, node_right)
-                if leaf < 0:
-                    break
-                for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
-                    f = order[j]
-                    h, t, u, v, w = segment_triangle_hit(
-                        s, e, vertices[faces[f, 0]], vertices[faces[f, 1]], vertices[faces[f, 2]]
-                    )
-                    if h and (t < best_t or (t == best_t and f < best_face)):
-                        best_t = t
-                        best_face = f
-            if best_face >= 0:
+            t, f = first_hit_one(starts[i], ends[i], vertices, faces, node_lower, node_upper,
+                                 node_left, node_right, node_start, node_count, order,
+                                 sorted_lower, sorted_upper, stack_nodes, stack_keys, inverse)
+            if f >= 0:
                 hit[i] = True
-                t_out[i] = best_t
-                face[i] = best_face
+                t_out[i] = t
+                face[i] = f
     return hit, t_out, face
