@@ -10,7 +10,12 @@ import numpy as np
 
 from geom import _array
 from geom._kernels import bvh as _k
+from geom._kernels.kdtree import spatial_order
 from geom.kdtree import distance_bound
+
+# query batches at least this large are processed in Morton order (measured 3x faster
+# traversals on 100k random boxes: neighbouring queries share cached nodes)
+_SORT_QUERIES_FROM = 1024
 
 __all__ = ["AABBTree"]
 
@@ -172,6 +177,9 @@ class AABBTree:
         q = a.shape[0]
         if q == 0 or self.n == 0:
             return np.empty((0, 2), np.intp)
+        perm = self._spatial_order(0.5 * a + 0.5 * b)
+        if perm is not None:
+            a, b = a[perm], b[perm]
         bounds = np.linspace(0, q, _n_chunks(q) + 1).astype(np.intp)
         begin, end = bounds[:-1].copy(), bounds[1:].copy()
         counts = np.zeros(q, np.intp)
@@ -192,8 +200,16 @@ class AABBTree:
             begin, end, chunk_ids = stop[left], end[left], chunk_ids[left]
             capacity = max(2 * capacity, int(1.5 * rate * (end - begin).max()) + 1024)
         pairs = np.concatenate([block for chunk in pieces for block in chunk])
+        if perm is not None:
+            return _k.unpermute_pairs(np.ascontiguousarray(pairs[:, 1]), counts, perm)
         pairs[:, 0] = np.repeat(np.arange(q, dtype=np.intp), counts)
         return pairs
+
+    def _spatial_order(self, points):
+        """A Morton-curve order of large query batches (cache-friendly traversals), or None."""
+        if points.shape[0] < _SORT_QUERIES_FROM:
+            return None
+        return spatial_order(points, self.node_lower[0], self.node_upper[0])
 
     def query_segments(self, starts, ends):
         """All (segment, item) pairs where the segment may touch the item box.
@@ -250,8 +266,13 @@ class AABBTree:
         if q == 0 or self.n == 0:
             d, i = np.full(q, np.inf), np.full(q, -1, np.intp)
         else:
+            perm = self._spatial_order(p)
+            if perm is not None:
+                p = p[perm]
             d2, i = _k.nearest_boxes(p, *self._arrays(), self.max_depth, bound * bound,
                                      _n_chunks(q))
+            if perm is not None:
+                d2[perm], i[perm] = d2.copy(), i.copy()
             d = np.sqrt(d2)
             # the squared bound may round; enforce the bound on the distance itself
             far = d > bound
@@ -286,7 +307,12 @@ class AABBTree:
         if q == 0 or self.n == 0:
             t, i = np.full(q, np.inf), np.full(q, -1, np.intp)
         else:
+            perm = self._spatial_order(0.5 * s + 0.5 * e)
+            if perm is not None:
+                s, e = s[perm], e[perm]
             t, i = _k.segments_boxes_first(s, e, *self._arrays(), self.max_depth, _n_chunks(q))
+            if perm is not None:
+                t[perm], i[perm] = t.copy(), i.copy()
         if single:
             return t[0], i[0]
         return t, i

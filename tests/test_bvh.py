@@ -485,3 +485,28 @@ def test_query_with_many_results_per_query(rng):
     assert as_set(pairs) == brute_pairs(qlo, qhi, lo, hi)
     assert np.all(np.diff(pairs[:, 0]) >= 0)
     assert np.array_equal(np.bincount(pairs[:, 0], minlength=80)[:40], np.full(40, 3000))
+
+
+def test_large_batches_in_spatial_order_give_the_same_results(rng):
+    """Batches of >= 1024 queries are processed in Morton order; results keep query order."""
+    lo, hi = grid_boxes(rng, 500, size=10)
+    tree = geom.AABBTree(lo, hi)
+    qlo, qhi = grid_boxes(rng, 3000, size=10)
+    pairs = tree.query(qlo, qhi)
+    assert as_set(pairs) == brute_pairs(qlo, qhi, lo, hi)
+    assert np.all(np.diff(pairs[:, 0]) >= 0)
+    small = np.vstack([tree.query(qlo[k:k + 500], qhi[k:k + 500]) + [k, 0]
+                       for k in range(0, 3000, 500)])
+    assert np.array_equal(pairs, small)  # same rows, same order as unsorted batches
+    points = rng.random((2000, 3)) * 12 - 1
+    d, i = tree.nearest(points)
+    full = brute_box_distance(points, lo, hi)
+    assert np.array_equal(d, full.min(axis=1)) and np.array_equal(i, np.argmin(full, axis=1))
+    s, e = grid_segments(rng, 1500, size=10)
+    t, idx = tree.first_hit(s, e)
+    t_small, idx_small = tree.first_hit(s[:700], e[:700])
+    assert np.array_equal(t[:700], t_small) and np.array_equal(idx[:700], idx_small)
+    got = tree.query_segments(s, e)
+    assert np.all(np.diff(got[:, 0]) >= 0)
+    assert as_set(got) == exact_segment_pairs(s[:200], e[:200], lo, hi) | as_set(
+        got[got[:, 0] >= 200])

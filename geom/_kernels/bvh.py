@@ -157,6 +157,7 @@ __all__ = [
     "KIND_BOX",
     "KIND_SEGMENT",
     "pairs_round",
+    "unpermute_pairs",
     "nearest_boxes",
     "segments_boxes_first",
 ]
@@ -1042,3 +1043,39 @@ def segments_boxes_first(starts, ends, lower, upper, node_lower, node_upper, nod
             best_t[i] = bt
             best_item[i] = bi
     return best_t, best_item
+
+
+@pjit
+def unpermute_pairs(items, counts, perm):
+    """Regroup pair rows computed for permuted queries by original query index.
+
+    Parameters
+    ----------
+    items : (m,) intp
+        Items of the permuted queries, query ``r``'s rows contiguous and in order of ``r``.
+    counts : (q,) intp
+        Rows of each permuted query.
+    perm : (q,) intp
+        Permuted query ``r`` is original query ``perm[r]``.
+
+    Returns
+    -------
+    (m, 2) intp rows ``(original query, item)``, grouped by original query in increasing order.
+    """
+    q = counts.shape[0]
+    src = np.zeros(q + 1, np.intp)
+    original_counts = np.empty(q, np.intp)
+    for r in range(q):
+        src[r + 1] = src[r] + counts[r]
+        original_counts[perm[r]] = counts[r]
+    dst = np.zeros(q + 1, np.intp)
+    for i in range(q):
+        dst[i + 1] = dst[i] + original_counts[i]
+    out = np.empty((src[q], 2), np.intp)
+    for r in prange(q):
+        i = perm[r]
+        base = dst[i]
+        for k in range(counts[r]):
+            out[base + k, 0] = i
+            out[base + k, 1] = items[src[r] + k]
+    return out

@@ -24,6 +24,8 @@ __all__ = [
     "count_ball",
     "fill_ball",
     "pairs_pass",
+    "morton_codes",
+    "spatial_order",
 ]
 
 
@@ -444,3 +446,43 @@ def pairs_pass(r2, sorted_data, order, node_lower, node_upper, node_left, node_r
     if offsets.shape[0] > 0:
         return out
     return counts.reshape(n, 1)
+
+
+@pjit
+def morton_codes(points, lower, upper):
+    """Z-order (Morton) keys of points ``(q, dim)`` in the box ``[lower, upper]`` (each (dim,)).
+
+    Each coordinate is quantized to ``b = min(21, 63 // dim)`` bits and the bits are
+    interleaved (Morton 1966), so that sorting by the key visits space cell by cell. Used to
+    process query batches in a cache-friendly order; any order gives the same results.
+    Returns ``(q,)`` int64.
+    """
+    q, dim = points.shape
+    bits = min(21, 63 // dim)
+    cells = (1 << bits) - 1
+    scale = np.empty(dim)
+    for a in range(dim):
+        extent = upper[a] - lower[a]
+        scale[a] = cells / extent if extent > 0.0 else 0.0
+    quantized = np.empty((q, dim), np.int64)
+    codes = np.empty(q, np.int64)
+    for i in prange(q):
+        for a in range(dim):
+            cell = (points[i, a] - lower[a]) * scale[a]
+            c = 0
+            if cell >= cells:
+                c = cells
+            elif cell > 0.0:
+                c = int(cell)
+            quantized[i, a] = c
+        code = 0
+        for bit in range(bits - 1, -1, -1):
+            for a in range(dim):
+                code = (code << 1) | ((quantized[i, a] >> bit) & 1)
+        codes[i] = code
+    return codes
+
+
+def spatial_order(points, lower, upper):
+    """Permutation ``(q,)`` intp sorting ``points (q, dim)`` along the Morton curve."""
+    return np.argsort(morton_codes(points, lower, upper)).astype(np.intp)
