@@ -159,148 +159,106 @@ def _exact_sum(a, b):
 # ---- expansion arithmetic (components nonoverlapping, increasing magnitude) ------------
 
 
+# Expansions live in one scratch buffer ``buf`` and are passed as (offset, length): slicing
+# views out of the buffer on every call costs far more than the arithmetic.
+
+
 @njit
-def _scale_expansion(elen, e, b, h):
-    """h = e * b (Shewchuk's scale_expansion_zeroelim); returns the length of h."""
+def _scale_expansion(buf, e, elen, b, h):
+    """buf[h:] = buf[e:e+elen] * b (Shewchuk's scale_expansion_zeroelim); returns the length."""
     b_hi, b_lo = _split(b)
-    q, hh = _two_product_presplit(e[0], b, b_hi, b_lo)
+    q, hh = _two_product_presplit(buf[e], b, b_hi, b_lo)
     hlen = 0
     if hh != 0.0:
-        h[hlen] = hh
+        buf[h + hlen] = hh
         hlen += 1
     for i in range(1, elen):
-        product1, product0 = _two_product_presplit(e[i], b, b_hi, b_lo)
+        product1, product0 = _two_product_presplit(buf[e + i], b, b_hi, b_lo)
         s, hh = _two_sum(q, product0)
         if hh != 0.0:
-            h[hlen] = hh
+            buf[h + hlen] = hh
             hlen += 1
         q, hh = _fast_two_sum(product1, s)
         if hh != 0.0:
-            h[hlen] = hh
+            buf[h + hlen] = hh
             hlen += 1
     if q != 0.0 or hlen == 0:
-        h[hlen] = q
+        buf[h + hlen] = q
         hlen += 1
     return hlen
 
 
 @njit
-def _expansion_sum(elen, e, flen, f, h):
-    """h = e + f (Shewchuk's fast_expansion_sum_zeroelim); returns the length of h."""
+def _expansion_sum(buf, e, elen, f, flen, h):
+    """buf[h:] = e + f (Shewchuk's fast_expansion_sum_zeroelim); returns the length.
+
+    The components of e and f are merged by increasing magnitude and accumulated into a
+    running sum with two_sum, the error terms being emitted when nonzero. (Shewchuk uses
+    fast_two_sum for the first step, where its precondition holds; two_sum gives the same
+    pair.) h must not overlap e or f.
+    """
     ei = 0
     fi = 0
-    enow = e[0]
-    fnow = f[0]
-    # take the smaller-magnitude component first
-    if (fnow > enow) == (fnow > -enow):
-        q = enow
-        ei += 1
-        if ei < elen:
-            enow = e[ei]
-    else:
-        q = fnow
-        fi += 1
-        if fi < flen:
-            fnow = f[fi]
+    q = 0.0
     hlen = 0
-    if ei < elen and fi < flen:
-        if (fnow > enow) == (fnow > -enow):
-            q, hh = _fast_two_sum(enow, q)
+    while ei < elen or fi < flen:
+        if fi >= flen or (ei < elen and abs(buf[e + ei]) <= abs(buf[f + fi])):
+            x = buf[e + ei]
             ei += 1
-            if ei < elen:
-                enow = e[ei]
         else:
-            q, hh = _fast_two_sum(fnow, q)
+            x = buf[f + fi]
             fi += 1
-            if fi < flen:
-                fnow = f[fi]
+        q, hh = _two_sum(q, x)
         if hh != 0.0:
-            h[hlen] = hh
-            hlen += 1
-        while ei < elen and fi < flen:
-            if (fnow > enow) == (fnow > -enow):
-                q, hh = _two_sum(q, enow)
-                ei += 1
-                if ei < elen:
-                    enow = e[ei]
-            else:
-                q, hh = _two_sum(q, fnow)
-                fi += 1
-                if fi < flen:
-                    fnow = f[fi]
-            if hh != 0.0:
-                h[hlen] = hh
-                hlen += 1
-    while ei < elen:
-        q, hh = _two_sum(q, e[ei])
-        ei += 1
-        if hh != 0.0:
-            h[hlen] = hh
-            hlen += 1
-    while fi < flen:
-        q, hh = _two_sum(q, f[fi])
-        fi += 1
-        if hh != 0.0:
-            h[hlen] = hh
+            buf[h + hlen] = hh
             hlen += 1
     if q != 0.0 or hlen == 0:
-        h[hlen] = q
+        buf[h + hlen] = q
         hlen += 1
     return hlen
 
 
 @njit
-def _expansion_product(elen, e, flen, f, h, scratch1, scratch2):
-    """h = e * f for a short f (a few components); returns the length of h."""
-    hlen = _scale_expansion(elen, e, f[0], h)
+def _expansion_product(buf, e, elen, f, flen, h, scratch1, scratch2):
+    """buf[h:] = e * f for a short f (a few components); returns the length."""
+    hlen = _scale_expansion(buf, e, elen, buf[f], h)
     for i in range(1, flen):
-        tlen = _scale_expansion(elen, e, f[i], scratch1)
-        slen = _expansion_sum(hlen, h, tlen, scratch1, scratch2)
+        tlen = _scale_expansion(buf, e, elen, buf[f + i], scratch1)
+        slen = _expansion_sum(buf, h, hlen, scratch1, tlen, scratch2)
         for k in range(slen):
-            h[k] = scratch2[k]
+            buf[h + k] = buf[scratch2 + k]
         hlen = slen
     return hlen
 
 
-@njit
-def _difference(x, y, h):
-    """h = x - y exactly as an expansion of one or two components; returns its length."""
+@njit(inline="always")
+def _difference(buf, x, y, h):
+    """buf[h:] = x - y exactly, one or two components; returns the length."""
     hi, lo = _two_diff(x, y)
     if lo != 0.0:
-        h[0] = lo
-        h[1] = hi
+        buf[h] = lo
+        buf[h + 1] = hi
         return 2
-    h[0] = hi
+    buf[h] = hi
     return 1
 
 
-@njit
-def _negate(elen, e):
-    for i in range(elen):
-        e[i] = -e[i]
+@njit(inline="always")
+def _expansion_sign(buf, e, elen):
+    top = buf[e + elen - 1]
+    return int(top > 0.0) - int(top < 0.0)
 
 
 @njit
-def _expansion_sign(elen, e):
-    top = e[elen - 1]
-    if top > 0.0:
-        return 1
-    if top < 0.0:
-        return -1
-    return 0
-
-
-@njit
-def _minor2(xlen, x, ylen, y, zlen, z, wlen, w, h, scratch):
-    """h = x*y - z*w for short expansions; scratch holds >= 96 floats. Returns len(h)."""
-    p = scratch[0:16]
-    q = scratch[16:32]
-    s1 = scratch[32:64]
-    s2 = scratch[64:96]
-    plen = _expansion_product(xlen, x, ylen, y, p, s1, s2)
-    qlen = _expansion_product(zlen, z, wlen, w, q, s1, s2)
-    _negate(qlen, q)
-    return _expansion_sum(plen, p, qlen, q, h)
+def _minor2(buf, x, xlen, y, ylen, z, zlen, w, wlen, h, scratch):
+    """buf[h:] = x*y - z*w for short expansions; scratch: 96 free slots. Returns the length."""
+    p = scratch
+    q = scratch + 16
+    plen = _expansion_product(buf, x, xlen, y, ylen, p, scratch + 32, scratch + 64)
+    qlen = _expansion_product(buf, z, zlen, w, wlen, q, scratch + 32, scratch + 64)
+    for i in range(qlen):
+        buf[q + i] = -buf[q + i]
+    return _expansion_sum(buf, p, plen, q, qlen, h)
 
 
 @njit(inline="always")
@@ -354,18 +312,14 @@ def _orient2d_expansion(ax, ay, bx, by, cx, cy):
     ay = math.ldexp(ay, -ey)
     by = math.ldexp(by, -ey)
     cy = math.ldexp(cy, -ey)
-    buf = np.empty(256)
-    acx = buf[0:2]
-    bcx = buf[2:4]
-    acy = buf[4:6]
-    bcy = buf[6:8]
-    acx_len = _difference(ax, cx, acx)
-    bcx_len = _difference(bx, cx, bcx)
-    acy_len = _difference(ay, cy, acy)
-    bcy_len = _difference(by, cy, bcy)
-    det = buf[8:40]
-    det_len = _minor2(acx_len, acx, bcy_len, bcy, acy_len, acy, bcx_len, bcx, det, buf[64:160])
-    return _expansion_sign(det_len, det)
+    buf = np.empty(160)
+    # differences at 0, 2, 4, 6; the determinant at 8 (<= 16); scratch at 64
+    acx_len = _difference(buf, ax, cx, 0)
+    bcx_len = _difference(buf, bx, cx, 2)
+    acy_len = _difference(buf, ay, cy, 4)
+    bcy_len = _difference(buf, by, cy, 6)
+    det_len = _minor2(buf, 0, acx_len, 6, bcy_len, 4, acy_len, 2, bcx_len, 8, 64)
+    return _expansion_sign(buf, 8, det_len)
 
 
 @njit
@@ -444,57 +398,50 @@ def _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
     ex = _axis_exponent(ax, bx, cx, dx)
     ey = _axis_exponent(ay, by, cy, dy)
     ez = _axis_exponent(az, bz, cz, dz)
-    buf = np.empty(1024)
-    diff = buf[0:18]  # ad, bd, cd differences: x, y, z each, two slots per difference
-    lens = [0] * 9
-    k = 0
-    for px, py, pz in ((ax, ay, az), (bx, by, bz), (cx, cy, cz)):
-        lens[k] = _difference(math.ldexp(px, -ex), math.ldexp(dx, -ex), diff[2 * k : 2 * k + 2])
-        lens[k + 1] = _difference(
-            math.ldexp(py, -ey), math.ldexp(dy, -ey), diff[2 * k + 2 : 2 * k + 4]
-        )
-        lens[k + 2] = _difference(
-            math.ldexp(pz, -ez), math.ldexp(dz, -ez), diff[2 * k + 4 : 2 * k + 6]
-        )
-        k += 3
-    scratch = buf[32:128]
-    minor = buf[128:144]
-    term = buf[144:208]
-    s1 = buf[208:272]
-    s2 = buf[272:336]
-    total = buf[336:528]
-    total_next = buf[528:720]
+    buf = np.empty(720)
+    # differences of a, b, c from d at 6*point + 2*axis (two slots each), lengths in lens
+    lens = np.empty(9, dtype=np.int64)
+    for k in range(3):
+        if k == 0:
+            px, py, pz = ax, ay, az
+        elif k == 1:
+            px, py, pz = bx, by, bz
+        else:
+            px, py, pz = cx, cy, cz
+        lens[3 * k] = _difference(buf, math.ldexp(px, -ex), math.ldexp(dx, -ex), 6 * k)
+        lens[3 * k + 1] = _difference(buf, math.ldexp(py, -ey), math.ldexp(dy, -ey), 6 * k + 2)
+        lens[3 * k + 2] = _difference(buf, math.ldexp(pz, -ez), math.ldexp(dz, -ez), 6 * k + 4)
+    scratch = 32  # 96 slots
+    minor = 128  # <= 16
+    term = 144  # <= 64
+    s1 = 208
+    s2 = 272
+    total = 336  # <= 192
+    total_next = 528
     total_len = 1
-    total[0] = 0.0
+    buf[total] = 0.0
     # det = adz*(bdx*cdy - bdy*cdx) + bdz*(cdx*ady - cdy*adx) + cdz*(adx*bdy - ady*bdx)
     # with rows (p, q, r) cycling through (a, b, c): term = pz * (qx*ry - qy*rx)
-    for p, q, r in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        qx = diff[6 * q : 6 * q + 2]
-        qy = diff[6 * q + 2 : 6 * q + 4]
-        rx = diff[6 * r : 6 * r + 2]
-        ry = diff[6 * r + 2 : 6 * r + 4]
-        pz = diff[6 * p + 4 : 6 * p + 6]
+    for p in range(3):
+        q = (p + 1) % 3
+        r = (p + 2) % 3
         mlen = _minor2(
-            lens[3 * q],
-            qx,
-            lens[3 * r + 1],
-            ry,
-            lens[3 * q + 1],
-            qy,
-            lens[3 * r],
-            rx,
-            minor,
-            scratch,
-        )
-        tlen = _expansion_product(mlen, minor, lens[3 * p + 2], pz, term, s1, s2)
-        nlen = _expansion_sum(total_len, total, tlen, term, total_next)
+            buf,
+            6 * q, lens[3 * q],
+            6 * r + 2, lens[3 * r + 1],
+            6 * q + 2, lens[3 * q + 1],
+            6 * r, lens[3 * r],
+            minor, scratch,
+        )  # fmt: skip
+        tlen = _expansion_product(buf, minor, mlen, 6 * p + 4, lens[3 * p + 2], term, s1, s2)
+        nlen = _expansion_sum(buf, total, total_len, term, tlen, total_next)
         for i in range(nlen):
-            total[i] = total_next[i]
+            buf[total + i] = buf[total_next + i]
         total_len = nlen
     value = 0.0
     for i in range(total_len):  # nonoverlapping, increasing: summing upwards is accurate
-        value += total[i]
-    return _expansion_sign(total_len, total), math.ldexp(value, ex + ey + ez)
+        value += buf[total + i]
+    return _expansion_sign(buf, total, total_len), math.ldexp(value, ex + ey + ez)
 
 
 @njit(inline="always")
@@ -565,38 +512,28 @@ def _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent):
     cdy = cy - dy
     cdz = cz - dz
     slack = 2.0 * _UNDERFLOW_SLACK * (1.0 + abs(adz) + abs(bdz) + abs(cdz))
-    buf = np.empty(320)
-    d = buf[0:9]
-    d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8] = (
-        adx,
-        ady,
-        adz,
-        bdx,
-        bdy,
-        bdz,
-        cdx,
-        cdy,
-        cdz,
-    )
-    scratch = buf[16:112]
-    minor = buf[112:128]
-    t0 = buf[128:144]
-    t1 = buf[144:160]
-    t2 = buf[160:176]
-    t01 = buf[176:208]
-    fin = buf[208:256]
+    buf = np.empty(256)
+    buf[0], buf[1], buf[2], buf[3], buf[4] = adx, ady, adz, bdx, bdy
+    buf[5], buf[6], buf[7], buf[8] = bdz, cdx, cdy, cdz
+    scratch = 16  # 96 slots
+    minor = 112
+    t0 = 128
+    t1 = 144
+    t2 = 160
+    t01 = 176
+    fin = 208
     # adz*(bdx*cdy - bdy*cdx) + bdz*(cdx*ady - cdy*adx) + cdz*(adx*bdy - ady*bdx)
-    m = _minor2(1, d[3:4], 1, d[7:8], 1, d[4:5], 1, d[6:7], minor, scratch)
-    l0 = _scale_expansion(m, minor, adz, t0)
-    m = _minor2(1, d[6:7], 1, d[1:2], 1, d[7:8], 1, d[0:1], minor, scratch)
-    l1 = _scale_expansion(m, minor, bdz, t1)
-    m = _minor2(1, d[0:1], 1, d[4:5], 1, d[1:2], 1, d[3:4], minor, scratch)
-    l2 = _scale_expansion(m, minor, cdz, t2)
-    l01 = _expansion_sum(l0, t0, l1, t1, t01)
-    lfin = _expansion_sum(l01, t01, l2, t2, fin)
+    m = _minor2(buf, 3, 1, 7, 1, 4, 1, 6, 1, minor, scratch)
+    l0 = _scale_expansion(buf, minor, m, adz, t0)
+    m = _minor2(buf, 6, 1, 1, 1, 7, 1, 0, 1, minor, scratch)
+    l1 = _scale_expansion(buf, minor, m, bdz, t1)
+    m = _minor2(buf, 0, 1, 4, 1, 1, 1, 3, 1, minor, scratch)
+    l2 = _scale_expansion(buf, minor, m, cdz, t2)
+    l01 = _expansion_sum(buf, t0, l0, t1, l1, t01)
+    lfin = _expansion_sum(buf, t01, l01, t2, l2, fin)
     det = 0.0
     for i in range(lfin):
-        det += fin[i]
+        det += buf[fin + i]
     errbound = _O3D_ERRBOUND_B * permanent + slack
     if det > errbound:
         return 1
@@ -626,7 +563,7 @@ def _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent):
         and _no_tiny(adx, ady, adz, bdx, bdy, bdz, cdx, cdy, cdz)
     ):
         # exact: the differences were exact, and no product was small enough to underflow
-        return _expansion_sign(lfin, fin)
+        return _expansion_sign(buf, fin, lfin)
     errbound = _O3D_ERRBOUND_C * permanent + _RESULT_ERRBOUND * abs(det) + slack
     det += (
         (
