@@ -228,3 +228,14 @@ def test_bad_input(rng):
         tree.query_pairs(-1.0)
     with pytest.raises(ValueError, match="p"):
         tree.query([0.0, 0, 0], p=1)
+
+
+def test_large_batches_in_spatial_order(rng):
+    """Batches of >= 1024 queries are processed in Morton order; results keep query order."""
+    data = clustered(rng, 5000)
+    tree = geom.KDTree(data)
+    x = np.vstack([rng.random((3000, 3)) * 10, data[:500]])
+    check_knn(tree, data, x, 1)
+    d, i = check_knn(tree, data, x, 6, bound=0.5)
+    d_small, i_small = tree.query(x[:800], k=6, distance_upper_bound=0.5)
+    assert np.array_equal(d[:800], d_small) and np.array_equal(i[:800], i_small)
