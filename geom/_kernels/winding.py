@@ -19,9 +19,10 @@ How the mesh module calls it (plain Python, validated float64 / intp arrays)::
 
 where ``vertices`` is (v, 3) float64, ``faces`` (m, 3) intp, ``points`` (n, 3)
 float64 and ``tree`` the :class:`geom.AABBTree` of the faces' bounding boxes
-(item ``i`` of the tree is face ``i``; only its attributes ``node_left``,
-``node_right``, ``node_start``, ``node_count`` and ``order`` are read, so any
-object with those flat arrays works). ``data`` holds only numpy arrays and an
+(item ``i`` of the tree is face ``i``; only its flat arrays ``node_lower``,
+``node_upper``, ``node_left``, ``node_right``, ``node_start``, ``node_count`` and
+``order`` are read, so any object with those attributes works; ``data`` must come
+from the same tree). ``data`` holds only numpy arrays and an
 int, so it pickles cheaply; ``beta=None`` (or inf) is exact: with a tree, by the
 hierarchical exact method below; with ``tree`` and ``data`` None, by brute force.
 
@@ -33,9 +34,10 @@ u -> v (anchor: one of the patch's vertices) form a closed chain inside the box,
 the winding numbers of patch and cap cancel exactly and the patch term is the sum of
 the cap's terms with the sign flipped: used whenever the cap has fewer triangles than
 the patch has faces (a closed mesh's root has none: 0 outside its box at once). This
-is exact in exact arithmetic (only the rounding of each face term remains, about
-1e-14 in total) and for meshes with holes, non-manifold edges and soups (where caps
-are rarely smaller than patches, so it falls back to the faces).
+is exact in exact arithmetic (only the rounding of each face term remains, 1e-13
+at worst in the tests and benchmarks), also for meshes with holes, non-manifold
+edges and soups (where caps are rarely smaller than patches, so it falls back to
+the faces).
 
 Which mode (measured by ``benchmarks/bench_winding.py`` on an 80k-face icosphere,
 100k points in its bounding cube, 2 cores shared with other jobs, so +-50%):
@@ -105,7 +107,7 @@ approximates and returns it per point: a certified bound in exact arithmetic on
 ``|hierarchical - exact|`` (floating-point rounding, of order 1e-15 per term,
 comes on top). It is a worst case (no cancellation between faces, every point at
 distance ``r``): on a smooth sphere at ``beta = 2`` it is about 1000 times the
-observed error, which is then about 1e-3 (0.005 at worst, right next to the
+observed error, which is then 4e-4 on average (0.005 at worst, right next to the
 surface). ``beta`` must exceed 1 (the query point must lie outside the cluster's
 ball); larger is more accurate and slower; ``beta = inf`` is exact.
 """
