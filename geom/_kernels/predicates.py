@@ -42,10 +42,10 @@ overflow (coordinates near 1e300 are fine) and underflow of uniformly tiny input
 partial product underflows, which holds when on every axis each nonzero coordinate is at
 least about 2**-250 times the largest one on that axis among the points of the predicate.
 
-Cost (benchmarks/bench_predicates.py, a loaded 2-core machine): about 17 ns per orient3d
-call when the filter decides (random input: always), about 0.15 us when the float-exact
-stage does (exactly coplanar integer points), and a few microseconds in stages B-C or the
-expansion stage (points coplanar only up to rounding).
+Cost per scalar orient3d call (benchmarks/bench_predicates.py on a shared 2-core machine,
+varying with its load): about 20 ns when the filter decides (random input: always), about
+40 ns when the float-exact stage does (exactly coplanar small integers), and about 0.75 us
+in stages B-C (points coplanar only up to rounding).
 """
 
 import math
