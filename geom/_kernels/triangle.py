@@ -110,6 +110,8 @@ def closest_point_triangle_xyz(px, py, pz, a, b, c):
     compared too. Every candidate is a point of the triangle, so the distance is never below
     the true one by more than rounding; for slivers thinner than about 1e-8 of their length
     it can exceed it by up to about 1e-8 of the triangle's size.
+    Squared lengths are formed, so coordinates (and differences) must stay below about
+    1e150 in magnitude.
     """
     ax, ay, az = a[0], a[1], a[2]
     bx, by, bz = b[0], b[1], b[2]
