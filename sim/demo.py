@@ -171,13 +171,17 @@ def _camera(azimuth, elevation):
     return right, up, forward
 
 
-def _ray_cast(shapes, colours, camera, limits, depth_range, size, light):
+def _ray_cast(shapes, colours, camera, limits, depth_range, size, light, accept=None):
     """Render ``shapes`` by casting one segment per pixel with ``intersect_segments``.
 
     Each pixel's segment runs along the camera's forward axis through the whole
     scene; the nearest hit over all shapes is shaded with its normal (ambient +
     Lambert) and a shadow segment towards the light. ``colours`` is a list of
-    callables ``colour(points (m, 3)) -> (m, 3) RGB``, one per shape.
+    callables ``colour(points (m, 3)) -> (m, 3) RGB``, one per shape;
+    ``accept`` an optional list of callables ``accept(points) -> (m,) bool``
+    (None entries accept every hit) that filter a shape's hits (used for the
+    terrain's side walls). Only the first ``len(shapes) - extra`` shapes cast
+    shadows, where extra counts the filtered ones.
 
     Returns an ``(height, width, 4)`` uint8 image (row 0 at the top).
     """
@@ -193,9 +197,13 @@ def _ray_cast(shapes, colours, camera, limits, depth_range, size, light):
     best_t = np.full(starts.shape[0], np.inf)
     which = np.full(starts.shape[0], -1)
     normal = np.zeros_like(starts)
+    accept = accept or [None] * len(shapes)
     for index, shape in enumerate(shapes):
         hits = shape.intersect_segments(starts, ends)
         closer = hits.hit & (hits.t < best_t)
+        if accept[index] is not None and closer.any():
+            rows = np.flatnonzero(closer)
+            closer[rows[~accept[index](hits.point[rows])]] = False
         best_t[closer], which[closer], normal[closer] = hits.t[closer], index, hits.normal[closer]
     hit = which >= 0
     points = starts[hit] + best_t[hit, None] * (ends[hit] - starts[hit])
@@ -203,8 +211,9 @@ def _ray_cast(shapes, colours, camera, limits, depth_range, size, light):
     reach = depth_range[1] - depth_range[0]
     lit = np.ones(points.shape[0], dtype=bool)
     lifted = points + 1e-6 * reach * normals
-    for shape in shapes:
-        lit &= ~shape.intersect_segments(lifted, lifted + light * reach).hit
+    for shape, keep in zip(shapes, accept, strict=True):
+        if keep is None:
+            lit &= ~shape.intersect_segments(lifted, lifted + light * reach).hit
     base = np.empty((points.shape[0], 3))
     for index, colour in enumerate(colours):
         mine = which[hit] == index
@@ -220,6 +229,19 @@ def _ray_cast(shapes, colours, camera, limits, depth_range, size, light):
     image[hit, :3] = rgb
     image[:, 3] = 1.0
     return (np.clip(image, 0, 1) * 255).astype(np.uint8).reshape(height, width, 4)
+
+
+def _surface_mesh(field):
+    """The heightfield's surface patch as an open ``geom.TriangleMesh`` (the same triangles:
+    each cell split by its (i, k)-(i+1, k+1) diagonal), used for rendering only."""
+    nx, nz = field.ys.shape
+    gx, gz = np.meshgrid(field.xs, field.zs, indexing="ij")
+    vertices = np.column_stack([gx.ravel(), field.ys.ravel(), gz.ravel()])
+    node = np.arange(nx * nz).reshape(nx, nz)
+    a, b, c, d = node[:-1, :-1], node[1:, :-1], node[1:, 1:], node[:-1, 1:]
+    faces = np.concatenate([np.stack([a, d, c], -1).reshape(-1, 3),
+                            np.stack([a, c, b], -1).reshape(-1, 3)])
+    return geom.TriangleMesh(vertices, faces)
 
 
 def _visible(points, shapes, forward, reach):
@@ -262,8 +284,11 @@ def terrain(out, quick=False, quiet=False):
     ground_near = field.height(samples[..., 0], samples[..., 1])
     flattest = candidates[np.argmin(ground_near.max(axis=1) - ground_near.min(axis=1))]
     mesh_xz = tuple(flattest)
-    farthest = candidates[np.argmax(np.linalg.norm(candidates - flattest, axis=1))]
-    sphere_xz = tuple(flattest + 0.55 * (farthest - flattest))
+    # The sphere: in the lowest spot 3.5 to 5 units away from the mesh.
+    apart = np.linalg.norm(candidates - flattest, axis=1)
+    ring_ok = (apart >= 3.5) & (apart <= 5.0)
+    lowest = np.argmin(np.where(ring_ok, ground_near.mean(axis=1), np.inf))
+    sphere_xz = tuple(candidates[lowest])
     ball = geom.Sphere((sphere_xz[0], ground(*sphere_xz) + 0.8, sphere_xz[1]), 1.1)
     loaded = geom.TriangleMesh.load(mesh_path)
     vertices = np.asarray(loaded.vertices, dtype=float)
@@ -324,7 +349,21 @@ def terrain(out, quick=False, quiet=False):
     gif_width, png_width = (240, 480) if quick else (480, 960)
     gif_size = (gif_width, int(round(gif_width * aspect)))
     png_size = (png_width, int(round(png_width * aspect)))
-    backgrounds = {s: _ray_cast(shapes, paints, camera, limits, depth_range, s, light)
+    # The heightfield answers for its surface patch only: draw side walls (a box whose
+    # hits count where they lie below the surface) so the terrain looks like a block.
+    walls = geom.Box((size / 2, (low - 0.6 + high) / 2, size / 2),
+                     (size / 2, (high - low + 0.6) / 2, size / 2))
+
+    def below_ground(points):
+        inside = np.clip(points[:, [0, 2]], 0.0, size)
+        return points[:, 1] < field.height(inside[:, 0], inside[:, 1])
+
+    # Rendering uses the same triangles as an open TriangleMesh (one ray per pixel).
+    surface = _surface_mesh(field)
+    scene = [surface, *shapes[1:], walls]
+    paints.append(flat([0.36, 0.27, 0.2]))
+    backgrounds = {s: _ray_cast(scene, paints, camera, limits, depth_range, s, light,
+                                accept=[None, None, None, below_ground])
                    for s in {gif_size, png_size}}
     reach = 4 * size + 20
     rain = colormaps["plasma"]
@@ -336,7 +375,7 @@ def terrain(out, quick=False, quiet=False):
         ax.imshow(backgrounds[size_px], extent=(*limits[0], *limits[1]), aspect="auto",
                   interpolation="nearest")
         p = state.x
-        shown = _visible(p, shapes, forward, reach) & (p[:, 1] > low - 0.5)
+        shown = _visible(p, scene[:-1], forward, reach) & (p[:, 1] > low - 0.5)
         depth = p[shown] @ forward
         order = np.argsort(-depth)
         q = p[shown][order]
