@@ -178,10 +178,19 @@ def triangle_half_solid_angle(px, py, pz, vertices, ia, ib, ic):
     cx = vertices[ic, 0] - px
     cy = vertices[ic, 1] - py
     cz = vertices[ic, 2] - pz
+    return _half_angle(
+        ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az),
+        bx, by, bz, math.sqrt(bx * bx + by * by + bz * bz),
+        cx, cy, cz, math.sqrt(cx * cx + cy * cy + cz * cz),
+        px, py, pz, vertices, ia, ib, ic,
+    )
+
+
+@njit(inline="always")
+def _half_angle(ax, ay, az, la, bx, by, bz, lb, cx, cy, cz, lc, px, py, pz, vertices, ia, ib,
+                ic):
+    """:func:`triangle_half_solid_angle` from the corners' offsets from p and their lengths."""
     det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-    la = math.sqrt(ax * ax + ay * ay + az * az)
-    lb = math.sqrt(bx * bx + by * by + bz * bz)
-    lc = math.sqrt(cx * cx + cy * cy + cz * cz)
     lengths = la * lb * lc
     denom = (
         lengths
@@ -716,9 +725,23 @@ def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left,
             # anchor over its boundary edges, reversed) form a closed chain inside the node's
             # box, whose winding number at p outside the box is 0: w(S) = -w(C) exactly
             apex = anchors[node]
+            cx = vertices[apex, 0] - px
+            cy = vertices[apex, 1] - py
+            cz = vertices[apex, 2] - pz
+            lc = math.sqrt(cx * cx + cy * cy + cz * cz)
             for edge in range(edge_offsets[node], edge_offsets[node + 1]):
-                half_angles += edge_nets[edge] * triangle_half_solid_angle(
-                    px, py, pz, vertices, edge_pairs[edge, 0], edge_pairs[edge, 1], apex
+                u = edge_pairs[edge, 0]
+                v = edge_pairs[edge, 1]
+                ax = vertices[u, 0] - px
+                ay = vertices[u, 1] - py
+                az = vertices[u, 2] - pz
+                bx = vertices[v, 0] - px
+                by = vertices[v, 1] - py
+                bz = vertices[v, 2] - pz
+                half_angles += edge_nets[edge] * _half_angle(
+                    ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az),
+                    bx, by, bz, math.sqrt(bx * bx + by * by + bz * bz),
+                    cx, cy, cz, lc, px, py, pz, vertices, u, v, apex,
                 )
         elif node_left[node] >= 0:
             stack[top] = node_left[node]
