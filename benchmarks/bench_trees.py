@@ -21,18 +21,32 @@ import geom
 
 
 def best_time(function, repeat):
-    times = []
+    """Best wall time of ``repeat`` calls (and that call's CPU time, kept in ``CPU``)."""
+    best = (float("inf"), float("inf"))
     result = None
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = function()
-        times.append(time.perf_counter() - start)
-    return min(times), result
+        best = min(best, (time.perf_counter() - start, time.process_time() - cpu))
+    LAST_CPU[0] = best[1]
+    return best[0], result
 
 
-def row(table, task, ours, theirs, name):
+LAST_CPU = [0.0]
+
+
+def row(table, task, ours, theirs, name, ours_cpu=None, theirs_cpu=None):
     ratio = theirs / ours if ours > 0 else float("inf")
-    table.append((task, ours, theirs, name, ratio))
+    cpu_ratio = None
+    if ours_cpu is not None and theirs_cpu is not None and ours_cpu > 0:
+        cpu_ratio = theirs_cpu / ours_cpu
+    table.append((task, ours, theirs, name, ratio, cpu_ratio))
+
+
+def timed(function, repeat):
+    """(wall, cpu, result) of the best of ``repeat`` calls."""
+    wall, result = best_time(function, repeat)
+    return wall, LAST_CPU[0], result
 
 
 def bench_kdtree(table, n, repeat, rng):
@@ -44,62 +58,64 @@ def bench_kdtree(table, n, repeat, rng):
         PyKDTree = None
     data = rng.random((n, 3))
     queries = rng.random((n, 3))
-    geom.KDTree(data[:1000]).query(queries[:10], k=8)  # compile
-    t_ours, tree = best_time(lambda: geom.KDTree(data), repeat)
-    t_ref, ref = best_time(lambda: cKDTree(data), repeat)
-    row(table, f"KDTree build n={n:,}", t_ours, t_ref, "cKDTree")
+    warm = geom.KDTree(data[:1000])  # compile every kernel used below
+    warm.query(queries[:2000], k=8)
+    warm.query(queries[:2000])
+    warm.query_pairs(0.05)
+    w, c, tree = timed(lambda: geom.KDTree(data), repeat)
+    wr, cr, ref = timed(lambda: cKDTree(data), repeat)
+    row(table, f"KDTree build n={n:,}", w, wr, "cKDTree", c, cr)
     if PyKDTree is not None:
-        t_py, pyk = best_time(lambda: PyKDTree(data), repeat)
-        row(table, f"KDTree build n={n:,}", t_ours, t_py, "pykdtree")
+        wp, cp, pyk = timed(lambda: PyKDTree(data), repeat)
+        row(table, f"KDTree build n={n:,}", w, wp, "pykdtree", c, cp)
     for k in (1, 8):
-        t_ours, (d, _) = best_time(lambda k=k: tree.query(queries, k=k), repeat)
-        t_ref, (ds, _) = best_time(lambda k=k: ref.query(queries, k=k, workers=-1), repeat)
+        w, c, (d, _) = timed(lambda k=k: tree.query(queries, k=k), repeat)
+        wr, cr, (ds, _) = timed(lambda k=k: ref.query(queries, k=k, workers=-1), repeat)
         assert np.allclose(d, ds, rtol=1e-15, atol=0)
-        row(table, f"KDTree query {n:,} pts k={k}", t_ours, t_ref, "cKDTree(workers=-1)")
+        row(table, f"KDTree query {n:,} pts k={k}", w, wr, "cKDTree(workers=-1)", c, cr)
         if PyKDTree is not None:
-            t_py, _ = best_time(lambda k=k: pyk.query(queries, k=k), repeat)
-            row(table, f"KDTree query {n:,} pts k={k}", t_ours, t_py, "pykdtree")
-    r = (8.0 / n) ** (1 / 3)  # about 4 pairs per point
-    t_ours, pairs = best_time(lambda: tree.query_pairs(r), 1)
-    t_ref, ref_pairs = best_time(lambda: ref.query_pairs(r, output_type="ndarray"), 1)
+            wp, cp, _ = timed(lambda k=k: pyk.query(queries, k=k), repeat)
+            row(table, f"KDTree query {n:,} pts k={k}", w, wp, "pykdtree", c, cp)
+    r = (8.0 / n) ** (1 / 3)  # about 16 pairs per point
+    w, c, pairs = timed(lambda: tree.query_pairs(r), 1)
+    wr, cr, ref_pairs = timed(lambda: ref.query_pairs(r, output_type="ndarray"), 1)
     assert len(pairs) == len(ref_pairs)
-    row(table, f"KDTree query_pairs n={n:,} ({len(pairs):,} pairs)", t_ours, t_ref, "cKDTree")
+    row(table, f"KDTree query_pairs n={n:,} ({len(pairs):,} pairs)", w, wr, "cKDTree", c, cr)
 
 
-def bench_aabbtree(table, n, n_rtree_queries, repeat, rng):
+def bench_aabbtree(table, n, n_queries, repeat, rng):
     centers = rng.random((n, 3))
     half = rng.random((n, 3)) * (0.5 / n ** (1 / 3))
     lower, upper = centers - half, centers + half
-    geom.AABBTree(lower[:1000], upper[:1000]).query(lower[:10], upper[:10])  # compile
-    t_build, tree = best_time(lambda: geom.AABBTree(lower, upper), repeat)
-    table.append((f"AABBTree build n={n:,}", t_build, float("nan"), "(goal 1M < 1 s)", None))
-    qc = rng.random((n_rtree_queries, 3))
+    warm = geom.AABBTree(lower[:5000], upper[:5000])  # compile (both build paths, queries)
+    warm.query(lower[:2000], upper[:2000])
+    w_build, c_build, tree = timed(lambda: geom.AABBTree(lower, upper), repeat)
+    qc = rng.random((n_queries, 3))
     qh = 1.0 / n ** (1 / 3)
     qlo, qhi = qc - qh, qc + qh
-    t_ours, pairs = best_time(lambda: tree.query(qlo, qhi), repeat)
+    w, c, pairs = timed(lambda: tree.query(qlo, qhi), repeat)
     try:
         from rtree import index as rtree_index
     except ImportError:
-        table.append((f"AABBTree query {n_rtree_queries:,} boxes", t_ours, float("nan"),
-                      "rtree missing", None))
+        row(table, f"AABBTree build n={n:,}", w_build, float("nan"), "rtree missing")
         return
     properties = rtree_index.Property()
     properties.dimension = 3
     stream = ((i, (*lower[i], *upper[i]), None) for i in range(n))
-    start = time.perf_counter()
-    index = rtree_index.Index(stream, properties=properties, interleaved=True)
-    t_rtree_build = time.perf_counter() - start
-    row(table, f"AABBTree build n={n:,}", t_build, t_rtree_build, "rtree (bulk load)")
+    wr, cr, index = timed(
+        lambda: rtree_index.Index(stream, properties=properties, interleaved=True), 1)
+    row(table, f"AABBTree build n={n:,} (goal 1M < 1 s)", w_build, wr, "rtree (bulk load)",
+        c_build, cr)
 
     def rtree_query():
         # the batched (vectorized) rtree query: ids and counts per query box
         ids, counts = index.intersection_v(qlo, qhi)
         return int(counts.sum())
 
-    t_ref, total = best_time(rtree_query, 1)
+    wr, cr, total = timed(rtree_query, 1)
     assert total == len(pairs)
-    row(table, f"AABBTree query {n_rtree_queries:,} boxes ({len(pairs):,} pairs) n={n:,}",
-        t_ours, t_ref, "rtree intersection_v")
+    row(table, f"AABBTree query {n_queries:,} boxes ({len(pairs):,} pairs) n={n:,}", w, wr,
+        "rtree intersection_v", c, cr)
 
 
 def main():
@@ -109,19 +125,22 @@ def main():
     args = parser.parse_args()
     sizes = [100_000] if args.quick else [100_000, 1_000_000]
     repeat = args.repeat or (1 if args.quick else 3)
-    n_rtree_queries = 10_000 if args.quick else 50_000
+    n_queries = 10_000 if args.quick else 100_000
     rng = np.random.default_rng(1)
     table = []
     for n in sizes:
         bench_kdtree(table, n, repeat, rng)
     for n in sizes:
-        bench_aabbtree(table, n, n_rtree_queries, repeat, rng)
-    print(f"cores: {os.cpu_count()}, numba threads: {numba.get_num_threads()}")
-    print(f"{'task':58s} {'geom [s]':>9s} {'other [s]':>9s}  {'other':22s} {'ratio':>7s}")
-    for task, ours, theirs, name, ratio in table:
-        ratio_text = f"{ratio:7.2f}" if ratio is not None else "      -"
-        print(f"{task:58s} {ours:9.4f} {theirs:9.4f}  {name:22s} {ratio_text}")
-    print("ratio = other time / geom time (> 1: geom is faster)")
+        bench_aabbtree(table, n, n_queries, repeat, rng)
+    print(f"cores: {os.cpu_count()}, numba threads: {numba.get_num_threads()}, "
+          f"load average: {os.getloadavg()[0]:.1f}")
+    print(f"{'task':58s} {'geom [s]':>9s} {'other [s]':>9s}  {'other':22s} {'ratio':>6s} "
+          f"{'cpu ratio':>9s}")
+    for task, ours, theirs, name, ratio, cpu_ratio in table:
+        cpu_text = f"{cpu_ratio:9.2f}" if cpu_ratio is not None else "        -"
+        print(f"{task:58s} {ours:9.4f} {theirs:9.4f}  {name:22s} {ratio:6.2f} {cpu_text}")
+    print("ratio = other wall time / geom wall time (> 1: geom is faster); cpu ratio: the same")
+    print("for process CPU time (all threads), which is less sensitive to a loaded machine")
 
 
 if __name__ == "__main__":

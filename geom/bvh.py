@@ -183,7 +183,8 @@ class AABBTree:
         bounds = np.linspace(0, q, _n_chunks(q) + 1).astype(np.intp)
         begin, end = bounds[:-1].copy(), bounds[1:].copy()
         counts = np.zeros(q, np.intp)
-        capacity = int(8 * (end - begin).max()) + 1024
+        # generous: untouched pages of the pool are never committed by the OS
+        capacity = int(32 * (end - begin).max()) + 4096
         pieces = [[] for _ in range(len(begin))]  # per chunk: row blocks in query order
         chunk_ids = np.arange(len(begin))
         while len(begin):

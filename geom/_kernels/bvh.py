@@ -1045,7 +1045,7 @@ def segments_boxes_first(starts, ends, lower, upper, node_lower, node_upper, nod
     return best_t, best_item
 
 
-@pjit
+@njit
 def unpermute_pairs(items, counts, perm):
     """Regroup pair rows computed for permuted queries by original query index.
 
@@ -1071,8 +1071,10 @@ def unpermute_pairs(items, counts, perm):
     dst = np.zeros(q + 1, np.intp)
     for i in range(q):
         dst[i + 1] = dst[i] + original_counts[i]
+    # serial: a memory-bound copy, and a parallel region costs more than it saves on a
+    # loaded machine
     out = np.empty((src[q], 2), np.intp)
-    for r in prange(q):
+    for r in range(q):
         i = perm[r]
         base = dst[i]
         for k in range(counts[r]):

@@ -448,7 +448,7 @@ def pairs_pass(r2, sorted_data, order, node_lower, node_upper, node_left, node_r
     return counts.reshape(n, 1)
 
 
-@pjit
+@njit
 def morton_codes(points, lower, upper):
     """Z-order (Morton) keys of points ``(q, dim)`` in the box ``[lower, upper]`` (each (dim,)).
 
@@ -466,7 +466,7 @@ def morton_codes(points, lower, upper):
         scale[a] = cells / extent if extent > 0.0 else 0.0
     quantized = np.empty((q, dim), np.int64)
     codes = np.empty(q, np.int64)
-    for i in prange(q):
+    for i in range(q):
         for a in range(dim):
             cell = (points[i, a] - lower[a]) * scale[a]
             c = 0
