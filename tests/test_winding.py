@@ -557,6 +557,10 @@ def test_api_edges():
     for beta in (1.0, 0.5, -2.0, float("nan")):
         with pytest.raises(ValueError, match="beta"):
             evaluate_winding(np.zeros((1, 3)), vertices, faces, tree, data, beta=beta)
+    with pytest.raises(ValueError, match="tree and data"):
+        evaluate_winding(np.zeros((1, 3)), vertices, faces, tree, None)
+    with pytest.raises(ValueError, match="tree and data"):
+        evaluate_winding(np.zeros((1, 3)), vertices, faces, None, None, beta=2.0)
     with pytest.raises(ValueError, match="expansion"):
         evaluate_winding(np.zeros((1, 3)), vertices, faces, tree, data, expansion=4)
     assert evaluate_winding(np.zeros((0, 3)), vertices, faces, tree, data).shape == (0,)

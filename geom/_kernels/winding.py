@@ -940,6 +940,8 @@ def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound
         raise ValueError(f"beta must be greater than 1 (or None/inf for exact), got {beta}")
     if expansion not in (1, 2, 3):
         raise ValueError(f"expansion must be 1, 2 or 3, got {expansion!r}")
+    if (tree is None) != (data is None):
+        raise ValueError("tree and data go together: pass both, or neither for brute force")
     if tree is None:
         if not math.isinf(beta):
             raise ValueError("tree and data are needed unless beta is None or inf")
