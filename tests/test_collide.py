@@ -258,3 +258,21 @@ def test_rain_on_meshes_never_ends_a_step_inside(name, fixtures_dir):
             assert not mesh.contains(state.x).any()
             touched += int(np.sum(np.any(free.x != state.x, axis=1)))
     assert touched > 50  # the mesh was really in the way
+
+
+def test_rain_on_a_heightfield_never_ends_a_step_inside(fixtures_dir):
+    field = geom.Heightfield.from_image(fixtures_dir / "terrain.png", spacing=4.0 / 128,
+                                        height_scale=1.0)
+    rng = np.random.default_rng(24)
+    x = np.column_stack([rng.uniform(0.1, 3.9, 200), rng.uniform(1.2, 2.5, 200),
+                         rng.uniform(0.1, 3.9, 200)])
+    state = sim.State(x, rng.normal(size=(200, 3)))
+    system = sim.SecondOrder([sim.Gravity((0.5, -G, -0.3))])
+    collider = sim.Collider(field, restitution=0.4, friction=0.5, verify=False)
+    for _ in range(8):
+        state = sim.step(system, state, 0.1, colliders=[collider])
+        assert not field.contains(state.x).any()
+    over = ~np.isnan(field.height(state.x[:, 0], state.x[:, 2]))
+    assert over.sum() > 50  # many stayed over the footprint, resting on the surface
+    np.testing.assert_array_less(field.height(state.x[over, 0], state.x[over, 2]) - 1e-9,
+                                 state.x[over, 1])
