@@ -403,9 +403,16 @@ def terrain(out, quick=False, quiet=False):
                 state = State(x, v, t=state.t)
             pictures.append(draw(state, gif_size, 2.0 if quick else 3.0))
     gif = out / "terrain.gif"
-    palette = [p.convert("P", palette=Image.Palette.ADAPTIVE, colors=128) for p in pictures]
-    palette[0].save(gif, save_all=True, append_images=palette[1:], duration=60, loop=0,
-                    optimize=False)
+    # One palette for every frame (from a mosaic of the first and last frames), dithered,
+    # so colours do not flicker or band between frames.
+    mosaic = Image.new("RGB", (pictures[0].width, 2 * pictures[0].height))
+    mosaic.paste(pictures[0], (0, 0))
+    mosaic.paste(pictures[-1], (0, pictures[0].height))
+    palette = mosaic.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+    frames_p = [p.quantize(palette=palette, dither=Image.Dither.FLOYDSTEINBERG)
+                for p in pictures]
+    frames_p[0].save(gif, save_all=True, append_images=frames_p[1:], duration=60, loop=0,
+                     optimize=False)
     png = out / "terrain.png"
     draw(state, png_size, 4.0 if quick else 6.0).save(png)
     return [gif, png]
