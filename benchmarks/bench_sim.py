@@ -14,6 +14,12 @@ shape's queries (instrumented), and the goal ratio
 ``(collide - free) / one query`` (goal: <= 1.5).
 
     /work/venv/bin/python benchmarks/bench_sim.py [--quick] [--particles N] [--steps K]
+        [--only mesh heightfield sphere]
+
+On a machine shared by many processes, run with NUMBA_NUM_THREADS=1 as well: each
+parallel numba region then starts in microseconds instead of the tens of
+milliseconds two contended threads can take, which otherwise dominates the small
+follow-up queries over the particles that hit.
 """
 
 import argparse
@@ -84,6 +90,7 @@ def run_steps(system, state, dt, steps, colliders):
         start = time.perf_counter()
         state = sim.step(system, state, dt, colliders=colliders)
         times.append(time.perf_counter() - start)
+    run_steps.mean = float(np.mean(times))
     return float(np.median(times)), state
 
 
@@ -106,7 +113,7 @@ def bench(make, n, steps, dt, rng):
         timer.calls = dict.fromkeys(QUERIES, 0)
         # Step once without timing to get a state in contact, then time.
         per_step, final = run_steps(system, state, dt, steps, [collider])
-        geometry = timer.total / steps  # mean
+        geometry = timer.total / run_steps.mean / steps  # share of the mean step
         calls = {k: c / steps for k, c in timer.calls.items() if c}
         rows.append((verify, per_step, geometry, calls))
     # One batched intersect_segments call over the same paths.
@@ -125,8 +132,8 @@ def bench(make, n, steps, dt, rng):
     for verify, per_step, geometry, calls in rows:
         ratio = (per_step - free) / query
         print(f"  collide verify={str(verify):5s}            {per_step * 1e3:8.2f} ms   "
-              f"{n / per_step / 1e6:6.2f} M particle-steps/s   geometry {geometry * 1e3:7.2f} ms "
-              f"({100 * geometry / per_step:4.1f}% of the step)   "
+              f"{n / per_step / 1e6:6.2f} M particle-steps/s   "
+              f"geometry queries {100 * geometry:4.1f}% of the step   "
               f"(collide - free) / query = {ratio:4.2f}")
         print("      queries per step: "
               + ", ".join(f"{k} {c:g}" for k, c in calls.items()))
@@ -137,14 +144,14 @@ def main():
     parser.add_argument("--quick", action="store_true", help="20k particles, 3 steps")
     parser.add_argument("--particles", type=int, default=None)
     parser.add_argument("--steps", type=int, default=None)
-    parser.add_argument("--mesh-only", action="store_true", help="skip the heightfield")
+    parser.add_argument("--only", nargs="+", choices=("mesh", "heightfield", "sphere"),
+                        help="run only these colliders")
     args = parser.parse_args()
     n = args.particles or (20_000 if args.quick else 100_000)
     steps = args.steps or (3 if args.quick else 10)
     rng = np.random.default_rng(7)
-    makers = [make_mesh, make_heightfield, make_sphere]
-    if args.mesh_only:
-        makers = [make_mesh, make_sphere]
+    makers = {"mesh": make_mesh, "heightfield": make_heightfield, "sphere": make_sphere}
+    makers = [makers[name] for name in (args.only or makers)]
     for make in makers:
         bench(make, n, steps, 0.01, rng)
 
