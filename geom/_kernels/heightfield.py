@@ -44,7 +44,7 @@ projection) reaches every cell it touches; the exact ``segment_triangle_hit`` de
 import numpy as np
 
 from geom._jit import njit, pjit, prange
-from geom._kernels.bvh import box_distance2, segment_box_entry
+from geom._kernels.bvh import box_distance2_scalar, segment_box_entry_scalar
 from geom._kernels.predicates import orient2d, orient3d
 from geom._kernels.triangle import closest_point_triangle, segment_triangle_hit
 
@@ -272,18 +272,14 @@ def contains_points(xs, zs, ys, points):
 
 
 @njit
-def _block_box(xs, zs, level_min, level_max, level_offset, level_dims, level, bi, bk, lo, hi):
-    """Write the closed box of block ``(bi, bk)`` of ``level`` into ``lo (3,)``, ``hi (3,)``."""
+def _block_box(xs, zs, level_min, level_max, level_offset, level_dims, level, bi, bk):
+    """Closed box of block ``(bi, bk)`` of ``level``: ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``."""
     size = 1 << level
     cells_x = xs.shape[0] - 1
     cells_z = zs.shape[0] - 1
     entry = level_offset[level] + bi * level_dims[level, 1] + bk
-    lo[0] = xs[bi * size]
-    hi[0] = xs[min((bi + 1) * size, cells_x)]
-    lo[1] = level_min[entry]
-    hi[1] = level_max[entry]
-    lo[2] = zs[bk * size]
-    hi[2] = zs[min((bk + 1) * size, cells_z)]
+    return (xs[bi * size], level_min[entry], zs[bk * size],
+            xs[min((bi + 1) * size, cells_x)], level_max[entry], zs[min((bk + 1) * size, cells_z)])
 
 
 @njit
@@ -315,23 +311,33 @@ def _push_children(stack_level, stack_bi, stack_bk, stack_key, top, level, keys,
 # closest point
 
 
+# queries per parallel work item: the scratch arrays are allocated once per chunk
+_CHUNK = 64
+
+
 @njit
-def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri, lo, hi):
+def _scratch(levels):
+    """Scratch arrays of one traversal: a triangle (3, 3) and the depth-first stack.
+
+    The stack holds at most 3 entries per level below the start plus one (each expansion
+    pops one block and pushes at most four children), so ``4 * levels + 4`` is enough.
+    """
+    capacity = 4 * levels + 4
+    return (np.empty((3, 3)), np.empty(capacity, np.intp), np.empty(capacity, np.intp),
+            np.empty(capacity, np.intp), np.empty(capacity), np.empty(4), np.empty(4, np.intp),
+            np.empty(4, np.intp))
+
+
+@njit
+def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri,
+                 stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
     """Closest point of the triangulated surface to ``p (3,)``.
 
     Returns ``(qx, qy, qz, u, v, w, d2, index)``: the point, its barycentric coordinates in
     triangle ``index`` (exact zeros on the clipped sides, from ``closest_point_triangle``)
-    and the squared distance.
+    and the squared distance. The remaining arguments are scratch arrays (:func:`_scratch`).
     """
     levels = level_dims.shape[0]
-    capacity = 4 * levels + 4
-    stack_level = np.empty(capacity, np.intp)
-    stack_bi = np.empty(capacity, np.intp)
-    stack_bk = np.empty(capacity, np.intp)
-    stack_key = np.empty(capacity)
-    keys = np.empty(4)
-    child_bi = np.empty(4, np.intp)
-    child_bk = np.empty(4, np.intp)
     cells_z = zs.shape[0] - 1
 
     best_d2 = np.inf
@@ -369,9 +375,9 @@ def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, 
                 ck = 2 * bk + b
                 if ck >= level_dims[child, 1]:
                     continue
-                _block_box(xs, zs, level_min, level_max, level_offset, level_dims, child, ci,
-                           ck, lo, hi)
-                key = box_distance2(p, lo, hi)
+                lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_min, level_max, level_offset,
+                                                    level_dims, child, ci, ck)
+                key = box_distance2_scalar(p[0], p[1], p[2], lx, ly, lz, hx, hy, hz)
                 if key <= best_d2:
                     keys[count] = key
                     child_bi[count] = ci
@@ -393,18 +399,19 @@ def closest_points(xs, zs, ys, level_min, level_max, level_offset, level_dims, p
     closest = np.empty((n, 3))
     distance = np.empty(n)
     index = np.empty(n, np.intp)
-    for j in prange(n):
-        tri = np.empty((3, 3))
-        lo = np.empty(3)
-        hi = np.empty(3)
-        qx, qy, qz, _, _, _, d2, face = _closest_one(
-            xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri, lo, hi
-        )
-        closest[j, 0] = qx
-        closest[j, 1] = qy
-        closest[j, 2] = qz
-        distance[j] = np.sqrt(d2)
-        index[j] = face
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
+            level_dims.shape[0])
+        for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
+            qx, qy, qz, _, _, _, d2, face = _closest_one(
+                xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri,
+                stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
+            )
+            closest[j, 0] = qx
+            closest[j, 1] = qy
+            closest[j, 2] = qz
+            distance[j] = np.sqrt(d2)
+            index[j] = face
     return closest, distance, index
 
 
@@ -417,18 +424,19 @@ def signed_distances(xs, zs, ys, level_min, level_max, level_offset, level_dims,
     """
     n = points.shape[0]
     out = np.empty(n)
-    for j in prange(n):
-        tri = np.empty((3, 3))
-        lo = np.empty(3)
-        hi = np.empty(3)
-        d2 = _closest_one(
-            xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri, lo, hi
-        )[6]
-        distance = np.sqrt(d2)
-        if _contains_one(xs, zs, ys, points[j], tri):
-            # strictly inside but nearer than float resolution: keep the sign (-5e-324)
-            distance = -max(distance, _SMALLEST)
-        out[j] = distance
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
+            level_dims.shape[0])
+        for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
+            d2 = _closest_one(
+                xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri,
+                stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
+            )[6]
+            distance = np.sqrt(d2)
+            if _contains_one(xs, zs, ys, points[j], tri):
+                # strictly inside but nearer than float resolution: keep the sign (-5e-324)
+                distance = -max(distance, _SMALLEST)
+            out[j] = distance
     return out
 
 
@@ -532,39 +540,40 @@ def normals(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
     x_first, x_last = xs[0], xs[xs.shape[0] - 1]
     z_first, z_last = zs[0], zs[zs.shape[0] - 1]
     cells_z = zs.shape[0] - 1
-    for j in prange(n):
-        tri = np.empty((3, 3))
-        lo = np.empty(3)
-        hi = np.empty(3)
-        p = points[j]
-        qx, qy, qz, u, v, w, d2, face = _closest_one(
-            xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri, lo, hi
-        )
-        distance = np.sqrt(d2)
-        scale = max(abs(p[0]), abs(p[1]), abs(p[2]), abs(qx), abs(qy), abs(qz))
-        on_surface = distance <= _ON_SURFACE * scale
-        if u > 0.0 and v > 0.0 and w > 0.0:
-            # inside a face: p - q is along the face normal, on the side p lies
-            cell = face // 2
-            _fill_triangle(xs, zs, ys, cell // cells_z, cell % cells_z, face % 2, tri)
-            nx, ny, nz = _unit_normal(tri)
-            if not on_surface:
-                side = nx * (p[0] - qx) + ny * (p[1] - qy) + nz * (p[2] - qz)
-                inside = _contains_one(xs, zs, ys, p, tri)
-                if (side < 0.0) != inside:
-                    nx, ny, nz = -nx, -ny, -nz
-        elif not on_surface:
-            sign = -1.0 if _contains_one(xs, zs, ys, p, tri) else 1.0
-            nx = sign * (p[0] - qx) / distance
-            ny = sign * (p[1] - qy) / distance
-            nz = sign * (p[2] - qz) / distance
-        else:
-            x = min(max(p[0], x_first), x_last)
-            z = min(max(p[2], z_first), z_last)
-            nx, ny, nz = _pseudonormal(xs, zs, ys, x, z, tri)
-        out[j, 0] = nx
-        out[j, 1] = ny
-        out[j, 2] = nz
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
+            level_dims.shape[0])
+        for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
+            p = points[j]
+            qx, qy, qz, u, v, w, d2, face = _closest_one(
+                xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri, stack_level,
+                stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
+            )
+            distance = np.sqrt(d2)
+            scale = max(abs(p[0]), abs(p[1]), abs(p[2]), abs(qx), abs(qy), abs(qz))
+            on_surface = distance <= _ON_SURFACE * scale
+            if u > 0.0 and v > 0.0 and w > 0.0:
+                # inside a face: p - q is along the face normal, on the side p lies
+                cell = face // 2
+                _fill_triangle(xs, zs, ys, cell // cells_z, cell % cells_z, face % 2, tri)
+                nx, ny, nz = _unit_normal(tri)
+                if not on_surface:
+                    side = nx * (p[0] - qx) + ny * (p[1] - qy) + nz * (p[2] - qz)
+                    inside = _contains_one(xs, zs, ys, p, tri)
+                    if (side < 0.0) != inside:
+                        nx, ny, nz = -nx, -ny, -nz
+            elif not on_surface:
+                sign = -1.0 if _contains_one(xs, zs, ys, p, tri) else 1.0
+                nx = sign * (p[0] - qx) / distance
+                ny = sign * (p[1] - qy) / distance
+                nz = sign * (p[2] - qz) / distance
+            else:
+                x = min(max(p[0], x_first), x_last)
+                z = min(max(p[2], z_first), z_last)
+                nx, ny, nz = _pseudonormal(xs, zs, ys, x, z, tri)
+            out[j, 0] = nx
+            out[j, 1] = ny
+            out[j, 2] = nz
     return out
 
 
@@ -601,35 +610,84 @@ def _point_on_triangle(tri, p):
 
 
 @njit
-def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s, e, tri, lo,
-                   hi):
+def _first_cell(coords, x):
+    """Lowest cell along one axis whose closed range reaches ``x`` (0 below the grid)."""
+    if x <= coords[0]:
+        return 0
+    c = locate(coords, x)
+    if c < 0:
+        return coords.shape[0] - 2
+    if coords[c] == x and c > 0:
+        c -= 1
+    return c
+
+
+@njit
+def _last_cell(coords, x):
+    """Highest cell along one axis whose closed range reaches ``x`` (the last above the grid)."""
+    n = coords.shape[0]
+    if x >= coords[n - 1]:
+        return n - 2
+    c = locate(coords, x)
+    if c < 0:
+        return 0
+    if coords[c + 1] == x and c < n - 2:
+        c += 1
+    return c
+
+
+@njit
+def _start_block(xs, zs, levels, s, e):
+    """Smallest pyramid block holding every cell the segment's xz bounding box touches.
+
+    Returns ``(level, bi, bk)``, or ``level = -1`` when the box misses the footprint. Exact:
+    the cells come from exact comparisons of the end points' coordinates with the grid lines
+    (closed cells, so a coordinate on a grid line takes the cells on both sides).
+    """
+    x_low, x_high = min(s[0], e[0]), max(s[0], e[0])
+    z_low, z_high = min(s[2], e[2]), max(s[2], e[2])
+    if x_high < xs[0] or x_low > xs[xs.shape[0] - 1]:
+        return -1, 0, 0
+    if z_high < zs[0] or z_low > zs[zs.shape[0] - 1]:
+        return -1, 0, 0
+    i0 = _first_cell(xs, x_low)
+    i1 = _last_cell(xs, x_high)
+    k0 = _first_cell(zs, z_low)
+    k1 = _last_cell(zs, z_high)
+    level = 0
+    while level < levels - 1 and ((i0 >> level) != (i1 >> level)
+                                  or (k0 >> level) != (k1 >> level)):
+        level += 1
+    return level, i0 >> level, k0 >> level
+
+
+@njit
+def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s, e, tri,
+                   stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
     """First crossing of the segment ``s -> e`` with the surface: ``(t, index)``.
 
     ``t = inf`` and ``index = -1`` on a miss. Equal ``t`` in several triangles: the smallest
-    index wins.
+    index wins. The descent starts at the smallest block holding the segment's xz bounding
+    box (a vertical segment starts at its cell), so short segments skip the upper levels.
+    The remaining arguments are scratch arrays (see :func:`_scratch`).
     """
     levels = level_dims.shape[0]
-    capacity = 4 * levels + 4
-    stack_level = np.empty(capacity, np.intp)
-    stack_bi = np.empty(capacity, np.intp)
-    stack_bk = np.empty(capacity, np.intp)
-    stack_key = np.empty(capacity)
-    keys = np.empty(4)
-    child_bi = np.empty(4, np.intp)
-    child_bk = np.empty(4, np.intp)
     cells_z = zs.shape[0] - 1
-
     best_t = np.inf
     best_index = -1
     # a zero-length segment hits (t = 0) where its point lies on the surface
     point = s[0] == e[0] and s[1] == e[1] and s[2] == e[2]
-    _block_box(xs, zs, level_min, level_max, level_offset, level_dims, levels - 1, 0, 0, lo, hi)
-    entry = segment_box_entry(s, e, lo, hi)
+    level, bi, bk = _start_block(xs, zs, levels, s, e)
+    if level < 0:
+        return best_t, best_index
+    lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_min, level_max, level_offset, level_dims,
+                                        level, bi, bk)
+    entry = segment_box_entry_scalar(s[0], s[1], s[2], e[0], e[1], e[2], lx, ly, lz, hx, hy, hz)
     if entry == np.inf:
         return best_t, best_index
-    stack_level[0] = levels - 1
-    stack_bi[0] = 0
-    stack_bk[0] = 0
+    stack_level[0] = level
+    stack_bi[0] = bi
+    stack_bk[0] = bk
     stack_key[0] = entry
     top = 1
     while top > 0:
@@ -662,10 +720,12 @@ def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s
                 ck = 2 * bk + b
                 if ck >= level_dims[child, 1]:
                     continue
-                _block_box(xs, zs, level_min, level_max, level_offset, level_dims, child, ci,
-                           ck, lo, hi)
-                key = segment_box_entry(s, e, lo, hi)
-                if key <= best_t:
+                lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_min, level_max, level_offset,
+                                                    level_dims, child, ci, ck)
+                key = segment_box_entry_scalar(s[0], s[1], s[2], e[0], e[1], e[2], lx, ly, lz,
+                                               hx, hy, hz)
+                # inf: the segment certainly misses the box (even while best_t is inf)
+                if key < np.inf and key <= best_t:
                     keys[count] = key
                     child_bi[count] = ci
                     child_bk[count] = ck
@@ -684,10 +744,12 @@ def first_hits(xs, zs, ys, level_min, level_max, level_offset, level_dims, start
     n = starts.shape[0]
     t = np.empty(n)
     index = np.empty(n, np.intp)
-    for j in prange(n):
-        tri = np.empty((3, 3))
-        lo = np.empty(3)
-        hi = np.empty(3)
-        t[j], index[j] = _first_hit_one(xs, zs, ys, level_min, level_max, level_offset,
-                                        level_dims, starts[j], ends[j], tri, lo, hi)
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
+            level_dims.shape[0])
+        for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
+            t[j], index[j] = _first_hit_one(xs, zs, ys, level_min, level_max, level_offset,
+                                            level_dims, starts[j], ends[j], tri, stack_level,
+                                            stack_bi, stack_bk, stack_key, keys, child_bi,
+                                            child_bk)
     return t, index
