@@ -645,3 +645,46 @@ def test_mesh_arrays_order_and_orientation():
                                     [[0.75, -9, 2.5], [0.25, -9, 3.5]])
     assert hits.index.tolist() == [2, 3]
     np.testing.assert_allclose(hits.normal, normals[[2, 3]])
+
+
+def _angle_weighted_normal(vertices, faces, vertex):
+    """Baerentzen & Aanaes pseudonormal at a mesh vertex, from the mesh (numpy)."""
+    total = np.zeros(3)
+    for face in faces[(faces == vertex).any(axis=1)]:
+        a, b, c = vertices[face]
+        normal = np.cross(b - a, c - a)
+        normal /= np.linalg.norm(normal)
+        corner = list(face).index(vertex)
+        p, q, r = vertices[np.roll(face, -corner)]
+        u, v = q - p, r - p
+        total += np.arccos(np.clip(u @ v / np.linalg.norm(u) / np.linalg.norm(v), -1, 1)) * normal
+    return total / np.linalg.norm(total)
+
+
+def test_normals_on_the_surface_are_pseudonormals():
+    rng = np.random.default_rng(51)
+    field = Heightfield(rng.normal(size=(6, 5)), spacing=(0.5, 0.75), origin=(0.0, 1.0, 0.0))
+    vertices, faces = field.mesh_arrays()
+    face_normals = trimesh_of(field).face_normals
+    # at every grid vertex (interior, boundary and corner): the angle-weighted pseudonormal
+    expected = np.array([_angle_weighted_normal(vertices, faces, v) for v in range(len(vertices))])
+    np.testing.assert_allclose(field.normal(vertices), expected, atol=1e-12)
+    # at the midpoint of an interior grid edge and of a diagonal: the mean of the two faces
+    nz = field.shape[1]
+    i, k = 2, 1
+    x_edge = np.array([field.xs[i], field.ys[i, k] / 2 + field.ys[i, k + 1] / 2,
+                       field.zs[k] / 2 + field.zs[k + 1] / 2])
+    # faces sharing the grid edge x = xs[i]: triangle 0 of cell (i-1, k), triangle 1 of (i, k)
+    pair = face_normals[2 * ((i - 1) * (nz - 1) + k)] + face_normals[2 * (i * (nz - 1) + k) + 1]
+    np.testing.assert_allclose(field.normal(x_edge), pair / np.linalg.norm(pair), atol=1e-12)
+    # on a diagonal: triangles 0 and 1 of the same cell
+    diagonal = 0.5 * (vertices[i * nz + k] + vertices[(i + 1) * nz + k + 1])
+    pair = face_normals[2 * (i * (nz - 1) + k)] + face_normals[2 * (i * (nz - 1) + k) + 1]
+    np.testing.assert_allclose(field.normal(diagonal), pair / np.linalg.norm(pair), atol=1e-12)
+    # inside a face, on the surface: the face normal; slightly above and below: the same
+    centre = vertices[faces[7]].mean(axis=0)
+    for offset in (0.0, 1e-9, -1e-9):
+        np.testing.assert_allclose(field.normal(centre + [0, offset, 0]), face_normals[7],
+                                   atol=1e-6)
+    normals = field.normal(special_points(field, rng, 500))
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-12)
