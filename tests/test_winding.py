@@ -22,6 +22,7 @@ from geom._kernels.winding import (
     build_winding_data,
     evaluate_winding,
     triangle_half_solid_angle,
+    winding_at_least,
     winding_numbers_exact,
     winding_precompute,
 )
@@ -519,6 +520,24 @@ def test_exact_hierarchical_equals_brute_force(rng, fixtures_dir):
         ])
         np.testing.assert_allclose(exact_hierarchical(points, vertices, faces),
                                    exact(points, vertices, faces), atol=1e-11)
+
+
+def test_winding_at_least_half_matches_the_exact_decision(rng, fixtures_dir):
+    bunny = trimesh.load(fixtures_dir / "bunny.ply", process=False)
+    for vertices, faces in (arrays(bunny), upper_hemisphere(), manifold_arrays(csg_solid())):
+        tree = face_tree(vertices, faces)
+        data = build_winding_data(vertices, faces, tree)
+        lower, upper = vertices.min(axis=0), vertices.max(axis=0)
+        span = upper - lower
+        points = np.vstack([rng.uniform(lower - 0.1 * span, upper + 0.1 * span, (3000, 3)),
+                            vertices[rng.choice(len(vertices), 200)]])
+        w = exact(points, vertices, faces)
+        # on a flat part of the surface w is 1/2 up to rounding: a coin flip for any method
+        clear = np.abs(w - 0.5) > 1e-9
+        assert clear.sum() > 3000
+        for beta in (2.0, 4.0):
+            decided = winding_at_least(points, vertices, faces, tree, data, beta=beta)
+            np.testing.assert_array_equal(decided[clear], w[clear] >= 0.5)
 
 
 # -- invariance, API ---------------------------------------------------------------------------

@@ -16,6 +16,8 @@ How the mesh module calls it (plain Python, validated float64 / intp arrays)::
     w, bound = evaluate_winding(points, vertices, faces, tree, data, beta=2.0,
                                 return_bound=True)     # plus (n,) float64 error bounds
     w = evaluate_winding(points, vertices, faces, None, None, beta=None)   # exact, no tree
+    w = evaluate_winding(points, vertices, faces, tree, data, beta=None)   # exact, fast
+    inside = winding_at_least(points, vertices, faces, tree, data)  # (n,) bool, w >= 1/2
 
 where ``vertices`` is (v, 3) float64, ``faces`` (m, 3) intp, ``points`` (n, 3)
 float64 and ``tree`` the :class:`geom.AABBTree` of the faces' bounding boxes
@@ -45,8 +47,9 @@ Which mode (measured by ``benchmarks/bench_winding.py`` on an 80k-face icosphere
 surface), on par with libigl's ``fast_winding_number`` (0.96x to 1.45x its speed in
 two runs, similar errors); ``beta=None`` with a tree 1.2e4 to 2.5e4 queries/s, exact
 (1e-13), 4x to 13x libigl's exact ``winding_number`` and 100x to 160x the brute
-force. For an inside/outside decision (``w >= 1/2``) the exact mode is the safe
-one: the approximate mode's error is largest exactly where ``w`` is near 1/2.
+force. For an inside/outside decision (``w >= 1/2``) use :func:`winding_at_least`:
+the approximate mode's error is largest exactly where ``w`` is near 1/2, so it
+decides with the certified bound where it can and evaluates the rest exactly.
 
 Kernels (numba, callable from other kernels):
 
@@ -127,6 +130,7 @@ __all__ = [
     "tree_depth",
     "build_winding_data",
     "evaluate_winding",
+    "winding_at_least",
 ]
 
 _FOUR_PI = 4.0 * math.pi
@@ -958,3 +962,42 @@ def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound
     if return_bound:
         return winding, bound
     return winding
+
+
+def winding_at_least(points, vertices, faces, tree, data, threshold=0.5, beta=4.0):
+    """Whether the winding number reaches ``threshold``, decided as if it were exact.
+
+    A first hierarchical pass at ``beta`` with its certified bound decides every point
+    whose value is farther than the bound from ``threshold``; the rest are evaluated
+    exactly (``beta=None``, patch caps). The answer is the exact mode's, at a fraction of
+    its cost.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+    tree, data
+        As for :func:`evaluate_winding` (both required).
+    threshold : float
+        Usually 1/2 (inside of an open or non-manifold mesh, Jacobson et al. 2013).
+    beta : float
+        Accuracy of the first pass. Measured on the open Stanford bunny (16k faces,
+        points in its enlarged box): beta = 2 decides no point (its bound is that
+        pessimistic), 3 decides 61%, 4 decides 99.9% and is the fastest overall
+        (1.8x the exact mode alone), 8 decides 99.996% but is slower.
+
+    Returns
+    -------
+    (n,) bool
+        ``winding >= threshold`` (to the rounding of the exact mode, about 1e-13: a
+        point on a flat part of a surface, where the value is 1/2 up to rounding, may
+        go either way).
+    """
+    winding, bound = evaluate_winding(points, vertices, faces, tree, data, beta=beta,
+                                      return_bound=True)
+    unsure = np.abs(winding - threshold) <= bound + 1e-12
+    if unsure.any():
+        winding[unsure] = evaluate_winding(np.ascontiguousarray(points[unsure]), vertices,
+                                           faces, tree, data, beta=None)
+    return winding >= threshold
