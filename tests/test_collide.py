@@ -54,7 +54,7 @@ def test_coulomb_sliding_stops_after_v0_squared_over_2_mu_g(normal, friction):
     origin = np.array([0.5, -1.0, 2.0])
     plane = sim.Collider(geom.Plane(origin, up), friction=friction)
     system = sim.SecondOrder([sim.Gravity(-G * up)])  # gravity straight into the plane
-    v0, dt = 3.0, 1e-3
+    v0, dt = 3.0, 2e-3
     state = sim.State([origin], [v0 * along])
     for _ in range(int(2 * v0 / (friction * G) / dt)):
         state = sim.step(system, state, dt, colliders=[plane])

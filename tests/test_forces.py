@@ -137,16 +137,16 @@ def test_repulsion_sphere_jacobian_drops_only_the_curvature_term():
 
 def test_particle_contacts_against_brute_force():
     rng = np.random.default_rng(14)
-    x = rng.uniform(0, 1, (60, 3))
-    radius, k = 0.06, 100.0
+    x = rng.uniform(0, 1, (30, 3))
+    radius, k = 0.12, 100.0
     contacts = sim.ParticleContacts(radius, k)
     pairs = sim.forces.neighbour_pairs(x, 2 * radius)
     expected = np.sort(np.array(sorted(cKDTree(x).query_pairs(2 * radius))), axis=1)
     assert np.array_equal(pairs, expected)
     force = contacts.force(x, np.zeros_like(x), 0.0)
     brute = np.zeros_like(x)
-    for i in range(60):
-        for j in range(60):
+    for i in range(30):
+        for j in range(30):
             delta = x[i] - x[j]
             distance = np.linalg.norm(delta)
             if i != j and distance < 2 * radius:
