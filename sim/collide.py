@@ -25,10 +25,27 @@ Particles that start a step inside a shape are first pushed out along the
 normal (to the margin), and their step's displacement and velocity get the
 collision response there.
 
-Guarantee: after ``sim.step`` no particle is inside any collider
-(``contains`` is False), provided the colliders do not overlap each other
-(pushing a particle out of one could push it into another; a final pass
-retries, but overlapping solids are not guaranteed).
+Guarantee: after ``sim.step`` no free particle is inside any collider
+(``contains`` is False). It rests on the shapes' contract that a segment
+entering a solid always hits its surface (exact for meshes, heightfields and
+the flat primitives; curved primitives decide tangent touches by rounding), and
+``Collider(verify=True)`` (the default) adds a final ``contains`` pass that
+projects any particle found inside back out. Limits, stated honestly:
+overlapping colliders (pushing a particle out of one can push it into another;
+the final pass retries once), and pinned particles, which are never moved even
+if they sit inside a shape.
+
+Cost: one batched ``intersect_segments`` per collider over all particles,
+then queries over the particles that hit only (their placement check, their
+remaining paths), plus one ``contains`` per collider with ``verify``. A state
+made by ``step`` remembers it was checked against its colliders, so the
+"starts inside" test runs only for states made by hand.
+
+Notes
+-----
+The margin is a placement distance, not an offset surface: a particle
+resting at the margin that then drifts closer without crossing the surface
+is left alone.
 """
 
 import numpy as np

@@ -403,13 +403,13 @@ def terrain(out, quick=False, quiet=False):
                 state = State(x, v, t=state.t)
             pictures.append(draw(state, gif_size, 2.0 if quick else 3.0))
     gif = out / "terrain.gif"
-    # One palette for every frame (from a mosaic of the first and last frames), dithered,
-    # so colours do not flicker or band between frames.
+    # One palette for every frame (from a mosaic of the first and last frames), undithered,
+    # so colours do not flicker between frames and the GIF stays small.
     mosaic = Image.new("RGB", (pictures[0].width, 2 * pictures[0].height))
     mosaic.paste(pictures[0], (0, 0))
     mosaic.paste(pictures[-1], (0, pictures[0].height))
     palette = mosaic.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
-    frames_p = [p.quantize(palette=palette, dither=Image.Dither.FLOYDSTEINBERG)
+    frames_p = [p.quantize(palette=palette, dither=Image.Dither.NONE)
                 for p in pictures]
     frames_p[0].save(gif, save_all=True, append_images=frames_p[1:], duration=60, loop=0,
                      optimize=False)
