@@ -86,9 +86,16 @@ class AABBTree:
 
     Notes
     -----
-    Built by the binned surface-area heuristic (Wald 2007), serially in one numba kernel.
-    All box tests are closed (touching boxes overlap) and exact (comparisons only).
+    Built by the binned surface-area heuristic (Wald 2007) in numba: the top of the tree
+    serially, then its subtrees in parallel on numba's threads (the tree does not depend on
+    the number of threads). All box tests are closed (touching boxes overlap) and exact
+    (comparisons only); segment tests are conservative (see :meth:`query_segments`).
+    Large query batches (>= 1024 rows) are processed in Morton order for cache locality; the
+    results are the same as for any order.
     Pickles as its arrays; nothing is rebuilt on unpickling.
+
+    Other kernels traverse the tree through its arrays: see :mod:`geom._kernels.bvh` for the
+    layout, the leaf-iterator API (nearest primitive, segments, boxes) and a kernel template.
     """
 
     def __init__(self, lower, upper, leaf_size=4):
