@@ -44,9 +44,9 @@ the faces).
 Which mode (measured by ``benchmarks/bench_winding.py`` on an 80k-face icosphere,
 100k points in its bounding cube, 2 cores shared with other jobs, so +-50%):
 ``beta=2`` 2e5 to 4e5 queries/s, largest error 5e-3 (mean 4e-4, largest next to the
-surface), on par with libigl's ``fast_winding_number`` (0.96x to 1.45x its speed in
-two runs, similar errors); ``beta=None`` with a tree 1.2e4 to 2.5e4 queries/s, exact
-(1e-13), 4x to 13x libigl's exact ``winding_number`` and 100x to 160x the brute
+surface), on par with libigl's ``fast_winding_number`` (0.96x to 1.6x its speed in
+three runs, similar errors); ``beta=None`` with a tree 1.2e4 to 3.4e4 queries/s,
+exact (1e-13), 4x to 13x libigl's exact ``winding_number`` and 100x to 160x the brute
 force. For an inside/outside decision (``w >= 1/2``) use :func:`winding_at_least`:
 the approximate mode's error is largest exactly where ``w`` is near 1/2, so it
 decides with the certified bound where it can and evaluates the rest exactly.
