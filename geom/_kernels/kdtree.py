@@ -30,39 +30,48 @@ __all__ = [
 
 
 @njit
-def _select(keys, order, lo, hi, kth):
-    """Reorder ``keys[lo:hi]`` (and ``order`` alongside) so that position ``kth`` holds the
-    element of that rank, smaller-or-equal ones before it and larger-or-equal after it.
+def _swap(points, order, i, j):
+    for a in range(points.shape[1]):
+        t = points[i, a]
+        points[i, a] = points[j, a]
+        points[j, a] = t
+    k = order[i]
+    order[i] = order[j]
+    order[j] = k
 
-    Hoare's selection (quickselect) with a median-of-three pivot.
+
+@njit
+def _select(points, order, axis, lo, hi, kth):
+    """Reorder rows ``lo:hi`` of ``points`` (and ``order`` alongside) so that row ``kth`` holds
+    the row of that rank by coordinate ``axis``, smaller-or-equal ones before it and
+    larger-or-equal after it.
+
+    Hoare's selection (quickselect) with a median-of-three pivot; rows move physically so
+    that later passes read memory in sequence.
     """
     hi -= 1
     while hi > lo:
         mid = (lo + hi) // 2
-        # median of three into keys[mid]
-        if keys[mid] < keys[lo]:
-            keys[mid], keys[lo] = keys[lo], keys[mid]
-            order[mid], order[lo] = order[lo], order[mid]
-        if keys[hi] < keys[lo]:
-            keys[hi], keys[lo] = keys[lo], keys[hi]
-            order[hi], order[lo] = order[lo], order[hi]
-        if keys[hi] < keys[mid]:
-            keys[hi], keys[mid] = keys[mid], keys[hi]
-            order[hi], order[mid] = order[mid], order[hi]
-        pivot = keys[mid]
+        # median of three into row mid
+        if points[mid, axis] < points[lo, axis]:
+            _swap(points, order, mid, lo)
+        if points[hi, axis] < points[lo, axis]:
+            _swap(points, order, hi, lo)
+        if points[hi, axis] < points[mid, axis]:
+            _swap(points, order, hi, mid)
+        pivot = points[mid, axis]
         i = lo
         j = hi
         while i <= j:
-            while keys[i] < pivot:
+            while points[i, axis] < pivot:
                 i += 1
-            while keys[j] > pivot:
+            while points[j, axis] > pivot:
                 j -= 1
             if i <= j:
-                keys[i], keys[j] = keys[j], keys[i]
-                order[i], order[j] = order[j], order[i]
+                _swap(points, order, i, j)
                 i += 1
                 j -= 1
-        # now keys[lo..j] <= pivot <= keys[i..hi], and j < i
+        # now rows lo..j are <= pivot <= rows i..hi, and j < i
         if kth <= j:
             hi = j
         elif kth >= i:
@@ -108,7 +117,7 @@ def build_kdtree(data, leafsize):
     node_start = np.zeros(max_nodes, np.intp)
     node_count = np.zeros(max_nodes, np.intp)
     order = np.arange(n).astype(np.intp)
-    keys = np.empty(n)
+    points = data.copy()  # rows permuted along with order; ends as sorted_data
 
     cap = 2 * 64 + max_nodes
     st_node = np.empty(cap, np.intp)
@@ -134,9 +143,8 @@ def build_kdtree(data, leafsize):
             node_lower[node, a] = np.inf
             node_upper[node, a] = -np.inf
         for j in range(start, start + count):
-            item = order[j]
             for a in range(dim):
-                v = data[item, a]
+                v = points[j, a]
                 if v < node_lower[node, a]:
                     node_lower[node, a] = v
                 if v > node_upper[node, a]:
@@ -154,10 +162,8 @@ def build_kdtree(data, leafsize):
                 axis = a
         if not extent > 0.0:
             continue  # all points of the node coincide
-        for j in range(start, start + count):
-            keys[j] = data[order[j], axis]
         mid = start + count // 2
-        _select(keys, order, start, start + count, mid)
+        _select(points, order, axis, start, start + count, mid)
         n_left = mid - start
         left = n_nodes
         right = n_nodes + 1
@@ -174,10 +180,7 @@ def build_kdtree(data, leafsize):
         st_depth[top + 1] = depth + 1
         top += 2
 
-    sorted_data = np.empty((n, dim))
-    for j in range(n):
-        for a in range(dim):
-            sorted_data[j, a] = data[order[j], a]
+    sorted_data = points
     return (
         node_lower[:n_nodes].copy(),
         node_upper[:n_nodes].copy(),
