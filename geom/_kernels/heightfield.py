@@ -31,14 +31,19 @@ Traversals
 Both queries descend the pyramid depth first, children in order of their key (squared box
 distance for closest points, conservative box entry parameter for segments), and prune
 blocks whose key exceeds the best answer so far (strictly, so ties are all visited and the
-smallest triangle index wins, the same answer as a brute force over all triangles). Cells are
-reached in the order a 2-D grid walk along the segment's xz projection (Amanatides & Woo
-1987, "A fast voxel traversal algorithm for ray tracing") would visit them, while a block
-whose height interval the segment passes above or below is skipped whole (empty-space
-skipping of Tevs et al. 2008). Robustness: a block is skipped only when the widened slab
-test of :func:`geom._kernels.bvh.segment_box_entry` proves the segment misses its closed box,
-so a segment along a grid line, through a grid vertex, along a diagonal, or vertical (zero xz
-projection) reaches every cell it touches; the exact ``segment_triangle_hit`` decides.
+smallest triangle index wins, the same answer as a brute force over all triangles).
+
+For segments this descent takes the place of a cell-by-cell 2-D grid walk along the
+segment's xz projection (Amanatides & Woo 1987, "A fast voxel traversal algorithm for ray
+tracing") combined with the level jumps of Tevs et al. 2008: children are visited in the
+order the segment enters them, so cells come in the order such a walk would visit them, and
+a block whose height interval the segment passes above or below is skipped whole. It starts
+at the smallest block holding the segment's xz bounding box (found with exact comparisons),
+so a vertical segment starts at its own cell. Robustness: a block is skipped only when the
+widened slab test of :func:`geom._kernels.bvh.segment_box_entry_scalar` proves that the
+segment misses its closed box, so a segment along a grid line, through a grid vertex, along a
+diagonal, vertical (zero xz projection) or partly off the footprint reaches every cell it
+touches, with no tie rules to get wrong; the exact ``segment_triangle_hit`` decides.
 """
 
 import numpy as np
