@@ -28,9 +28,10 @@ collision response there.
 Guarantee: after ``sim.step`` no free particle is inside any collider
 (``contains`` is False). It rests on the shapes' contract that a segment
 entering a solid always hits its surface (exact for meshes, heightfields and
-the flat primitives; curved primitives decide tangent touches by rounding), and
-``Collider(verify=True)`` (the default) adds a final ``contains`` pass that
-projects any particle found inside back out. Limits, stated honestly:
+the primitives, whose documented rule is that a segment whose ends differ in
+being inside always hits), and ``Collider(verify=True)`` (the default for
+shapes without exact distances: implicits, level sets) adds a final
+``contains`` pass that projects any particle found inside back out. Limits, stated honestly:
 overlapping colliders (pushing a particle out of one can push it into another;
 the final pass retries once), and pinned particles, which are never moved even
 if they sit inside a shape.
@@ -76,17 +77,20 @@ class Collider:
         Coulomb friction coefficient mu >= 0.
     margin : float
         Distance >= 0 outside the surface at which colliding particles are put.
-    verify : bool, keyword-only
+    verify : bool or None, keyword-only
         Also test every particle's final position with ``contains`` after the
         step and project any found inside back out (along the normal from the
-        closest point). The paths' crossings already guarantee this for exact
-        shapes (a path that enters a solid always hits its surface), so this
-        is insurance for shapes whose segment test and inside test can
-        disagree (tangent touches of curved surfaces); it costs one
-        ``contains`` call per step. Default True.
+        closest point); it costs one ``contains`` call over all particles per
+        step. The paths' crossings already guarantee the result for shapes
+        whose ``intersect_segments`` honours the contract "a segment that
+        enters the solid always hits" (meshes, heightfields, primitives, all
+        property-tested here without it), so the default ``None`` means
+        ``not shape.distance_is_exact``: on for implicit functions and level
+        sets (whose crossing search samples and may step over a thin
+        feature), off otherwise.
     """
 
-    def __init__(self, shape, restitution=0.0, friction=0.0, margin=0.0, *, verify=True):
+    def __init__(self, shape, restitution=0.0, friction=0.0, margin=0.0, *, verify=None):
         if not isinstance(shape, Shape):
             raise ValueError(f"shape must be a geom.Shape, got {shape!r}")
         restitution = as_finite_scalar(restitution, "restitution")
@@ -96,6 +100,8 @@ class Collider:
         self.restitution = restitution
         self.friction = as_nonnegative(friction, "friction")
         self.margin = as_nonnegative(margin, "margin")
+        if verify is None:
+            verify = not getattr(shape, "distance_is_exact", True)
         self.verify = bool(verify)
 
     def __repr__(self):

@@ -276,3 +276,20 @@ def test_rain_on_a_heightfield_never_ends_a_step_inside(fixtures_dir):
     assert over.sum() > 50  # many stayed over the footprint, resting on the surface
     np.testing.assert_array_less(field.height(state.x[over, 0], state.x[over, 2]) - 1e-9,
                                  state.x[over, 1])
+
+
+def test_implicit_collider_verifies_by_default():
+    # |x|^2 - 1 is not a distance: distance_is_exact is False, so verify is on.
+    blob = geom.Implicit(lambda p: np.sum(p * p, axis=1) - 1.0,
+                         bounds=(np.full(3, -1.0), np.full(3, 1.0)))
+    collider = sim.Collider(blob, restitution=0.3, friction=0.2)
+    assert collider.verify
+    assert not sim.Collider(geom.Sphere((0, 0, 0), 1.0)).verify
+    rng = np.random.default_rng(25)
+    x = rng.uniform(-1.2, 1.2, (200, 3))
+    x[:, 1] += 2.0
+    state = sim.State(x)
+    system = sim.SecondOrder([sim.Gravity((0.0, -G, 0.0))])
+    for _ in range(8):
+        state = sim.step(system, state, 0.1, colliders=[collider])
+        assert not blob.contains(state.x).any()
