@@ -4,8 +4,9 @@ For each collider (a ~20k-face icosphere mesh and the terrain heightfield) this
 times, over the same particles falling under gravity:
 
 - ``free``: ``sim.step`` without colliders (the integrator alone);
-- ``collide``: ``sim.step`` with the collider, default ``verify=True`` and with
-  ``verify=False`` (trusting the exact crossings, no final ``contains`` pass);
+- ``collide``: ``sim.step`` with the collider, with ``verify=False`` (the default
+  for these exact shapes: trusting the crossings, no final ``contains`` pass) and
+  with ``verify=True`` (one extra ``contains`` over all particles per step);
 - ``one query``: one batched ``shape.intersect_segments(x0, x1)`` over the
   same paths;
 
@@ -131,7 +132,8 @@ def bench(make, n, steps, dt, rng):
     print(f"  one intersect_segments call     {query * 1e3:8.2f} ms")
     for verify, per_step, geometry, calls in rows:
         ratio = (per_step - free) / query
-        print(f"  collide verify={str(verify):5s}            {per_step * 1e3:8.2f} ms   "
+        label = "verify=True " if verify else "verify=False (default)"
+        print(f"  collide {label:22s}  {per_step * 1e3:8.2f} ms   "
               f"{n / per_step / 1e6:6.2f} M particle-steps/s   "
               f"geometry queries {100 * geometry:4.1f}% of the step   "
               f"(collide - free) / query = {ratio:4.2f}")
