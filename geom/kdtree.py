@@ -12,6 +12,7 @@ import numpy as np
 
 from geom import _array
 from geom._kernels import kdtree as _k
+from geom._kernels.bvh import unpermute_pairs
 
 __all__ = ["KDTree"]
 
@@ -235,6 +236,32 @@ class KDTree:
 
     # -- fixed radius -------------------------------------------------------------------
 
+    def _pairs(self, r2):
+        # single pass over chunks of leaves, each into its own block of a pool; chunks that
+        # run out of room continue in another round with larger blocks (usually one round)
+        leaves = np.nonzero(self.node_left < 0)[0]
+        leaves = leaves[np.argsort(self.node_start[leaves], kind="stable")]
+        bounds = np.linspace(0, len(leaves), _n_chunks(len(leaves)) + 1).astype(np.intp)
+        begin, end = bounds[:-1].copy(), bounds[1:].copy()
+        counts = np.zeros(self.n, np.intp)
+        per_chunk = self.n / len(begin)
+        capacity = int(32 * per_chunk) + 4096  # untouched pool pages are never committed
+        pieces = [[] for _ in range(len(begin))]
+        chunk_ids = np.arange(len(begin))
+        while len(begin):
+            pool, used, stop, counts = _k.pairs_round(r2, *self._nodes(), self.max_depth,
+                                                      leaves, begin, end, capacity, counts)
+            for r, chunk in enumerate(chunk_ids):
+                pieces[chunk].append(pool[r * capacity:r * capacity + used[r]])
+            left = stop < end
+            if not left.any():
+                break
+            begin, end, chunk_ids = stop[left], end[left], chunk_ids[left]
+            capacity *= 2
+        items = np.concatenate([block for chunk in pieces for block in chunk])
+        # rows come in tree-position order; regroup them by point index
+        return unpermute_pairs(items, counts, self.order)
+
     def _radius2(self, r, q):
         radius = _array.as_array(r, "r").reshape(np.shape(r))
         if radius.ndim == 0:
@@ -333,13 +360,7 @@ class KDTree:
         if n < 2:
             pairs = np.empty((0, 2), np.intp)
         else:
-            r2 = radius * radius
-            chunks = _n_chunks(self.n_nodes)
-            no_offsets = np.empty(0, np.intp)
-            counts = _k.pairs_pass(r2, *self._nodes(), self.max_depth, no_offsets, chunks)
-            offsets = np.zeros(n + 1, np.intp)
-            np.cumsum(counts[:, 0], out=offsets[1:])
-            pairs = _k.pairs_pass(r2, *self._nodes(), self.max_depth, offsets, chunks)
+            pairs = self._pairs(radius * radius)
         if output_type == "set":
             return set(map(tuple, pairs.tolist()))
         return pairs

@@ -23,7 +23,7 @@ __all__ = [
     "knn",
     "count_ball",
     "fill_ball",
-    "pairs_pass",
+    "pairs_round",
     "morton_codes",
     "spatial_order",
 ]
@@ -379,10 +379,10 @@ def _boxes_d2(node_lower, node_upper, a, b):
 
 @njit
 def _leaf_pairs(leaf, r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, stack, near, counts, offsets, out):
-    # Pairs (i, j), i < j, |p_i - p_j|^2 <= r2, for every point i of `leaf`: counted into
-    # counts[i] (out empty), or written to out[offsets[i]:] sorted by j. Each point's row is
-    # written only by the call for its own leaf, so leaves can run in parallel.
+                node_start, node_count, stack, near, pool, row, limit, counts):
+    # For every point p of `leaf` (tree position p, index i = order[p]): its partners j > i with
+    # |p_i - p_j|^2 <= r2, sorted, written to pool from `row` on while below `limit`;
+    # counts[p] = their number. Returns the rows the leaf needs (written only if they fit).
     n_near = 0
     stack[0] = 0
     top = 1
@@ -398,10 +398,11 @@ def _leaf_pairs(leaf, r2, sorted_data, order, node_lower, node_upper, node_left,
         stack[top] = node_right[node]
         stack[top + 1] = node_left[node]
         top += 2
-    fill = out.shape[0] > 0
+    total = 0
     for p in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
         i = order[p]
         x = sorted_data[p]
+        first = row + total
         found = 0
         for b in range(n_near):
             other = near[b]
@@ -410,45 +411,57 @@ def _leaf_pairs(leaf, r2, sorted_data, order, node_lower, node_upper, node_left,
             for q in range(node_start[other], node_start[other] + node_count[other]):
                 j = order[q]
                 if j > i and _point_d2(x, sorted_data, q) <= r2:
-                    if fill:
-                        out[offsets[i] + found, 1] = j
+                    if first + found < limit:
+                        pool[first + found] = j
                     found += 1
-        if fill:
-            row = out[offsets[i]:offsets[i] + found, 1]
-            row.sort()
-            for r in range(offsets[i], offsets[i] + found):
-                out[r, 0] = i
-        else:
-            counts[i] = found
+        if first + found <= limit:
+            pool[first:first + found].sort()
+        counts[p] = found
+        total += found
+    return total
 
 
 @pjit
-def pairs_pass(r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
-               node_start, node_count, max_depth, offsets, n_chunks):
-    """All pairs ``(i, j)``, i < j, with ``|p_i - p_j|^2 <= r2``, leaf by leaf.
+def pairs_round(r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
+                node_start, node_count, max_depth, leaves, begin, end, capacity, counts):
+    """One round of the single-pass pair search, leaf by leaf.
 
-    With ``offsets`` empty: returns the counts ``(n,)`` intp of partners j > i of each point
-    i. With ``offsets (n + 1,)`` from those counts: returns the pairs ``(m, 2)`` intp in
-    lexicographic order. Each leaf finds the leaves within ``r`` of its box once, then tests
-    its points against theirs (pruned by point-to-box distance).
+    Chunk ``c`` handles ``leaves[begin[c]:end[c]]`` (leaves in tree-position order) and writes
+    the partners of their points, point by point in tree position order, into its own block
+    of ``capacity`` entries of the returned pool; it stops before the first leaf whose rows do
+    not fit. Each leaf finds the leaves within ``r`` of its box once, then tests its points
+    against theirs (pruned by point-to-box distance).
+
+    Returns
+    -------
+    pool : (len(begin) * capacity,) intp
+    used : (len(begin),) intp
+    stop : (len(begin),) intp
+        First leaf (index into ``leaves``) of each chunk not done.
+    counts : the argument (n,) intp, partners of the point at each tree position set for
+        every finished leaf
     """
-    n = sorted_data.shape[0]
-    leaves = np.nonzero(node_left < 0)[0]
+    n_chunks = begin.shape[0]
     n_leaves = leaves.shape[0]
-    counts = np.zeros(n, np.intp)
-    total = offsets[n] if offsets.shape[0] > 0 else 0
-    out = np.empty((total, 2), np.intp)
-    chunks = min(n_chunks, n_leaves)
-    bounds = _chunks(n_leaves, chunks)
-    for c in prange(chunks):
+    pool = np.empty(n_chunks * capacity, np.intp)
+    used = np.zeros(n_chunks, np.intp)
+    stop = end.copy()
+    for c in prange(n_chunks):
         stack = np.empty(max_depth + 2, np.intp)
         near = np.empty(n_leaves, np.intp)
-        for r in range(bounds[c], bounds[c + 1]):
-            _leaf_pairs(leaves[r], r2, sorted_data, order, node_lower, node_upper, node_left,
-                        node_right, node_start, node_count, stack, near, counts, offsets, out)
-    if offsets.shape[0] > 0:
-        return out
-    return counts.reshape(n, 1)
+        base = c * capacity
+        limit = base + capacity
+        row = base
+        for r in range(begin[c], end[c]):
+            total = _leaf_pairs(leaves[r], r2, sorted_data, order, node_lower, node_upper,
+                                node_left, node_right, node_start, node_count, stack, near,
+                                pool, row, limit, counts)
+            if row + total > limit:
+                stop[c] = r
+                break
+            row += total
+        used[c] = row - base
+    return pool, used, stop, counts
 
 
 @njit
