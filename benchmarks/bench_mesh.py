@@ -173,7 +173,7 @@ def main():
     parser.add_argument("--points", type=int, default=None, help="query points per mesh")
     args = parser.parse_args()
     n = args.points or (100_000 if args.quick else 1_000_000)
-    n_slow = 2_000 if args.quick else 10_000
+    n_slow = 1_000 if args.quick else 3_000
     rng = np.random.default_rng(0)
     import numba
 

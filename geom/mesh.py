@@ -19,6 +19,8 @@ __all__ = ["TriangleMesh"]
 _SURFACE_TOLERANCE = 2.0**-33
 # normal returned where no surface normal is defined (every face near the point has zero area)
 _FALLBACK_AXIS = np.array([0.0, 0.0, 1.0])
+# batches at least this large are queried in Morton order (cache locality)
+_SORT_QUERIES_FROM = 1024
 # default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
 _MERGE_TOLERANCE = 2.0**-40
 
@@ -107,12 +109,16 @@ class TriangleMesh(Shape):
 
     Notes
     -----
-    *Inside.* For a closed mesh, ``contains`` is an exact ray-parity test: a ray from the point
-    along +x to beyond the bounds, crossings counted by ``segment_triangle_crossing`` of
-    :mod:`geom._kernels.triangle` with Simulation of Simplicity (every shared edge or vertex
-    is counted once, never twice), and a point exactly on the surface (decided by exact
-    ``orient3d`` and ``orient2d``) is not inside. The answer is the exact answer for the
-    float64 input, with no tolerance. For a mesh that is not closed, ``contains`` is
+    *Inside.* For a closed mesh, ``contains`` is an exact ray-parity test: an axis-parallel
+    ray from the point toward the nearest side of the bounds, ending beyond them, crossings
+    counted by ``segment_triangle_crossing`` of :mod:`geom._kernels.triangle` with
+    Simulation of Simplicity (every shared edge or vertex is counted once, never twice), and
+    a point exactly on the surface (decided by exact ``orient3d`` and ``orient2d``) is not
+    inside. The answer is the exact answer for the float64 input, with no tolerance. It
+    assumes the mesh is what ``is_closed`` checks: combinatorially closed and consistently
+    oriented; self-intersecting closed meshes get the parity answer (a point inside two
+    overlapping shells is outside), and an inside-out closed mesh the same answer as the
+    outward one. For a mesh that is not closed, ``contains`` is
     ``winding_number >= 0.5`` (Jacobson et al. 2013), evaluated hierarchically (Barill et al.
     2018, ``beta = 2``) and re-evaluated exactly (every face, to rounding) wherever the
     hierarchical error bound of :mod:`geom._kernels.winding` cannot decide the comparison.
@@ -321,11 +327,33 @@ class TriangleMesh(Shape):
 
     # -- queries --------------------------------------------------------------------------
 
+    def _in_spatial_order(self, kernel, points, *args):
+        """``kernel(points, *args)`` run on the rows in Morton order (neighbouring queries
+        share cached tree nodes: several times faster on large batches); results come back
+        in the callers' order. ``points`` and every array in ``args`` have one row per query;
+        ``kernel`` returns a tuple of arrays with one row per query."""
+        if points.shape[0] < _SORT_QUERIES_FROM:
+            return kernel(points, *args)
+        from ._kernels.kdtree import spatial_order
+
+        perm = spatial_order(points, self._bounds[0], self._bounds[1])
+        results = kernel(np.ascontiguousarray(points[perm]),
+                         *(np.ascontiguousarray(a[perm]) for a in args))
+        out = []
+        for r in results:
+            back = np.empty_like(r)
+            back[perm] = r
+            out.append(back)
+        return tuple(out)
+
     def _closest(self, points):
         from ._kernels import mesh as _k
 
-        return _k.closest_points(points, self.vertices, self.faces, *self._tree_arrays(),
-                                 _n_chunks(points.shape[0]))
+        def kernel(p):
+            return _k.closest_points(p, self.vertices, self.faces, *self._tree_arrays(),
+                                     _n_chunks(p.shape[0]))
+
+        return self._in_spatial_order(kernel, points)
 
     def _closest_point(self, points):
         q, d2, face, _ = self._closest(points)
@@ -390,8 +418,11 @@ class TriangleMesh(Shape):
             return self._contains_open(points)
         from ._kernels import mesh as _k
 
-        return _k.contains_closed(points, self.vertices, self.faces, self.repeated_index,
-                                  *self._tree_arrays(), _n_chunks(points.shape[0]))
+        def kernel(p):
+            return (_k.contains_closed(p, self.vertices, self.faces, self.repeated_index,
+                                       *self._tree_arrays(), _n_chunks(p.shape[0])),)
+
+        return self._in_spatial_order(kernel, points)[0]
 
     def _signed_distance(self, points):
         distance = self._closest_point(points).distance
@@ -429,8 +460,11 @@ class TriangleMesh(Shape):
     def _intersect_segments(self, starts, ends):
         from ._kernels import mesh as _k
 
-        hit, t, face = _k.first_hits(starts, ends, self.vertices, self.faces,
-                                     *self._tree_arrays(), _n_chunks(starts.shape[0]))
+        def kernel(s, e):
+            return _k.first_hits(s, e, self.vertices, self.faces, *self._tree_arrays(),
+                                 _n_chunks(s.shape[0]))
+
+        hit, t, face = self._in_spatial_order(kernel, starts, ends)
         result = SegmentHits.misses(starts.shape[0])
         if hit.any():
             s, e, th = starts[hit], ends[hit], t[hit]

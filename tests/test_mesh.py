@@ -572,3 +572,41 @@ def test_double_sided_chair_is_never_inside(meshes):
     p = np.random.default_rng(8).uniform(*mesh.bounds(), (300, 3))
     assert not mesh.contains(p).any()
     np.testing.assert_allclose(mesh.winding_number(p, beta=None), 0.0, atol=1e-9)
+
+
+def test_hollow_shell_parity_and_outward_normals():
+    import manifold3d as mf
+
+    shell = (mf.Manifold.sphere(1.0, 48) - mf.Manifold.sphere(0.5, 32)).to_mesh()
+    mesh = TriangleMesh(np.asarray(shell.vert_properties, dtype=np.float64)[:, :3],
+                        np.asarray(shell.tri_verts, dtype=np.intp))
+    assert mesh.is_closed
+    directions = np.random.default_rng(9).normal(size=(50, 3))
+    directions /= np.linalg.norm(directions, axis=1)[:, None]
+    for radius, inside in ((0.0, False), (0.25, False), (0.75, True), (1.5, False)):
+        assert np.all(mesh.contains(radius * directions) == inside), radius
+    # in the cavity the outward normal of the solid points toward the centre
+    n = mesh.normal(0.3 * directions)
+    assert np.all(np.einsum("ij,ij->i", n, directions) < -0.99)
+
+
+def test_large_batches_in_spatial_order_give_the_same_answers(meshes):
+    # batches of >= 1024 rows are queried in Morton order and put back in the callers' order
+    mesh = meshes["fandisk.obj"]
+    rng = np.random.default_rng(10)
+    lo, hi = mesh.bounds()
+    p = rng.uniform(lo - 0.2, hi + 0.2, (3000, 3))
+    e = p + rng.normal(size=p.shape)
+    small = [slice(k, k + 500) for k in range(0, 3000, 500)]
+    for method in ("contains", "signed_distance", "normal"):
+        whole = getattr(mesh, method)(p)
+        np.testing.assert_array_equal(whole, np.concatenate([getattr(mesh, method)(p[k])
+                                                             for k in small]))
+    cp = mesh.closest_point(p)
+    for k in small:
+        for a, b in zip(cp, mesh.closest_point(p[k]), strict=True):
+            np.testing.assert_array_equal(a[k], b)
+    hits = mesh.intersect_segments(p, e)
+    for k in small:
+        for a, b in zip(hits, mesh.intersect_segments(p[k], e[k]), strict=True):
+            np.testing.assert_array_equal(a[k], b)
