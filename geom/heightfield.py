@@ -16,6 +16,21 @@ _MODE_MAX = {"1": 1.0, "L": 255.0, "I;16": 65535.0, "I;16B": 65535.0, "I;16L": 6
              "I": 65535.0}
 
 
+# batches at least this large are run in Morton order of their cells (see _coherent_order)
+_COHERENT_BATCH = 4096
+
+
+def _spread_bits(values):
+    """Put the low 21 bits of ``values (n,) uint64`` at the even bit positions (Morton code)."""
+    # the standard "magic bits" 2-D interleave (Warren, Hacker's Delight, 7-2)
+    v = values & np.uint64(0x1FFFFF)
+    for shift, mask in ((16, 0x0000FFFF0000FFFF), (8, 0x00FF00FF00FF00FF),
+                        (4, 0x0F0F0F0F0F0F0F0F), (2, 0x3333333333333333),
+                        (1, 0x5555555555555555)):
+        v = (v | (v << np.uint64(shift))) & np.uint64(mask)
+    return v
+
+
 class Heightfield(Shape):
     """The solid under a triangulated height map.
 
@@ -272,6 +287,23 @@ class Heightfield(Shape):
         return np.array([[self.xs[0], self.ys.min(), self.zs[0]],
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 
+    def _coherent_order(self, points):
+        """Permutation of ``points (n, 3)`` along a Morton (Z-order) curve of their grid cells.
+
+        Queries near each other then run one after the other and share cached pyramid blocks
+        and heights (random batches over a large field otherwise miss the caches on almost
+        every block). Only the order of the work changes, never a result. ``None`` for
+        small batches.
+        """
+        if points.shape[0] < _COHERENT_BATCH:
+            return None
+        cells = []
+        for axis, coords in ((0, self.xs), (2, self.zs)):
+            scaled = (points[:, axis] - coords[0]) / (coords[-1] - coords[0]) * (len(coords) - 1)
+            cells.append(np.clip(scaled, 0, 2**21 - 1).astype(np.uint64))
+        code = _spread_bits(cells[0]) | (_spread_bits(cells[1]) << np.uint64(1))
+        return np.argsort(code, kind="stable")
+
     def _contains(self, points):
         return kernels.contains_points(self.xs, self.zs, self.ys, points)
 
@@ -279,14 +311,27 @@ class Heightfield(Shape):
         return kernels.signed_distances(*self._tree(), points)
 
     def _closest_point(self, points):
-        closest, distance, index = kernels.closest_points(*self._tree(), points)
+        order = self._coherent_order(points)
+        if order is None:
+            closest, distance, index = kernels.closest_points(*self._tree(), points)
+        else:
+            closest, distance, index = (np.empty_like(points), np.empty(len(points)),
+                                        np.empty(len(points), dtype=np.intp))
+            closest[order], distance[order], index[order] = kernels.closest_points(
+                *self._tree(), points[order])
         return ClosestPoints(closest, distance, index)
 
     def _normal(self, points):
         return kernels.normals(*self._tree(), points)
 
     def _intersect_segments(self, starts, ends):
-        t, index = kernels.first_hits(*self._tree(), starts, ends)
+        order = self._coherent_order(starts)
+        if order is None:
+            t, index = kernels.first_hits(*self._tree(), starts, ends)
+        else:
+            t, index = np.empty(len(starts)), np.empty(len(starts), dtype=np.intp)
+            t[order], index[order] = kernels.first_hits(*self._tree(), starts[order],
+                                                        ends[order])
         result = SegmentHits.misses(starts.shape[0])
         hit = index >= 0
         result.hit[hit] = True

@@ -688,3 +688,17 @@ def test_normals_on_the_surface_are_pseudonormals():
                                    atol=1e-6)
     normals = field.normal(special_points(field, rng, 500))
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-12)
+
+
+def test_large_batches_in_morton_order_give_the_same_answers():
+    rng = np.random.default_rng(61)
+    field = Heightfield(rng.normal(size=(40, 30)), spacing=(0.25, 0.5), origin=(-1, 0, 2))
+    points = special_points(field, rng, 6000)
+    ends = special_points(field, rng, 6000)
+    whole = field.intersect_segments(points, ends), field.closest_point(points)
+    parts = [(field.intersect_segments(points[a:a + 1000], ends[a:a + 1000]),
+              field.closest_point(points[a:a + 1000])) for a in range(0, 6000, 1000)]
+    for which in range(2):
+        for name in whole[which]._fields:
+            joined = np.concatenate([getattr(part[which], name) for part in parts])
+            np.testing.assert_array_equal(getattr(whole[which], name), joined)
