@@ -307,31 +307,31 @@ class Heightfield(Shape):
     def _contains(self, points):
         return kernels.contains_points(self.xs, self.zs, self.ys, points)
 
-    def _signed_distance(self, points):
-        return kernels.signed_distances(*self._tree(), points)
-
-    def _closest_point(self, points):
+    def _run(self, kernel, points, *more):
+        """``kernel(*tree, points, *more)``, in Morton order for large batches (same results)."""
         order = self._coherent_order(points)
         if order is None:
-            closest, distance, index = kernels.closest_points(*self._tree(), points)
-        else:
-            closest, distance, index = (np.empty_like(points), np.empty(len(points)),
-                                        np.empty(len(points), dtype=np.intp))
-            closest[order], distance[order], index[order] = kernels.closest_points(
-                *self._tree(), points[order])
-        return ClosestPoints(closest, distance, index)
+            return kernel(*self._tree(), points, *more)
+        result = kernel(*self._tree(), points[order], *(array[order] for array in more))
+        outputs = result if isinstance(result, tuple) else (result,)
+        restored = []
+        for output in outputs:
+            back = np.empty_like(output)
+            back[order] = output
+            restored.append(back)
+        return tuple(restored) if isinstance(result, tuple) else restored[0]
+
+    def _signed_distance(self, points):
+        return self._run(kernels.signed_distances, points)
+
+    def _closest_point(self, points):
+        return ClosestPoints(*self._run(kernels.closest_points, points))
 
     def _normal(self, points):
-        return kernels.normals(*self._tree(), points)
+        return self._run(kernels.normals, points)
 
     def _intersect_segments(self, starts, ends):
-        order = self._coherent_order(starts)
-        if order is None:
-            t, index = kernels.first_hits(*self._tree(), starts, ends)
-        else:
-            t, index = np.empty(len(starts)), np.empty(len(starts), dtype=np.intp)
-            t[order], index[order] = kernels.first_hits(*self._tree(), starts[order],
-                                                        ends[order])
+        t, index = self._run(kernels.first_hits, starts, ends)
         result = SegmentHits.misses(starts.shape[0])
         hit = index >= 0
         result.hit[hit] = True

@@ -702,3 +702,6 @@ def test_large_batches_in_morton_order_give_the_same_answers():
         for name in whole[which]._fields:
             joined = np.concatenate([getattr(part[which], name) for part in parts])
             np.testing.assert_array_equal(getattr(whole[which], name), joined)
+    for method in (field.signed_distance, field.normal):
+        joined = np.concatenate([method(points[a:a + 1000]) for a in range(0, 6000, 1000)])
+        np.testing.assert_array_equal(method(points), joined)
