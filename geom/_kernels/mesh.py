@@ -340,6 +340,27 @@ def _slab_entry(s, e, inverse, lo, hi, t_max):
 
 
 @njit
+def _may_hit(s, e, a, b, c):
+    """False when exact orient3d signs already rule out that ``s -> e`` hits triangle ``abc``.
+
+    The same first tests, with the same exact predicates, as
+    :func:`geom._kernels.triangle.segment_triangle_hit` (so no hit is ever filtered out):
+    ``s`` and ``e`` on one side of the plane or both in it, or the segment's line passing
+    strictly outside an edge. It only skips that kernel's work on t and the barycentric
+    coordinates for faces that are missed (most faces of a leaf the segment touches).
+    """
+    side_s = orient3d(a, b, c, s)
+    if side_s == orient3d(a, b, c, e):
+        return False
+    sab = orient3d(s, e, a, b)
+    sbc = orient3d(s, e, b, c)
+    if sab * sbc < 0:
+        return False
+    sca = orient3d(s, e, c, a)
+    return not (sab * sca < 0 or sbc * sca < 0)
+
+
+@njit
 def first_hit_one(s, e, vertices, faces, node_lower, node_upper, node_left, node_right,
                   node_start, node_count, order, sorted_lower, sorted_upper, stack_nodes,
                   stack_keys, inverse):
@@ -372,9 +393,12 @@ def first_hit_one(s, e, vertices, faces, node_lower, node_upper, node_left, node
                 if _slab_entry(s, e, inverse, sorted_lower[j], sorted_upper[j], best_t) == np.inf:
                     continue
                 f = order[j]
-                h, t, u, v, w = segment_triangle_hit(
-                    s, e, vertices[faces[f, 0]], vertices[faces[f, 1]], vertices[faces[f, 2]]
-                )
+                a = vertices[faces[f, 0]]
+                b = vertices[faces[f, 1]]
+                c = vertices[faces[f, 2]]
+                if not _may_hit(s, e, a, b, c):
+                    continue
+                h, t, u, v, w = segment_triangle_hit(s, e, a, b, c)
                 if h and (t < best_t or (t == best_t and f < best_face)):
                     best_t = t
                     best_face = f
