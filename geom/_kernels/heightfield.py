@@ -348,6 +348,13 @@ def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, 
     best_d2 = np.inf
     best = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     best_index = -1
+    # seed the bound with the triangle under p: blocks farther than it are pruned at once
+    i, k, t = locate_triangle(xs, zs, p[0], p[2])
+    if i >= 0:
+        _fill_triangle(xs, zs, ys, i, k, t, tri)
+        qx, qy, qz, u, v, w, best_d2 = closest_point_triangle(p, tri[0], tri[1], tri[2])
+        best = (qx, qy, qz, u, v, w)
+        best_index = 2 * (i * cells_z + k) + t
     stack_level[0] = levels - 1
     stack_bi[0] = 0
     stack_bk[0] = 0
