@@ -120,8 +120,9 @@ class TriangleMesh(Shape):
     overlapping shells is outside), and an inside-out closed mesh the same answer as the
     outward one. For a mesh that is not closed, ``contains`` is
     ``winding_number >= 0.5`` (Jacobson et al. 2013), evaluated hierarchically (Barill et al.
-    2018, ``beta = 2``) and re-evaluated exactly (every face, to rounding) wherever the
-    hierarchical error bound of :mod:`geom._kernels.winding` cannot decide the comparison.
+    2018, ``beta = 4``) and re-evaluated exactly (to rounding) wherever the hierarchical
+    error bound of :mod:`geom._kernels.winding` cannot decide the comparison
+    (``winding_at_least``).
     A point on an open surface has winding number about 1/2 and may go either way.
 
     *Distance.* Closest points are exact to rounding (a best-first tree search with the
@@ -406,12 +407,14 @@ class TriangleMesh(Shape):
                                 beta=beta, return_bound=return_bound)
 
     def _contains_open(self, points):
-        # winding number >= 1/2, hierarchical where its error bound decides, exact elsewhere
-        winding, bound = self._winding_number(points, 2.0, return_bound=True)
-        unsure = np.abs(winding - 0.5) <= bound + 1e-12
-        if unsure.any():
-            winding[unsure] = self._winding_number(points[unsure], None)
-        return winding >= 0.5
+        # winding number >= 1/2: a hierarchical pass (beta = 4) decides where its certified
+        # error bound allows, the rest is evaluated exactly (geom._kernels.winding)
+        from ._kernels.winding import winding_at_least
+
+        def kernel(p):
+            return (winding_at_least(p, self.vertices, self.faces, self.tree, self._winding()),)
+
+        return self._in_spatial_order(kernel, points)[0]
 
     def _contains(self, points):
         if not self.is_closed:
