@@ -25,15 +25,6 @@ _SORT_QUERIES_FROM = 1024
 _MERGE_TOLERANCE = 2.0**-40
 
 
-def _unit_rows(vectors):
-    """Rows scaled to unit length; zero rows stay zero (never NaN)."""
-    length = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
-    out = np.zeros_like(vectors)
-    ok = length > 0.0
-    out[ok] = vectors[ok] / length[ok, None]
-    return out
-
-
 def _merge_vertices(vertices, faces, tolerance):
     """Merge vertices closer than ``tolerance``; faces keep their order.
 
@@ -104,8 +95,10 @@ class TriangleMesh(Shape):
         Bounding-volume hierarchy over the face boxes.
     winding_parts : int
         The per-node data of the hierarchical winding number (:mod:`geom._kernels.winding`)
-        is kept as attributes ``winding_0 ... winding_<parts-1>``; built in the constructor
-        for meshes that are not closed, on first use otherwise (0 until then).
+        is kept as attributes ``winding_0 ... winding_<parts-1>``, built on the first call of
+        ``winding_number`` (or of ``contains`` for a mesh that is not closed); 0 until then.
+        A pickle holds it once built: query one point before pickling an open mesh for many
+        workers to save each of them the build (about 1.2 microseconds per face).
 
     Notes
     -----
@@ -208,90 +201,32 @@ class TriangleMesh(Shape):
                                 merge_tolerance=merge_tolerance)
 
     def _build(self):
+        from ._kernels import mesh as _k
+
         v, f = self.vertices, self.faces
-        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-        lower = np.minimum(np.minimum(a, b), c)
-        upper = np.maximum(np.maximum(a, b), c)
+        lower, upper, unit, angles, volume_terms, self.repeated_index = _k.face_geometry(v, f)
         self._bounds = np.stack([lower.min(axis=0), upper.max(axis=0)])
         self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
         # the tree's arrays are kept as plain attributes tree_<name> (see the tree property)
         for name, value in vars(AABBTree(lower, upper)).items():
             setattr(self, "tree_" + name, value)
 
-        # faces with a repeated vertex index: degenerate by connectivity
-        self.repeated_index = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
-
-        # edges opposite each corner k: (1, 2), (2, 0), (0, 1)
-        tails = f[:, [1, 2, 0]].reshape(-1)
-        heads = f[:, [2, 0, 1]].reshape(-1)
-        n_v = np.int64(v.shape[0])
-        low = np.minimum(tails, heads).astype(np.int64)
-        high = np.maximum(tails, heads).astype(np.int64)
-        key = low * n_v + high
-        edge_id, counts = np.unique(key, return_inverse=True, return_counts=True)[1:]
-        edge_id = edge_id.reshape(-1)
-
-        # closed: over faces without repeated indices, each undirected edge appears exactly
-        # twice, once in each direction
-        usable = np.repeat(~self.repeated_index, 3)
-        if usable.any():
-            used_id = edge_id[usable]
-            n_edges = counts.size
-            use_count = np.bincount(used_id, minlength=n_edges)
-            forward = np.bincount(used_id, weights=(tails < heads)[usable], minlength=n_edges)
-            present = use_count > 0
-            self.is_closed = bool(np.all(use_count[present] == 2) and np.all(forward[present] == 1))
-        else:
-            self.is_closed = False
-
-        raw_normals = np.cross(b - a, c - a)
-        unit = _unit_rows(raw_normals)
+        # closed: over faces without a repeated index (degenerate by connectivity), each
+        # undirected edge appears exactly twice, once in each direction
+        edge_id, n_edges = _k.match_edges(f, v.shape[0])
+        self.is_closed = bool(_k.is_closed_oriented(f, self.repeated_index, edge_id, n_edges))
         self.orientation = 1
-        if self.is_closed:
-            # signed volume (divergence theorem): sum of a . (b x c) / 6
-            volume = np.einsum("ij,ij->", a, np.cross(b, c)) / 6.0
-            if volume < 0.0:
-                self.orientation = -1
-                unit = -unit
+        # signed volume (divergence theorem): sum of a . (b x c) / 6
+        if self.is_closed and volume_terms.sum() < 0.0:
+            self.orientation = -1
+            unit = -unit
         self.face_normals = unit
+        # winding data (open meshes) is built on first use: see _winding
         self.winding_parts = 0
-        if not self.is_closed:
-            self._winding()
-
-        # angle-weighted vertex pseudonormals (Baerentzen & Aanaes 2005, eq. 2): corner angles
-        # by atan2(|u x w|, u . w), stable for every angle
-        corners = (a, b, c)
-        angles = np.empty((f.shape[0], 3))
-        for k in range(3):
-            u = corners[(k + 1) % 3] - corners[k]
-            w = corners[(k + 2) % 3] - corners[k]
-            angles[:, k] = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1),
-                                      np.einsum("ij,ij->i", u, w))
-        vertex_sum = np.zeros((v.shape[0], 3))
-        flat_vertices = f.reshape(-1)
-        weighted = (angles[:, :, None] * unit[:, None, :]).reshape(-1, 3)
-        for axis in range(3):
-            vertex_sum[:, axis] = np.bincount(flat_vertices, weights=weighted[:, axis],
-                                              minlength=v.shape[0])
-        self.vertex_normals = _unit_rows(vertex_sum)
-
-        # edge pseudonormals: every face on an edge weighs pi (Baerentzen & Aanaes 2005), i.e.
-        # the sum of the unit normals of the faces on it
-        n_edges = counts.size
-        per_edge = np.repeat(unit, 3, axis=0)
-        edge_sum = np.zeros((n_edges, 3))
-        for axis in range(3):
-            edge_sum[:, axis] = np.bincount(edge_id, weights=per_edge[:, axis], minlength=n_edges)
-        self.edge_normals = np.ascontiguousarray(_unit_rows(edge_sum)[edge_id].reshape(-1, 3, 3))
-
-        # last-resort normal of each face: its own, else the mean of its vertex pseudonormals
-        fallback = unit.copy()
-        flat = ~np.any(unit != 0.0, axis=1)
-        if flat.any():
-            fallback[flat] = _unit_rows(self.vertex_normals[f[flat]].sum(axis=1))
-            still = ~np.any(fallback != 0.0, axis=1)
-            fallback[still] = _FALLBACK_AXIS
-        self.fallback_normals = fallback
+        # angle-weighted vertex and edge pseudonormals (Baerentzen & Aanaes 2005) and the
+        # last-resort normal of each face
+        self.vertex_normals, self.edge_normals, self.fallback_normals = _k.pseudonormals(
+            f, v.shape[0], unit, angles, edge_id, n_edges, _FALLBACK_AXIS)
 
     # -- properties -----------------------------------------------------------------------
 
@@ -389,8 +324,8 @@ class TriangleMesh(Shape):
         return _array.unbatch(self._winding_number(p, beta), single)
 
     def _winding(self):
-        # per-node data of the hierarchical winding number, built once (open meshes: in the
-        # constructor, so it travels with a pickle), kept as attributes winding_<k>
+        # per-node data of the hierarchical winding number, built on first use and kept as
+        # plain attributes winding_<k> (so it travels with a pickle once built)
         if self.winding_parts == 0:
             from ._kernels.winding import build_winding_data
 

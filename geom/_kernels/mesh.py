@@ -457,3 +457,270 @@ def first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left,
                 t_out[i] = t
                 face[i] = f
     return hit, t_out, face
+
+
+# -----------------------------------------------------------------------------------------
+# Construction kernels (helper "mesh-build"): per-face geometry, edge matching, closedness
+# and pseudonormals for TriangleMesh._build. Self-contained: they call nothing above.
+# -----------------------------------------------------------------------------------------
+
+
+@njit(inline="always")
+def _unit_row(x, y, z):
+    """``(x, y, z) / |(x, y, z)|``; the zero vector stays zero (never NaN)."""
+    # summed in the order of numpy's einsum("ij,ij->i") (the former NumPy build), so the
+    # normals stay bit-identical to it
+    length = np.sqrt((x * x + z * z) + y * y)
+    if length > 0.0:
+        return x / length, y / length, z / length
+    return 0.0, 0.0, 0.0
+
+
+@pjit
+def face_geometry(vertices, faces):
+    """Per-face boxes, normals, corner angles and signed-volume terms, parallel over faces.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+
+    Returns
+    -------
+    lower, upper : (m, 3) float64
+        Corners of each face's bounding box.
+    unit_normals : (m, 3) float64
+        ``(b - a) x (c - a)`` scaled to unit length; zero rows for zero-area faces.
+    angles : (m, 3) float64
+        Corner angles ``atan2(|u x w|, u . w)`` (``u``, ``w`` the edges leaving the corner;
+        stable for every angle), the weights of the vertex pseudonormals.
+    volume_terms : (m,) float64
+        ``a . (b x c)``: six times the signed volume of the tetrahedron (origin, a, b, c).
+    repeated : (m,) bool
+        The face has a repeated vertex index.
+    """
+    m = faces.shape[0]
+    lower = np.empty((m, 3))
+    upper = np.empty((m, 3))
+    unit_normals = np.empty((m, 3))
+    angles = np.empty((m, 3))
+    volume_terms = np.empty(m)
+    repeated = np.empty(m, np.bool_)
+    for f in prange(m):
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        repeated[f] = i0 == i1 or i1 == i2 or i2 == i0
+        for d in range(3):
+            a, b, c = vertices[i0, d], vertices[i1, d], vertices[i2, d]
+            lower[f, d] = min(min(a, b), c)
+            upper[f, d] = max(max(a, b), c)
+        ax, ay, az = vertices[i0, 0], vertices[i0, 1], vertices[i0, 2]
+        bx, by, bz = vertices[i1, 0], vertices[i1, 1], vertices[i1, 2]
+        cx, cy, cz = vertices[i2, 0], vertices[i2, 1], vertices[i2, 2]
+        ux, uy, uz = bx - ax, by - ay, bz - az
+        wx, wy, wz = cx - ax, cy - ay, cz - az
+        nx, ny, nz = _unit_row(uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx)
+        unit_normals[f, 0] = nx
+        unit_normals[f, 1] = ny
+        unit_normals[f, 2] = nz
+        volume_terms[f] = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy
+                                                                                     - by * cx)
+        for k in range(3):
+            p = faces[f, k]
+            q = faces[f, (k + 1) % 3]
+            r = faces[f, (k + 2) % 3]
+            ux = vertices[q, 0] - vertices[p, 0]
+            uy = vertices[q, 1] - vertices[p, 1]
+            uz = vertices[q, 2] - vertices[p, 2]
+            wx = vertices[r, 0] - vertices[p, 0]
+            wy = vertices[r, 1] - vertices[p, 1]
+            wz = vertices[r, 2] - vertices[p, 2]
+            sx = uy * wz - uz * wy
+            sy = uz * wx - ux * wz
+            sz = ux * wy - uy * wx
+            # |u x w| as np.linalg.norm sums, u . w as einsum does (see _unit_row)
+            angles[f, k] = np.arctan2(np.sqrt(sx * sx + sy * sy + sz * sz),
+                                      (ux * wx + uz * wz) + uy * wy)
+    return lower, upper, unit_normals, angles, volume_terms, repeated
+
+
+# buckets of half-edges sharing their lower vertex at most this long are matched by a
+# linear scan, longer ones (fans around a hub vertex) by sorting
+_SCAN_BUCKET = 32
+
+
+@njit
+def match_edges(faces, n_vertices):
+    """Number the undirected edges of a mesh, in linear time (no sort of all edges).
+
+    Half-edge ``h = 3 f + k`` is face ``f``'s edge opposite its corner ``k``:
+    ``faces[f, (k + 1) % 3] -> faces[f, (k + 2) % 3]``. The half-edges are bucketed by their
+    lower vertex index (a counting sort), and matched on their higher one within a bucket.
+
+    Parameters
+    ----------
+    faces : (m, 3) intp
+    n_vertices : int
+
+    Returns
+    -------
+    edge_id : (3 m,) intp
+        The undirected edge of each half-edge, numbered ``0 .. n_edges - 1`` (in order of
+        their lower vertex).
+    n_edges : int
+    """
+    m = faces.shape[0]
+    n_half = 3 * m
+    low = np.empty(n_half, np.intp)
+    high = np.empty(n_half, np.intp)
+    start = np.zeros(n_vertices + 1, np.intp)
+    for f in range(m):
+        for k in range(3):
+            tail = faces[f, (k + 1) % 3]
+            head = faces[f, (k + 2) % 3]
+            h = 3 * f + k
+            low[h] = min(tail, head)
+            high[h] = max(tail, head)
+            start[low[h] + 1] += 1
+    for vertex in range(n_vertices):
+        start[vertex + 1] += start[vertex]
+    fill = start[:-1].copy()
+    bucket = np.empty(n_half, np.intp)
+    for h in range(n_half):
+        bucket[fill[low[h]]] = h
+        fill[low[h]] += 1
+    edge_id = np.empty(n_half, np.intp)
+    n_edges = 0
+    for vertex in range(n_vertices):
+        s, e = start[vertex], start[vertex + 1]
+        if e - s <= _SCAN_BUCKET:
+            for i in range(s, e):
+                h = bucket[i]
+                found = -1
+                for j in range(s, i):
+                    if high[bucket[j]] == high[h]:
+                        found = edge_id[bucket[j]]
+                        break
+                if found < 0:
+                    found = n_edges
+                    n_edges += 1
+                edge_id[h] = found
+        else:
+            members = bucket[s:e]
+            by_high = members[np.argsort(high[members])]
+            for i in range(by_high.size):
+                if i == 0 or high[by_high[i]] != high[by_high[i - 1]]:
+                    n_edges += 1
+                edge_id[by_high[i]] = n_edges - 1
+    return edge_id, n_edges
+
+
+@njit
+def is_closed_oriented(faces, repeated, edge_id, n_edges):
+    """Whether every edge of the faces without a repeated index is used by exactly two of
+    them, once in each direction (the closedness rule of :class:`geom.TriangleMesh`).
+
+    Parameters
+    ----------
+    faces : (m, 3) intp
+    repeated : (m,) bool
+    edge_id : (3 m,) intp
+        From :func:`match_edges`.
+    n_edges : int
+
+    Returns
+    -------
+    bool
+        False as well when every face has a repeated index.
+    """
+    uses = np.zeros(n_edges, np.intp)
+    forward = np.zeros(n_edges, np.intp)
+    any_usable = False
+    for f in range(faces.shape[0]):
+        if repeated[f]:
+            continue
+        any_usable = True
+        for k in range(3):
+            e = edge_id[3 * f + k]
+            uses[e] += 1
+            if faces[f, (k + 1) % 3] < faces[f, (k + 2) % 3]:
+                forward[e] += 1
+    if not any_usable:
+        return False
+    for e in range(n_edges):
+        if uses[e] != 0 and (uses[e] != 2 or forward[e] != 1):
+            return False
+    return True
+
+
+@njit
+def pseudonormals(faces, n_vertices, unit_normals, angles, edge_id, n_edges, fallback_axis):
+    """Angle-weighted vertex pseudonormals, edge pseudonormals and last-resort face normals.
+
+    Baerentzen & Aanaes 2005 ("Signed distance computation using the angle weighted
+    pseudonormal", eq. 2 for vertices; every face on an edge weighs pi, so an edge's
+    pseudonormal is the normalised sum of the unit normals of the faces on it). Sums are
+    accumulated in face order (deterministic).
+
+    Parameters
+    ----------
+    faces : (m, 3) intp
+    n_vertices : int
+    unit_normals, angles : (m, 3) float64
+        From :func:`face_geometry` (normals already flipped for an inside-out mesh).
+    edge_id : (3 m,) intp
+    n_edges : int
+        From :func:`match_edges`.
+    fallback_axis : (3,) float64
+        Normal of a face whose own normal and vertex pseudonormals all vanish.
+
+    Returns
+    -------
+    vertex_normals : (v, 3) float64
+        Zero rows where undefined.
+    edge_normals : (m, 3, 3) float64
+        ``edge_normals[f, k]``: pseudonormal of face ``f``'s edge opposite corner ``k``.
+    fallback_normals : (m, 3) float64
+        The face's unit normal, else the normalised mean of its vertex pseudonormals, else
+        ``fallback_axis``.
+    """
+    m = faces.shape[0]
+    vertex_sum = np.zeros((n_vertices, 3))
+    edge_sum = np.zeros((n_edges, 3))
+    for f in range(m):
+        for k in range(3):
+            vertex = faces[f, k]
+            e = edge_id[3 * f + k]
+            for d in range(3):
+                vertex_sum[vertex, d] += angles[f, k] * unit_normals[f, d]
+                edge_sum[e, d] += unit_normals[f, d]
+    vertex_normals = np.empty((n_vertices, 3))
+    for i in range(n_vertices):
+        x, y, z = _unit_row(vertex_sum[i, 0], vertex_sum[i, 1], vertex_sum[i, 2])
+        vertex_normals[i, 0] = x
+        vertex_normals[i, 1] = y
+        vertex_normals[i, 2] = z
+    for e in range(n_edges):
+        x, y, z = _unit_row(edge_sum[e, 0], edge_sum[e, 1], edge_sum[e, 2])
+        edge_sum[e, 0] = x
+        edge_sum[e, 1] = y
+        edge_sum[e, 2] = z
+    edge_normals = np.empty((m, 3, 3))
+    fallback_normals = np.empty((m, 3))
+    for f in range(m):
+        for k in range(3):
+            e = edge_id[3 * f + k]
+            for d in range(3):
+                edge_normals[f, k, d] = edge_sum[e, d]
+        x, y, z = unit_normals[f, 0], unit_normals[f, 1], unit_normals[f, 2]
+        if x == 0.0 and y == 0.0 and z == 0.0:
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            x, y, z = _unit_row(
+                vertex_normals[a, 0] + vertex_normals[b, 0] + vertex_normals[c, 0],
+                vertex_normals[a, 1] + vertex_normals[b, 1] + vertex_normals[c, 1],
+                vertex_normals[a, 2] + vertex_normals[b, 2] + vertex_normals[c, 2])
+            if x == 0.0 and y == 0.0 and z == 0.0:
+                x, y, z = fallback_axis[0], fallback_axis[1], fallback_axis[2]
+        fallback_normals[f, 0] = x
+        fallback_normals[f, 1] = y
+        fallback_normals[f, 2] = z
+    return vertex_normals, edge_normals, fallback_normals
