@@ -15,7 +15,7 @@ from geom._kernels.bvh import (
     nearest_next_leaf,
     stack_size,
 )
-from geom._kernels.predicates import orient2d, orient3d
+from geom._kernels.predicates import orient2d, orient3d, orient3d_xyz
 from geom._kernels.triangle import (
     closest_point_triangle,
     segment_triangle_crossing,
@@ -303,80 +303,112 @@ _SLAB_WIDEN = 2.0 * (4.0 * _U / (1.0 - 4.0 * _U))
 _SLAB_TINY = 1e-300
 
 
-@njit
-def _slab_entry(s, e, inverse, lo, hi, t_max):
-    """Conservative entry parameter of the segment ``s -> e`` into the closed box ``[lo, hi]``.
+@njit(inline="always")
+def _slab_axis(s, d, inv, lo, hi, t0, t1):
+    # clip [t0, t1] by the slab lo <= s + t d <= hi of one axis (general case: d may be 0, or
+    # so small that inv = 1 / d overflowed); t0 > t1 when empty
+    if d == 0.0:
+        if s < lo or s > hi:
+            return 1.0, 0.0
+        return t0, t1
+    if inv == np.inf or inv == -np.inf:  # 1 / d overflows: divide instead
+        ta = (lo - s) / d
+        tb = (hi - s) / d
+    else:
+        ta = (lo - s) * inv
+        tb = (hi - s) * inv
+    return max(t0, min(ta, tb)), min(t1, max(ta, tb))
 
-    ``inverse (3,)`` holds ``1 / (e - s)`` per axis (inf where ``e - s`` is 0 or tiny).
-    Returns a value never larger than the exact entry parameter, or inf when the segment
-    certainly misses the box or enters it after ``t_max``.
+
+@njit(inline="always")
+def _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower, upper, row, t_max):
+    """Conservative entry parameter of the segment ``s + t d`` into box ``row`` of
+    ``lower, upper (m, 3)``, scalars only (no array views: see :mod:`geom._kernels.bvh`).
+
+    ``i0, i1, i2`` are ``1 / d`` per axis; ``regular`` says that all three are finite (then
+    the slab parameters are products, free of branches). Returns a value never larger than
+    the exact entry parameter, or inf when the segment certainly misses the box or enters it
+    after ``t_max``: the parameters are widened outward by their rounding bound before they
+    are compared (the widening is monotone, so widening the max / min is the same as
+    widening every slab).
     """
-    t0 = 0.0
-    t1 = min(t_max, 1.0)
-    for a in range(3):
-        d = e[a] - s[a]
-        if d == 0.0:
-            if s[a] < lo[a] or s[a] > hi[a]:
-                return np.inf
-            continue
-        inv = inverse[a]
-        if inv == np.inf or inv == -np.inf:  # 1 / d overflows: divide instead
-            ta = (lo[a] - s[a]) / d
-            tb = (hi[a] - s[a]) / d
-        else:
-            ta = (lo[a] - s[a]) * inv
-            tb = (hi[a] - s[a]) * inv
-        if ta > tb:
-            ta, tb = tb, ta
-        ta = ta - abs(ta) * _SLAB_WIDEN - _SLAB_TINY
-        tb = tb + abs(tb) * _SLAB_WIDEN + _SLAB_TINY
-        if ta > t0:
-            t0 = ta
-        if tb < t1:
-            t1 = tb
-        if t0 > t1:
-            return np.inf
-    return t0
+    lo0 = lower[row, 0]
+    lo1 = lower[row, 1]
+    lo2 = lower[row, 2]
+    hi0 = upper[row, 0]
+    hi1 = upper[row, 1]
+    hi2 = upper[row, 2]
+    t_cap = min(t_max, 1.0)
+    if regular:
+        a0 = (lo0 - s0) * i0
+        b0 = (hi0 - s0) * i0
+        a1 = (lo1 - s1) * i1
+        b1 = (hi1 - s1) * i1
+        a2 = (lo2 - s2) * i2
+        b2 = (hi2 - s2) * i2
+        t0 = max(max(min(a0, b0), min(a1, b1)), max(min(a2, b2), 0.0))
+        t1 = min(min(max(a0, b0), max(a1, b1)), min(max(a2, b2), t_cap))
+    else:
+        t0, t1 = _slab_axis(s0, d0, i0, lo0, hi0, 0.0, t_cap)
+        t0, t1 = _slab_axis(s1, d1, i1, lo1, hi1, t0, t1)
+        t0, t1 = _slab_axis(s2, d2, i2, lo2, hi2, t0, t1)
+    t0 = t0 - abs(t0) * _SLAB_WIDEN - _SLAB_TINY
+    t1 = t1 + abs(t1) * _SLAB_WIDEN + _SLAB_TINY
+    return t0 if t0 <= t1 else np.inf
 
 
-@njit
-def _may_hit(s, e, a, b, c):
+@njit(inline="always")
+def _may_hit(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
     """False when exact orient3d signs already rule out that ``s -> e`` hits triangle ``abc``.
 
     The same first tests, with the same exact predicates, as
     :func:`geom._kernels.triangle.segment_triangle_hit` (so no hit is ever filtered out):
     ``s`` and ``e`` on one side of the plane or both in it, or the segment's line passing
-    strictly outside an edge. It only skips that kernel's work on t and the barycentric
-    coordinates for faces that are missed (most faces of a leaf the segment touches).
+    strictly outside an edge. Each ``orient3d`` is its floating-point filter unless that is
+    unsure, so this skips that kernel's work on t and the barycentric coordinates for most
+    faces that are missed. Scalars only.
     """
-    side_s = orient3d(a, b, c, s)
-    if side_s == orient3d(a, b, c, e):
+    side_s = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
+    if side_s == orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2):
         return False
-    sab = orient3d(s, e, a, b)
-    sbc = orient3d(s, e, b, c)
+    sab = orient3d_xyz(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
+    sbc = orient3d_xyz(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
     if sab * sbc < 0:
         return False
-    sca = orient3d(s, e, c, a)
+    sca = orient3d_xyz(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
     return not (sab * sca < 0 or sbc * sca < 0)
 
 
 @njit
-def first_hit_one(s, e, vertices, faces, node_lower, node_upper, node_left, node_right,
-                  node_start, node_count, order, sorted_lower, sorted_upper, stack_nodes,
-                  stack_keys, inverse):
-    """First face the segment ``s -> e`` meets: ``(t, face)``, ``(inf, -1)`` on a miss.
+def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node_left,
+                  node_right, node_start, node_count, order, sorted_lower, sorted_upper,
+                  stack_nodes, stack_keys):
+    """First face segment ``i`` (``starts[i] -> ends[i]``) meets: ``(t, face)``, ``(inf, -1)``
+    on a miss.
 
     Front-to-back traversal by conservative slab entry parameter (:func:`_slab_entry`, with
-    the inverse direction computed once into the scratch ``inverse (3,)``), pruning boxes
-    entered after the best hit so far; faces whose own box passes are tested exactly by
-    :func:`geom._kernels.triangle.segment_triangle_hit`. Ties go to the smaller face index.
+    the inverse direction computed once per segment), pruning boxes entered after the best
+    hit so far; faces whose own box passes go through the exact pre-test :func:`_may_hit`,
+    then :func:`geom._kernels.triangle.segment_triangle_hit`. Ties go to the smaller face
+    index. Everything in the loop is scalar indexing (no row views).
     """
-    for a in range(3):
-        d = e[a] - s[a]
-        inverse[a] = 1.0 / d if d != 0.0 else np.inf
+    s0 = starts[i, 0]
+    s1 = starts[i, 1]
+    s2 = starts[i, 2]
+    e0 = ends[i, 0]
+    e1 = ends[i, 1]
+    e2 = ends[i, 2]
+    d0 = e0 - s0
+    d1 = e1 - s1
+    d2 = e2 - s2
+    i0 = 1.0 / d0 if d0 != 0.0 else np.inf
+    i1 = 1.0 / d1 if d1 != 0.0 else np.inf
+    i2 = 1.0 / d2 if d2 != 0.0 else np.inf
+    regular = abs(i0) < np.inf and abs(i1) < np.inf and abs(i2) < np.inf
     best_t = np.inf
     best_face = -1
-    t_root = _slab_entry(s, e, inverse, node_lower[0], node_upper[0], 1.0)
+    t_root = _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, node_lower, node_upper,
+                         0, 1.0)
     if t_root == np.inf:
         return best_t, best_face
     stack_nodes[0] = 0
@@ -390,22 +422,29 @@ def first_hit_one(s, e, vertices, faces, node_lower, node_upper, node_left, node
         left = node_left[node]
         if left < 0:
             for j in range(node_start[node], node_start[node] + node_count[node]):
-                if _slab_entry(s, e, inverse, sorted_lower[j], sorted_upper[j], best_t) == np.inf:
+                if _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, sorted_lower,
+                               sorted_upper, j, best_t) == np.inf:
                     continue
                 f = order[j]
-                a = vertices[faces[f, 0]]
-                b = vertices[faces[f, 1]]
-                c = vertices[faces[f, 2]]
-                if not _may_hit(s, e, a, b, c):
+                fa = faces[f, 0]
+                fb = faces[f, 1]
+                fc = faces[f, 2]
+                if not _may_hit(s0, s1, s2, e0, e1, e2,
+                                vertices[fa, 0], vertices[fa, 1], vertices[fa, 2],
+                                vertices[fb, 0], vertices[fb, 1], vertices[fb, 2],
+                                vertices[fc, 0], vertices[fc, 1], vertices[fc, 2]):
                     continue
-                h, t, u, v, w = segment_triangle_hit(s, e, a, b, c)
+                h, t, u, v, w = segment_triangle_hit(starts[i], ends[i], vertices[fa],
+                                                     vertices[fb], vertices[fc])
                 if h and (t < best_t or (t == best_t and f < best_face)):
                     best_t = t
                     best_face = f
             continue
         right = node_right[node]
-        tl = _slab_entry(s, e, inverse, node_lower[left], node_upper[left], best_t)
-        tr = _slab_entry(s, e, inverse, node_lower[right], node_upper[right], best_t)
+        tl = _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, node_lower, node_upper,
+                         left, best_t)
+        tr = _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, node_lower, node_upper,
+                         right, best_t)
         if tl <= tr:
             near, far, tn, tf = left, right, tl, tr
         else:
@@ -447,11 +486,10 @@ def first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left,
         size = stack_size(max_depth)
         stack_nodes = np.empty(size, np.intp)
         stack_keys = np.empty(size)
-        inverse = np.empty(3)
         for i in range(bounds[c], bounds[c + 1]):
-            t, f = first_hit_one(starts[i], ends[i], vertices, faces, node_lower, node_upper,
+            t, f = first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper,
                                  node_left, node_right, node_start, node_count, order,
-                                 sorted_lower, sorted_upper, stack_nodes, stack_keys, inverse)
+                                 sorted_lower, sorted_upper, stack_nodes, stack_keys)
             if f >= 0:
                 hit[i] = True
                 t_out[i] = t
