@@ -16,6 +16,7 @@ from geom._kernels.bvh import (
     stack_size,
 )
 from geom._kernels.predicates import orient2d, orient3d, orient3d_xyz
+from geom._kernels.primitives import _serial_and_parallel
 from geom._kernels.triangle import (
     closest_point_triangle,
     segment_triangle_crossing,
@@ -262,10 +263,9 @@ def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, no
     return crossings % 2 == 1
 
 
-@pjit
-def contains_closed(points, vertices, faces, skip, node_lower, node_upper, node_left,
-                    node_right, node_start, node_count, order, max_depth, sorted_lower,
-                    sorted_upper, n_chunks):
+def _contains_closed(points, vertices, faces, skip, node_lower, node_upper, node_left,
+                     node_right, node_start, node_count, order, max_depth, sorted_lower,
+                     sorted_upper, n_chunks):
     """Exact strict inside test of a closed mesh for each point: ``(n,)`` bool.
 
     ``skip (m,)`` bool marks faces left out of the count (a repeated vertex index).
@@ -460,9 +460,8 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
     return best_t, best_face
 
 
-@pjit
-def first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left, node_right,
-               node_start, node_count, order, max_depth, sorted_lower, sorted_upper, n_chunks):
+def _first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left, node_right,
+                node_start, node_count, order, max_depth, sorted_lower, sorted_upper, n_chunks):
     """First face each segment meets (see :func:`first_hit_one`).
 
     Parameters
@@ -762,3 +761,27 @@ def pseudonormals(faces, n_vertices, unit_normals, angles, edge_id, n_edges, fal
         fallback_normals[f, 1] = y
         fallback_normals[f, 2] = z
     return vertex_normals, edge_normals, fallback_normals
+
+
+# ----------------------------------------------------------------------------------------
+# serial and parallel twins of the batched segment and inside kernels
+
+# Below this many rows the serial twin runs: starting numba's thread pool costs more than
+# the work of small batches: waking the sleeping OpenMP workers took 10-30 ms per call on
+# this loaded 2-core machine, about what 20000 segments or 100000 points cost serially.
+PARALLEL_MIN_ROWS = 20000
+
+_CONTAINS_CLOSED = _serial_and_parallel(_contains_closed)
+_FIRST_HITS = _serial_and_parallel(_first_hits)
+
+
+def contains_closed(points, *args):
+    """:func:`_contains_closed` (same arguments), serial below ``PARALLEL_MIN_ROWS`` points."""
+    serial, parallel = _CONTAINS_CLOSED
+    return (serial if points.shape[0] < PARALLEL_MIN_ROWS else parallel)(points, *args)
+
+
+def first_hits(starts, ends, *args):
+    """:func:`_first_hits` (same arguments), serial below ``PARALLEL_MIN_ROWS`` segments."""
+    serial, parallel = _FIRST_HITS
+    return (serial if starts.shape[0] < PARALLEL_MIN_ROWS else parallel)(starts, ends, *args)
