@@ -12,7 +12,6 @@ import numpy as np
 
 from geom import _array
 from geom._kernels import kdtree as _k
-from geom._kernels.bvh import unpermute_pairs
 
 __all__ = ["KDTree"]
 
@@ -237,30 +236,31 @@ class KDTree:
     # -- fixed radius -------------------------------------------------------------------
 
     def _pairs(self, r2):
-        # single pass over chunks of leaves, each into its own block of a pool; chunks that
-        # run out of room continue in another round with larger blocks (usually one round)
-        leaves = np.nonzero(self.node_left < 0)[0]
-        leaves = leaves[np.argsort(self.node_start[leaves], kind="stable")]
-        bounds = np.linspace(0, len(leaves), _n_chunks(len(leaves)) + 1).astype(np.intp)
+        # dual-tree traversal (each unordered leaf pair once) split into tasks, chunks of tasks
+        # in parallel, each into its own block of a pool; chunks that run out of room continue
+        # in another round with larger blocks (usually one round); then a counting sort by i
+        n_chunks = _n_chunks(self.n)
+        max_points = max(self.leafsize, self.n // (8 * n_chunks))
+        tasks = _k.pair_tasks(r2, self.node_lower, self.node_upper, self.node_left,
+                              self.node_right, self.node_count, max_points)
+        # tasks come breadth first (big self pairs together): deal them out round-robin so
+        # that every chunk gets a similar mix
+        tasks = tasks[np.argsort(np.arange(len(tasks)) % n_chunks, kind="stable")]
+        bounds = np.linspace(0, len(tasks), min(n_chunks, len(tasks)) + 1).astype(np.intp)
         begin, end = bounds[:-1].copy(), bounds[1:].copy()
-        counts = np.zeros(self.n, np.intp)
-        per_chunk = self.n / len(begin)
-        capacity = int(32 * per_chunk) + 4096  # untouched pool pages are never committed
-        pieces = [[] for _ in range(len(begin))]
-        chunk_ids = np.arange(len(begin))
+        capacity = int(32 * self.n / max(1, len(begin))) + 4096  # untouched pages cost nothing
+        pieces_i, pieces_j = [], []
         while len(begin):
-            pool, used, stop, counts = _k.pairs_round(r2, *self._nodes(), self.max_depth,
-                                                      leaves, begin, end, capacity, counts)
-            for r, chunk in enumerate(chunk_ids):
-                pieces[chunk].append(pool[r * capacity:r * capacity + used[r]])
+            pool_i, pool_j, used, stop = _k.pairs_round(r2, *self._nodes(), self.max_depth,
+                                                        tasks, begin, end, capacity)
+            for r in range(len(begin)):
+                pieces_i.append(pool_i[r * capacity:r * capacity + used[r]])
+                pieces_j.append(pool_j[r * capacity:r * capacity + used[r]])
             left = stop < end
-            if not left.any():
-                break
-            begin, end, chunk_ids = stop[left], end[left], chunk_ids[left]
+            begin, end = stop[left], end[left]
             capacity *= 2
-        items = np.concatenate([block for chunk in pieces for block in chunk])
-        # rows come in tree-position order; regroup them by point index
-        return unpermute_pairs(items, counts, self.order)
+        return _k.group_pairs(np.concatenate(pieces_i), np.concatenate(pieces_j), self.n,
+                              n_chunks)
 
     def _radius2(self, r, q):
         radius = _array.as_array(r, "r").reshape(np.shape(r))

@@ -23,7 +23,9 @@ __all__ = [
     "knn",
     "count_ball",
     "fill_ball",
+    "pair_tasks",
     "pairs_round",
+    "group_pairs",
     "morton_codes",
     "spatial_order",
 ]
@@ -378,90 +380,187 @@ def _boxes_d2(node_lower, node_upper, a, b):
 
 
 @njit
-def _leaf_pairs(leaf, r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, stack, near, pool, row, limit, counts):
-    # For every point p of `leaf` (tree position p, index i = order[p]): its partners j > i with
-    # |p_i - p_j|^2 <= r2, sorted, written to pool from `row` on while below `limit`;
-    # counts[p] = their number. Returns the rows the leaf needs (written only if they fit).
-    n_near = 0
-    stack[0] = 0
-    top = 1
-    while top > 0:
-        top -= 1
-        node = stack[top]
-        if _boxes_d2(node_lower, node_upper, node, leaf) > r2:
-            continue
-        if node_left[node] < 0:
-            near[n_near] = node
-            n_near += 1
-            continue
-        stack[top] = node_right[node]
-        stack[top + 1] = node_left[node]
-        top += 2
-    total = 0
-    for p in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
-        i = order[p]
+def _emit_leaf_pair(a, b, r2, sorted_data, order, node_lower, node_upper, node_start,
+                    node_count, pool_i, pool_j, row, limit):
+    # pairs (min, max) of original indices of points p in leaf a and q in leaf b (q after p
+    # when a == b) with |p - q|^2 <= r2, written from `row` on while below `limit`; returns
+    # the new row (past `limit` when they did not all fit)
+    a_end = node_start[a] + node_count[a]
+    b_start = node_start[b]
+    b_end = b_start + node_count[b]
+    for p in range(node_start[a], a_end):
         x = sorted_data[p]
-        first = row + total
-        found = 0
-        for b in range(n_near):
-            other = near[b]
-            if _box_d2(x, node_lower, node_upper, other) > r2:
-                continue
-            for q in range(node_start[other], node_start[other] + node_count[other]):
-                j = order[q]
-                if j > i and _point_d2(x, sorted_data, q) <= r2:
-                    if first + found < limit:
-                        pool[first + found] = j
-                    found += 1
-        if first + found <= limit:
-            pool[first:first + found].sort()
-        counts[p] = found
-        total += found
-    return total
+        first = b_start
+        if a == b:
+            first = p + 1
+        elif _box_d2(x, node_lower, node_upper, b) > r2:
+            continue
+        i = order[p]
+        for q in range(first, b_end):
+            if _point_d2(x, sorted_data, q) <= r2:
+                if row < limit:
+                    j = order[q]
+                    if i < j:
+                        pool_i[row] = i
+                        pool_j[row] = j
+                    else:
+                        pool_i[row] = j
+                        pool_j[row] = i
+                row += 1
+    return row
+
+
+@njit
+def _split_pair(a, b, node_left, node_right, node_count, stack_a, stack_b, top):
+    # push the children pairs of node pair (a, b) (each unordered pair of leaves below them
+    # reached once): a with itself gives (left, left), (right, right), (left, right); else the
+    # inner node with more points (either if both are) is split
+    if a == b:
+        left = node_left[a]
+        right = node_right[a]
+        stack_a[top], stack_b[top] = left, right
+        stack_a[top + 1], stack_b[top + 1] = right, right
+        stack_a[top + 2], stack_b[top + 2] = left, left
+        return top + 3
+    if node_left[b] >= 0 and (node_left[a] < 0 or node_count[b] > node_count[a]):
+        a, b = b, a
+    stack_a[top], stack_b[top] = node_right[a], b
+    stack_a[top + 1], stack_b[top + 1] = node_left[a], b
+    return top + 2
+
+
+@njit
+def pair_tasks(r2, node_lower, node_upper, node_left, node_right, node_count, max_points):
+    """Node pairs ``(k, 2)`` intp whose leaf pairs together are exactly the unordered leaf pairs
+    (a leaf with itself included) within ``sqrt(r2)`` of each other, split (breadth first,
+    by :func:`_split_pair`) until neither node of a pair has more than ``max_points`` points
+    or both are leaves: independent tasks for :func:`pairs_round`."""
+    m = node_left.shape[0]
+    cap = 8 * m + 8
+    todo_a = np.empty(cap, np.intp)
+    todo_b = np.empty(cap, np.intp)
+    tasks = np.empty((cap, 2), np.intp)
+    todo_a[0] = 0
+    todo_b[0] = 0
+    head = 0
+    tail = 1
+    n_tasks = 0
+    while head < tail:
+        a = todo_a[head]
+        b = todo_b[head]
+        head += 1
+        if a != b and _boxes_d2(node_lower, node_upper, a, b) > r2:
+            continue
+        big = max(node_count[a], node_count[b])
+        if big <= max_points or (node_left[a] < 0 and node_left[b] < 0):
+            tasks[n_tasks, 0] = a
+            tasks[n_tasks, 1] = b
+            n_tasks += 1
+            continue
+        if tail + 3 > cap:  # cannot happen for cap > 3 * number of node pairs visited
+            tasks[n_tasks, 0] = a
+            tasks[n_tasks, 1] = b
+            n_tasks += 1
+            continue
+        tail = _split_pair(a, b, node_left, node_right, node_count, todo_a, todo_b, tail)
+    return tasks[:n_tasks].copy()
 
 
 @pjit
 def pairs_round(r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, max_depth, leaves, begin, end, capacity, counts):
-    """One round of the single-pass pair search, leaf by leaf.
+                node_start, node_count, max_depth, tasks, begin, end, capacity):
+    """One round of the dual-tree pair search (each unordered leaf pair visited once).
 
-    Chunk ``c`` handles ``leaves[begin[c]:end[c]]`` (leaves in tree-position order) and writes
-    the partners of their points, point by point in tree position order, into its own block
-    of ``capacity`` entries of the returned pool; it stops before the first leaf whose rows do
-    not fit. Each leaf finds the leaves within ``r`` of its box once, then tests its points
-    against theirs (pruned by point-to-box distance).
+    Chunk ``c`` handles the node pairs ``tasks[begin[c]:end[c]]`` (from :func:`pair_tasks`)
+    by a depth-first dual traversal (pairs of nodes whose boxes are farther apart than ``r``
+    pruned) and writes the pairs ``(i, j)``, ``i < j``, it finds into its own block of
+    ``capacity`` rows of the returned pools, in no particular order; it stops before the first
+    task whose pairs do not fit.
 
     Returns
     -------
-    pool : (len(begin) * capacity,) intp
+    pool_i, pool_j : (len(begin) * capacity,) intp
     used : (len(begin),) intp
     stop : (len(begin),) intp
-        First leaf (index into ``leaves``) of each chunk not done.
-    counts : the argument (n,) intp, partners of the point at each tree position set for
-        every finished leaf
+        First task of each chunk not done.
     """
     n_chunks = begin.shape[0]
-    n_leaves = leaves.shape[0]
-    pool = np.empty(n_chunks * capacity, np.intp)
+    pool_i = np.empty(n_chunks * capacity, np.intp)
+    pool_j = np.empty(n_chunks * capacity, np.intp)
     used = np.zeros(n_chunks, np.intp)
     stop = end.copy()
     for c in prange(n_chunks):
-        stack = np.empty(max_depth + 2, np.intp)
-        near = np.empty(n_leaves, np.intp)
+        # depth-first: at most 3 entries pushed per level of either node
+        stack_a = np.empty(4 * max_depth + 8, np.intp)
+        stack_b = np.empty(4 * max_depth + 8, np.intp)
         base = c * capacity
         limit = base + capacity
         row = base
-        for r in range(begin[c], end[c]):
-            total = _leaf_pairs(leaves[r], r2, sorted_data, order, node_lower, node_upper,
-                                node_left, node_right, node_start, node_count, stack, near,
-                                pool, row, limit, counts)
-            if row + total > limit:
-                stop[c] = r
+        for t in range(begin[c], end[c]):
+            task_row = row
+            stack_a[0] = tasks[t, 0]
+            stack_b[0] = tasks[t, 1]
+            top = 1
+            while top > 0 and row <= limit:
+                top -= 1
+                a = stack_a[top]
+                b = stack_b[top]
+                if a != b and _boxes_d2(node_lower, node_upper, a, b) > r2:
+                    continue
+                if node_left[a] < 0 and node_left[b] < 0:
+                    row = _emit_leaf_pair(a, b, r2, sorted_data, order, node_lower,
+                                          node_upper, node_start, node_count, pool_i, pool_j,
+                                          row, limit)
+                else:
+                    top = _split_pair(a, b, node_left, node_right, node_count, stack_a,
+                                      stack_b, top)
+            if row > limit:
+                row = task_row
+                stop[c] = t
                 break
-            row += total
         used[c] = row - base
-    return pool, used, stop, counts
+    return pool_i, pool_j, used, stop
+
+
+@njit
+def group_pairs(pool_i, pool_j, n, n_chunks):
+    """Sort pair rows ``(pool_i[k], pool_j[k])`` (each ``(m,)`` intp, indices in ``[0, n)``)
+    lexicographically: a counting sort by ``i`` (prefix sum of the counts), then each ``i``'s
+    few ``j`` sorted in place (in parallel). Returns ``(m, 2)`` intp."""
+    m = pool_i.shape[0]
+    offsets = np.zeros(n + 1, np.intp)
+    for k in range(m):
+        offsets[pool_i[k] + 1] += 1
+    for i in range(n):
+        offsets[i + 1] += offsets[i]
+    fill = offsets[:n].copy()
+    out = np.empty((m, 2), np.intp)
+    for k in range(m):
+        i = pool_i[k]
+        out[fill[i], 0] = i
+        out[fill[i], 1] = pool_j[k]
+        fill[i] += 1
+    _sort_rows(out, offsets, _chunks(n, n_chunks))
+    return out
+
+
+@pjit
+def _sort_rows(out, offsets, bounds):
+    # sort out[offsets[i]:offsets[i+1], 1] for every i, chunks of i in parallel
+    for c in prange(bounds.shape[0] - 1):
+        for i in range(bounds[c], bounds[c + 1]):
+            lo = offsets[i]
+            hi = offsets[i + 1]
+            if hi - lo > 32:
+                out[lo:hi, 1].sort()
+                continue
+            for k in range(lo + 1, hi):  # insertion sort: rows of i are few
+                v = out[k, 1]
+                pos = k
+                while pos > lo and out[pos - 1, 1] > v:
+                    out[pos, 1] = out[pos - 1, 1]
+                    pos -= 1
+                out[pos, 1] = v
 
 
 @njit
