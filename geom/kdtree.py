@@ -20,6 +20,11 @@ __all__ = ["KDTree"]
 # cached nodes; measured 1.5-2x faster on 1M random queries)
 _SORT_QUERIES_FROM = 1024
 
+# query_pairs' first round gives each chunk room for _PAIR_ROWS pairs per point plus _PAIR_SLACK
+# (the pool is never touched beyond the rows written, so room costs only address space)
+_PAIR_ROWS = 32
+_PAIR_SLACK = 4096
+
 
 def _n_chunks(n):
     return max(1, min(n, 8 * numba.get_num_threads()))
@@ -248,19 +253,23 @@ class KDTree:
         tasks = tasks[np.argsort(np.arange(len(tasks)) % n_chunks, kind="stable")]
         bounds = np.linspace(0, len(tasks), min(n_chunks, len(tasks)) + 1).astype(np.intp)
         begin, end = bounds[:-1].copy(), bounds[1:].copy()
-        capacity = int(32 * self.n / max(1, len(begin))) + 4096  # untouched pages cost nothing
-        pieces_i, pieces_j = [], []
+        capacity = int(_PAIR_ROWS * self.n / max(1, len(begin))) + _PAIR_SLACK
+        rounds = []  # (pool_i, pool_j, starts, used) of each round
         while len(begin):
             pool_i, pool_j, used, stop = _k.pairs_round(r2, *self._nodes(), self.max_depth,
                                                         tasks, begin, end, capacity)
-            for r in range(len(begin)):
-                pieces_i.append(pool_i[r * capacity:r * capacity + used[r]])
-                pieces_j.append(pool_j[r * capacity:r * capacity + used[r]])
+            rounds.append((pool_i, pool_j, np.arange(len(used)) * capacity, used))
             left = stop < end
             begin, end = stop[left], end[left]
             capacity *= 2
-        return _k.group_pairs(np.concatenate(pieces_i), np.concatenate(pieces_j), self.n,
-                              n_chunks)
+        if len(rounds) > 1:  # rare: gather the rows of all rounds into one pool
+            gathered = [np.concatenate([pool[s:s + u] for pools in rounds
+                                        for pool in pools[k:k + 1]
+                                        for s, u in zip(pools[2], pools[3], strict=True)])
+                        for k in (0, 1)]
+            rounds = [(*gathered, np.zeros(1, np.intp), np.array([len(gathered[0])]))]
+        pool_i, pool_j, starts, used = rounds[0]
+        return _k.group_pairs(pool_i, pool_j, starts, used, self.n, n_chunks)
 
     def _radius2(self, r, q):
         radius = _array.as_array(r, "r").reshape(np.shape(r))

@@ -388,6 +388,7 @@ def _emit_leaf_pair(a, b, r2, sorted_data, order, node_lower, node_upper, node_s
     a_end = node_start[a] + node_count[a]
     b_start = node_start[b]
     b_end = b_start + node_count[b]
+    dim3 = sorted_data.shape[1] == 3
     for p in range(node_start[a], a_end):
         x = sorted_data[p]
         first = b_start
@@ -396,16 +397,21 @@ def _emit_leaf_pair(a, b, r2, sorted_data, order, node_lower, node_upper, node_s
         elif _box_d2(x, node_lower, node_upper, b) > r2:
             continue
         i = order[p]
+        if dim3:  # the common case, coordinates in registers
+            x0, x1, x2 = x[0], x[1], x[2]
         for q in range(first, b_end):
-            if _point_d2(x, sorted_data, q) <= r2:
+            if dim3:
+                d0 = x0 - sorted_data[q, 0]
+                d1 = x1 - sorted_data[q, 1]
+                d2 = x2 - sorted_data[q, 2]
+                dist2 = d0 * d0 + d1 * d1 + d2 * d2
+            else:
+                dist2 = _point_d2(x, sorted_data, q)
+            if dist2 <= r2:
                 if row < limit:
                     j = order[q]
-                    if i < j:
-                        pool_i[row] = i
-                        pool_j[row] = j
-                    else:
-                        pool_i[row] = j
-                        pool_j[row] = i
+                    pool_i[row] = min(i, j)
+                    pool_j[row] = max(i, j)
                 row += 1
     return row
 
@@ -523,23 +529,25 @@ def pairs_round(r2, sorted_data, order, node_lower, node_upper, node_left, node_
 
 
 @njit
-def group_pairs(pool_i, pool_j, n, n_chunks):
-    """Sort pair rows ``(pool_i[k], pool_j[k])`` (each ``(m,)`` intp, indices in ``[0, n)``)
+def group_pairs(pool_i, pool_j, starts, lengths, n, n_chunks):
+    """Sort the pair rows ``(pool_i[k], pool_j[k])`` for ``k`` in the segments
+    ``starts[s] : starts[s] + lengths[s]`` (pools ``(p,)`` intp, indices in ``[0, n)``)
     lexicographically: a counting sort by ``i`` (prefix sum of the counts), then each ``i``'s
-    few ``j`` sorted in place (in parallel). Returns ``(m, 2)`` intp."""
-    m = pool_i.shape[0]
+    few ``j`` sorted in place (in parallel). Returns ``(sum(lengths), 2)`` intp."""
     offsets = np.zeros(n + 1, np.intp)
-    for k in range(m):
-        offsets[pool_i[k] + 1] += 1
+    for s in range(starts.shape[0]):
+        for k in range(starts[s], starts[s] + lengths[s]):
+            offsets[pool_i[k] + 1] += 1
     for i in range(n):
         offsets[i + 1] += offsets[i]
     fill = offsets[:n].copy()
-    out = np.empty((m, 2), np.intp)
-    for k in range(m):
-        i = pool_i[k]
-        out[fill[i], 0] = i
-        out[fill[i], 1] = pool_j[k]
-        fill[i] += 1
+    out = np.empty((offsets[n], 2), np.intp)
+    for s in range(starts.shape[0]):
+        for k in range(starts[s], starts[s] + lengths[s]):
+            i = pool_i[k]
+            out[fill[i], 0] = i
+            out[fill[i], 1] = pool_j[k]
+            fill[i] += 1
     _sort_rows(out, offsets, _chunks(n, n_chunks))
     return out
 
