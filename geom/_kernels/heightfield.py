@@ -43,15 +43,16 @@ so a vertical segment starts at its own cell. Robustness: a block is skipped onl
 widened slab test of :func:`geom._kernels.bvh.segment_box_entry_scalar` proves that the
 segment misses its closed box, so a segment along a grid line, through a grid vertex, along a
 diagonal, vertical (zero xz projection) or partly off the footprint reaches every cell it
-touches, with no tie rules to get wrong; the exact ``segment_triangle_hit`` decides.
+touches, with no tie rules to get wrong; exact orient3d signs decide (:func:`_segment_triangle_t`,
+the decision and t of ``segment_triangle_hit`` without its barycentric coordinates).
 """
 
 import numpy as np
 
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar, segment_box_entry_scalar
-from geom._kernels.predicates import orient2d, orient3d
-from geom._kernels.triangle import closest_point_triangle, segment_triangle_hit
+from geom._kernels.predicates import orient2d, orient3d, orient3d_accurate, orient3d_xyz
+from geom._kernels.triangle import closest_point_triangle
 
 __all__ = [
     "build_pyramid",
@@ -622,6 +623,41 @@ def _point_on_triangle(tri, p):
 
 
 @njit
+def _segment_triangle_t(s, e, s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2, tri):
+    """Segment parameter where ``s -> e`` meets the closed triangle ``abc``, ``inf`` if not.
+
+    The same decision and the same ``t`` as
+    :func:`geom._kernels.triangle.segment_triangle_hit` (the same exact ``orient3d`` signs,
+    in the same order, and the same ``orient3d_accurate`` volumes for ``t``), without its
+    barycentric coordinates, which the first-hit search does not need. Scalars until a hit:
+    only then are the corners written into ``tri (3, 3)`` for ``orient3d_accurate``.
+    """
+    side_s = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
+    side_e = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
+    if side_s == side_e:  # same side, or both in the plane
+        return np.inf
+    sab = orient3d_xyz(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
+    sbc = orient3d_xyz(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
+    if sab * sbc < 0:
+        return np.inf
+    sca = orient3d_xyz(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
+    if sab * sca < 0 or sbc * sca < 0:
+        return np.inf
+    if side_s == 0:
+        return 0.0
+    if side_e == 0:
+        return 1.0
+    tri[0, 0], tri[0, 1], tri[0, 2] = a0, a1, a2
+    tri[1, 0], tri[1, 1], tri[1, 2] = b0, b1, b2
+    tri[2, 0], tri[2, 1], tri[2, 2] = c0, c1, c2
+    vs = orient3d_accurate(tri[0], tri[1], tri[2], s)
+    ve = orient3d_accurate(tri[0], tri[1], tri[2], e)
+    denominator = vs - ve
+    t = vs / denominator if denominator != 0.0 else 0.5
+    return min(max(t, 0.0), 1.0)
+
+
+@njit
 def _first_cell(coords, x):
     """Lowest cell along one axis whose closed range reaches ``x`` (0 below the grid)."""
     if x <= coords[0]:
@@ -688,7 +724,9 @@ def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s
     best_t = np.inf
     best_index = -1
     # a zero-length segment hits (t = 0) where its point lies on the surface
-    point = s[0] == e[0] and s[1] == e[1] and s[2] == e[2]
+    s0, s1, s2 = s[0], s[1], s[2]
+    e0, e1, e2 = e[0], e[1], e[2]
+    point = s0 == e0 and s1 == e1 and s2 == e2
     level, bi, bk = _start_block(xs, zs, levels, s, e)
     if level < 0:
         return best_t, best_index
@@ -710,12 +748,25 @@ def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s
         bi = stack_bi[top]
         bk = stack_bk[top]
         if level == 0:
+            x0 = xs[bi]
+            x1 = xs[bi + 1]
+            z0 = zs[bk]
+            z1 = zs[bk + 1]
+            y00 = ys[bi, bk]
+            y11 = ys[bi + 1, bk + 1]
             for t in range(2):
-                _fill_triangle(xs, zs, ys, bi, bk, t, tri)
                 if point:
+                    _fill_triangle(xs, zs, ys, bi, bk, t, tri)
                     hit, th = _point_on_triangle(tri, s), 0.0
                 else:
-                    hit, th, _, _, _ = segment_triangle_hit(s, e, tri[0], tri[1], tri[2])
+                    # triangle 0 is (v00, v11, v10), triangle 1 is (v00, v01, v11)
+                    if t == 0:
+                        bx, by, bz, cx, cy, cz = x1, y11, z1, x1, ys[bi + 1, bk], z0
+                    else:
+                        bx, by, bz, cx, cy, cz = x0, ys[bi, bk + 1], z1, x1, y11, z1
+                    th = _segment_triangle_t(s, e, s0, s1, s2, e0, e1, e2, x0, y00, z0, bx, by,
+                                             bz, cx, cy, cz, tri)
+                    hit = th < np.inf
                 if hit:
                     index = 2 * (bi * cells_z + bk) + t
                     if th < best_t or (th == best_t and index < best_index):
@@ -734,8 +785,7 @@ def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s
                     continue
                 lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_min, level_max, level_offset,
                                                     level_dims, child, ci, ck)
-                key = segment_box_entry_scalar(s[0], s[1], s[2], e[0], e[1], e[2], lx, ly, lz,
-                                               hx, hy, hz)
+                key = segment_box_entry_scalar(s0, s1, s2, e0, e1, e2, lx, ly, lz, hx, hy, hz)
                 # inf: the segment certainly misses the box (even while best_t is inf)
                 if key < np.inf and key <= best_t:
                     keys[count] = key
