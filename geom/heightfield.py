@@ -61,7 +61,7 @@ class Heightfield(Shape):
     ys : (nx, nz) float64
         Vertex world heights ``origin[1] + heights``. The triangles have exactly the
         vertices ``(xs[i], ys[i, k], zs[k])``; every exact decision uses these floats.
-    level_min, level_max, level_offset, level_dims
+    level_bounds, level_offset, level_dims
         The min/max pyramid of cell blocks (see :mod:`geom._kernels.heightfield`).
 
     Notes
@@ -130,8 +130,7 @@ class Heightfield(Shape):
         self.ys = self.origin[1] + heights
         if not np.all(np.isfinite(self.ys)):
             raise ValueError("heights + origin[1] overflows to inf")
-        (self.level_min, self.level_max, self.level_offset,
-         self.level_dims) = kernels.build_pyramid(self.ys)
+        self.level_bounds, self.level_offset, self.level_dims = kernels.build_pyramid(self.ys)
 
     # ---- construction from an image ---------------------------------------------------
 
@@ -280,7 +279,7 @@ class Heightfield(Shape):
     # ---- the Shape protocol ---------------------------------------------------------------
 
     def _tree(self):
-        return (self.xs, self.zs, self.ys, self.level_min, self.level_max, self.level_offset,
+        return (self.xs, self.zs, self.ys, self.level_bounds, self.level_offset,
                 self.level_dims)
 
     def bounds(self):

@@ -19,8 +19,11 @@ Min/max pyramid (the hierarchy of cell blocks)
 Level 0 holds, per cell, the minimum and maximum of its four corner heights; level ``m``
 holds them for blocks of ``2**m x 2**m`` cells (partial blocks at the far edges), up to a
 single ``1 x 1`` root block at level ``levels - 1``. Flat storage: ``level_dims (levels, 2)``
-intp are the blocks per axis, block ``(bi, bk)`` of level ``m`` is entry
-``level_offset[m] + bi * level_dims[m, 1] + bk`` of ``level_min`` / ``level_max``. This is
+intp are the blocks per axis; ``level_bounds (total, 2)`` float64 holds each block's minimum
+and maximum side by side, in 2 x 2 tiles: block ``(bi, bk)`` of level ``m`` is row
+``level_offset[m] + 4 * ((bi // 2) * ceil(level_dims[m, 1] / 2) + bk // 2) + 2 * (bi % 2)
++ bk % 2`` (:func:`_entry`), so the four children of a block share one 64-byte cache line
+(a random walk over a large field is bound by cache misses, not arithmetic). This is
 the maximum mipmap of Tevs, Ihrke & Seidel 2008 ("Maximum mipmaps for fast, accurate, and
 scalable dynamic height field rendering", I3D), kept with the minimum as well so that it
 bounds the surface from both sides. A block's box is ``[xs[i0], xs[i1]] x [min, max] x
@@ -90,7 +93,9 @@ def build_pyramid(ys):
 
     Returns
     -------
-    level_min, level_max : (total,) float64
+    level_bounds : (total, 2) float64
+        Minimum and maximum height of each block; the padding entries of levels with an odd
+        number of blocks along an axis hold ``(inf, -inf)`` and are never read.
     level_offset : (levels + 1,) intp
     level_dims : (levels, 2) intp
     """
@@ -100,25 +105,33 @@ def build_pyramid(ys):
         dims.append(((a + 1) // 2, (b + 1) // 2))
     level_dims = np.array(dims, dtype=np.intp)
     level_offset = np.zeros(len(dims) + 1, dtype=np.intp)
-    level_offset[1:] = np.cumsum(level_dims[:, 0] * level_dims[:, 1])
-    level_min = np.empty(level_offset[-1])
-    level_max = np.empty(level_offset[-1])
-    _fill_pyramid(ys, level_min, level_max, level_offset, level_dims)
-    return level_min, level_max, level_offset, level_dims
+    # 2 x 2 tiles: every level is padded to an even number of blocks along each axis
+    level_offset[1:] = np.cumsum(4 * ((level_dims[:, 0] + 1) // 2) * ((level_dims[:, 1] + 1) // 2))
+    level_bounds = np.empty((level_offset[-1], 2))
+    level_bounds[:, 0] = np.inf
+    level_bounds[:, 1] = -np.inf
+    _fill_pyramid(ys, level_bounds, level_offset, level_dims)
+    return level_bounds, level_offset, level_dims
+
+
+@njit(inline="always")
+def _entry(level_offset, level_dims, level, bi, bk):
+    """Row of block ``(bi, bk)`` of ``level`` in ``level_bounds`` (2 x 2 tiles, see above)."""
+    tiles_z = (level_dims[level, 1] + 1) >> 1
+    return level_offset[level] + 4 * ((bi >> 1) * tiles_z + (bk >> 1)) + 2 * (bi & 1) + (bk & 1)
 
 
 @pjit
-def _fill_pyramid(ys, level_min, level_max, level_offset, level_dims):
+def _fill_pyramid(ys, level_bounds, level_offset, level_dims):
     """Fill the pyramid's levels: cells from their corners, then each level from the last."""
     cells_x, cells_z = level_dims[0, 0], level_dims[0, 1]
     for i in prange(cells_x):
         for k in range(cells_z):
             a, b, c, d = ys[i, k], ys[i + 1, k], ys[i, k + 1], ys[i + 1, k + 1]
-            level_min[i * cells_z + k] = min(min(a, b), min(c, d))
-            level_max[i * cells_z + k] = max(max(a, b), max(c, d))
+            entry = _entry(level_offset, level_dims, 0, i, k)
+            level_bounds[entry, 0] = min(min(a, b), min(c, d))
+            level_bounds[entry, 1] = max(max(a, b), max(c, d))
     for level in range(1, level_dims.shape[0]):
-        below = level_offset[level - 1]
-        here = level_offset[level]
         below_x, below_z = level_dims[level - 1, 0], level_dims[level - 1, 1]
         size_z = level_dims[level, 1]
         for bi in prange(level_dims[level, 0]):
@@ -127,11 +140,12 @@ def _fill_pyramid(ys, level_min, level_max, level_offset, level_dims):
                 high = -np.inf
                 for ci in range(2 * bi, min(2 * bi + 2, below_x)):
                     for ck in range(2 * bk, min(2 * bk + 2, below_z)):
-                        entry = below + ci * below_z + ck
-                        low = min(low, level_min[entry])
-                        high = max(high, level_max[entry])
-                level_min[here + bi * size_z + bk] = low
-                level_max[here + bi * size_z + bk] = high
+                        entry = _entry(level_offset, level_dims, level - 1, ci, ck)
+                        low = min(low, level_bounds[entry, 0])
+                        high = max(high, level_bounds[entry, 1])
+                entry = _entry(level_offset, level_dims, level, bi, bk)
+                level_bounds[entry, 0] = low
+                level_bounds[entry, 1] = high
 
 
 # ----------------------------------------------------------------------------------------
@@ -278,14 +292,15 @@ def contains_points(xs, zs, ys, points):
 
 
 @njit
-def _block_box(xs, zs, level_min, level_max, level_offset, level_dims, level, bi, bk):
+def _block_box(xs, zs, level_bounds, level_offset, level_dims, level, bi, bk):
     """Closed box of block ``(bi, bk)`` of ``level``: ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``."""
     size = 1 << level
     cells_x = xs.shape[0] - 1
     cells_z = zs.shape[0] - 1
-    entry = level_offset[level] + bi * level_dims[level, 1] + bk
-    return (xs[bi * size], level_min[entry], zs[bk * size],
-            xs[min((bi + 1) * size, cells_x)], level_max[entry], zs[min((bk + 1) * size, cells_z)])
+    entry = _entry(level_offset, level_dims, level, bi, bk)
+    return (xs[bi * size], level_bounds[entry, 0], zs[bk * size],
+            xs[min((bi + 1) * size, cells_x)], level_bounds[entry, 1],
+            zs[min((bk + 1) * size, cells_z)])
 
 
 @njit
@@ -335,7 +350,7 @@ def _scratch(levels):
 
 
 @njit
-def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri,
+def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
                  stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
     """Closest point of the triangulated surface to ``p (3,)``.
 
@@ -388,7 +403,7 @@ def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, 
                 ck = 2 * bk + b
                 if ck >= level_dims[child, 1]:
                     continue
-                lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_min, level_max, level_offset,
+                lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_bounds, level_offset,
                                                     level_dims, child, ci, ck)
                 key = box_distance2_scalar(p[0], p[1], p[2], lx, ly, lz, hx, hy, hz)
                 if key <= best_d2:
@@ -403,7 +418,7 @@ def _closest_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, p, 
 
 
 @pjit
-def closest_points(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
+def closest_points(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     """Closest surface points to ``points (n, 3)``.
 
     Returns ``closest (n, 3)`` float64, ``distance (n,)`` float64, ``index (n,)`` intp.
@@ -417,7 +432,7 @@ def closest_points(xs, zs, ys, level_min, level_max, level_offset, level_dims, p
             level_dims.shape[0])
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             qx, qy, qz, _, _, _, d2, face = _closest_one(
-                xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri,
+                xs, zs, ys, level_bounds, level_offset, level_dims, points[j], tri,
                 stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
             )
             closest[j, 0] = qx
@@ -429,7 +444,7 @@ def closest_points(xs, zs, ys, level_min, level_max, level_offset, level_dims, p
 
 
 @pjit
-def signed_distances(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
+def signed_distances(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     """``(n,)`` float64: distance to the surface, negative where ``contains`` is True.
 
     A point inside whose distance rounds to 0 gets ``-5e-324``, so that ``contains`` and
@@ -442,7 +457,7 @@ def signed_distances(xs, zs, ys, level_min, level_max, level_offset, level_dims,
             level_dims.shape[0])
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             d2 = _closest_one(
-                xs, zs, ys, level_min, level_max, level_offset, level_dims, points[j], tri,
+                xs, zs, ys, level_bounds, level_offset, level_dims, points[j], tri,
                 stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
             )[6]
             distance = np.sqrt(d2)
@@ -538,7 +553,7 @@ def _corner_angle(tri, corner):
 
 
 @pjit
-def normals(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
+def normals(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     """``(n, 3)`` unit outward normals (gradient of the signed distance) at ``points (n, 3)``.
 
     The gradient is ``s (p - q) / |p - q|`` with ``s`` the sign of the signed distance; where
@@ -559,7 +574,7 @@ def normals(xs, zs, ys, level_min, level_max, level_offset, level_dims, points):
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             p = points[j]
             qx, qy, qz, u, v, w, d2, face = _closest_one(
-                xs, zs, ys, level_min, level_max, level_offset, level_dims, p, tri, stack_level,
+                xs, zs, ys, level_bounds, level_offset, level_dims, p, tri, stack_level,
                 stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
             )
             distance = np.sqrt(d2)
@@ -710,7 +725,7 @@ def _start_block(xs, zs, levels, s, e):
 
 
 @njit
-def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s, e, tri,
+def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, tri,
                    stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
     """First crossing of the segment ``s -> e`` with the surface: ``(t, index)``.
 
@@ -730,7 +745,7 @@ def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s
     level, bi, bk = _start_block(xs, zs, levels, s, e)
     if level < 0:
         return best_t, best_index
-    lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_min, level_max, level_offset, level_dims,
+    lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_bounds, level_offset, level_dims,
                                         level, bi, bk)
     entry = segment_box_entry_scalar(s[0], s[1], s[2], e[0], e[1], e[2], lx, ly, lz, hx, hy, hz)
     if entry == np.inf:
@@ -783,7 +798,7 @@ def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s
                 ck = 2 * bk + b
                 if ck >= level_dims[child, 1]:
                     continue
-                lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_min, level_max, level_offset,
+                lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_bounds, level_offset,
                                                     level_dims, child, ci, ck)
                 key = segment_box_entry_scalar(s0, s1, s2, e0, e1, e2, lx, ly, lz, hx, hy, hz)
                 # inf: the segment certainly misses the box (even while best_t is inf)
@@ -798,7 +813,7 @@ def _first_hit_one(xs, zs, ys, level_min, level_max, level_offset, level_dims, s
 
 
 @pjit
-def first_hits(xs, zs, ys, level_min, level_max, level_offset, level_dims, starts, ends):
+def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends):
     """First crossings of the segments ``starts (n, 3) -> ends (n, 3)``.
 
     Returns ``t (n,)`` float64 (inf on a miss) and ``index (n,)`` intp (-1 on a miss).
@@ -810,7 +825,7 @@ def first_hits(xs, zs, ys, level_min, level_max, level_offset, level_dims, start
         tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
             level_dims.shape[0])
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
-            t[j], index[j] = _first_hit_one(xs, zs, ys, level_min, level_max, level_offset,
+            t[j], index[j] = _first_hit_one(xs, zs, ys, level_bounds, level_offset,
                                             level_dims, starts[j], ends[j], tri, stack_level,
                                             stack_bi, stack_bk, stack_key, keys, child_bi,
                                             child_bk)
