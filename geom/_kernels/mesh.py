@@ -379,6 +379,19 @@ def _may_hit(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
     return not (sab * sca < 0 or sbc * sca < 0)
 
 
+@njit(inline="always")
+def _push(stack_nodes, stack_keys, top, nearest, node, t):
+    # push `node` with entry parameter t unless it is missed (inf); keep `nearest` the stack
+    # position of the smallest key pushed so far in this step
+    if t == np.inf:
+        return top, nearest
+    stack_nodes[top] = node
+    stack_keys[top] = t
+    if t < stack_keys[nearest] or nearest == top:
+        nearest = top
+    return top + 1, nearest
+
+
 @njit
 def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node_left,
                   node_right, node_start, node_count, order, sorted_lower, sorted_upper,
@@ -388,7 +401,11 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
 
     Front-to-back traversal by conservative slab entry parameter (:func:`_slab_entry`, with
     the inverse direction computed once per segment), pruning boxes entered after the best
-    hit so far; faces whose own box passes go through the exact pre-test :func:`_may_hit`,
+    hit so far. Each step tests the (up to four) grandchildren of the popped node directly
+    (a leaf child stands for itself), the way a four-wide tree would: half the pops of the
+    binary descent; the nearest of them is popped next, the others later in any order (their
+    keys are checked against the best hit when popped). Faces whose own box passes go
+    through the exact pre-test :func:`_may_hit`,
     then :func:`geom._kernels.triangle.segment_triangle_hit`. Ties go to the smaller face
     index. Everything in the loop is scalar indexing (no row views).
     """
@@ -441,22 +458,39 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
                     best_face = f
             continue
         right = node_right[node]
-        tl = _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, node_lower, node_upper,
-                         left, best_t)
-        tr = _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, node_lower, node_upper,
-                         right, best_t)
-        if tl <= tr:
-            near, far, tn, tf = left, right, tl, tr
+        # four-wide step: test the grandchildren (or a leaf child itself) directly
+        base = top
+        nearest = top
+        ll = node_left[left]
+        if ll < 0:
+            top, nearest = _push(stack_nodes, stack_keys, top, nearest, left,
+                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
+                                             node_lower, node_upper, left, best_t))
         else:
-            near, far, tn, tf = right, left, tr, tl
-        if tf < np.inf:
-            stack_nodes[top] = far
-            stack_keys[top] = tf
-            top += 1
-        if tn < np.inf:
-            stack_nodes[top] = near
-            stack_keys[top] = tn
-            top += 1
+            top, nearest = _push(stack_nodes, stack_keys, top, nearest, ll,
+                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
+                                             node_lower, node_upper, ll, best_t))
+            lr = node_right[left]
+            top, nearest = _push(stack_nodes, stack_keys, top, nearest, lr,
+                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
+                                             node_lower, node_upper, lr, best_t))
+        rl = node_left[right]
+        if rl < 0:
+            top, nearest = _push(stack_nodes, stack_keys, top, nearest, right,
+                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
+                                             node_lower, node_upper, right, best_t))
+        else:
+            top, nearest = _push(stack_nodes, stack_keys, top, nearest, rl,
+                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
+                                             node_lower, node_upper, rl, best_t))
+            rr = node_right[right]
+            top, nearest = _push(stack_nodes, stack_keys, top, nearest, rr,
+                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
+                                             node_lower, node_upper, rr, best_t))
+        if top > base and nearest != top - 1:  # the nearest box is popped next
+            k = top - 1
+            stack_nodes[k], stack_nodes[nearest] = stack_nodes[nearest], stack_nodes[k]
+            stack_keys[k], stack_keys[nearest] = stack_keys[nearest], stack_keys[k]
     return best_t, best_face
 
 
@@ -482,7 +516,7 @@ def _first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left
     face = np.full(n, -1, np.intp)
     bounds = _chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
-        size = stack_size(max_depth)
+        size = 3 * max_depth + 4  # a four-wide step pushes up to 4 and pops 1
         stack_nodes = np.empty(size, np.intp)
         stack_keys = np.empty(size)
         for i in range(bounds[c], bounds[c + 1]):
