@@ -303,6 +303,15 @@ _SLAB_WIDEN = 2.0 * (4.0 * _U / (1.0 - 4.0 * _U))
 _SLAB_TINY = 1e-300
 
 
+# Bound on the rounding error of the t that segment_triangle_hit reports for a crossing:
+# t = vs / (vs - ve), vs and ve of opposite signs each within 2**-40 relative (orient3d_accurate),
+# so t (in [0, 1]) is within about 2**-39 of the exact parameter of the crossing point. A box
+# whose exact entry is more than this beyond the best t so far cannot hold a face whose
+# reported t is smaller: pruning at best_t + _T_SLACK finds the same face as a brute-force
+# minimum over every face (ties by index), also where faces share the vertex or edge hit.
+_T_SLACK = 2.0**-36
+
+
 @njit(inline="always")
 def _slab_axis(s, d, inv, lo, hi, t0, t1):
     # clip [t0, t1] by the slab lo <= s + t d <= hi of one axis (general case: d may be 0, or
@@ -424,6 +433,7 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
     regular = abs(i0) < np.inf and abs(i1) < np.inf and abs(i2) < np.inf
     best_t = np.inf
     best_face = -1
+    t_prune = np.inf  # best_t + _T_SLACK: boxes entered after it cannot hold a better hit
     t_root = _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, node_lower, node_upper,
                          0, 1.0)
     if t_root == np.inf:
@@ -433,14 +443,14 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
     top = 1
     while top > 0:
         top -= 1
-        if stack_keys[top] > best_t:
+        if stack_keys[top] > t_prune:
             continue
         node = stack_nodes[top]
         left = node_left[node]
         if left < 0:
             for j in range(node_start[node], node_start[node] + node_count[node]):
                 if _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, sorted_lower,
-                               sorted_upper, j, best_t) == np.inf:
+                               sorted_upper, j, t_prune) == np.inf:
                     continue
                 f = order[j]
                 fa = faces[f, 0]
@@ -455,6 +465,7 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
                                                      vertices[fb], vertices[fc])
                 if h and (t < best_t or (t == best_t and f < best_face)):
                     best_t = t
+                    t_prune = t + _T_SLACK
                     best_face = f
             continue
         right = node_right[node]
@@ -465,28 +476,28 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
         if ll < 0:
             top, nearest = _push(stack_nodes, stack_keys, top, nearest, left,
                                  _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, left, best_t))
+                                             node_lower, node_upper, left, t_prune))
         else:
             top, nearest = _push(stack_nodes, stack_keys, top, nearest, ll,
                                  _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, ll, best_t))
+                                             node_lower, node_upper, ll, t_prune))
             lr = node_right[left]
             top, nearest = _push(stack_nodes, stack_keys, top, nearest, lr,
                                  _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, lr, best_t))
+                                             node_lower, node_upper, lr, t_prune))
         rl = node_left[right]
         if rl < 0:
             top, nearest = _push(stack_nodes, stack_keys, top, nearest, right,
                                  _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, right, best_t))
+                                             node_lower, node_upper, right, t_prune))
         else:
             top, nearest = _push(stack_nodes, stack_keys, top, nearest, rl,
                                  _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, rl, best_t))
+                                             node_lower, node_upper, rl, t_prune))
             rr = node_right[right]
             top, nearest = _push(stack_nodes, stack_keys, top, nearest, rr,
                                  _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, rr, best_t))
+                                             node_lower, node_upper, rr, t_prune))
         if top > base and nearest != top - 1:  # the nearest box is popped next
             k = top - 1
             stack_nodes[k], stack_nodes[nearest] = stack_nodes[nearest], stack_nodes[k]
