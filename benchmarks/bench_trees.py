@@ -76,10 +76,11 @@ def bench_kdtree(table, n, repeat, rng):
         if PyKDTree is not None:
             wp, cp, _ = timed(lambda k=k: pyk.query(queries, k=k), repeat)
             row(table, f"KDTree query {n:,} pts k={k}", w, wp, "pykdtree", c, cp)
-    r = (8.0 / n) ** (1 / 3)  # about 16 pairs per point
-    w, c, pairs = timed(lambda: tree.query_pairs(r), 1)
-    wr, cr, ref_pairs = timed(lambda: ref.query_pairs(r, output_type="ndarray"), 1)
-    assert len(pairs) == len(ref_pairs)
+    r = (10.0 / n / (4.0 / 3.0 * np.pi)) ** (1 / 3)  # about 10 neighbours per point
+    w, c, pairs = timed(lambda: tree.query_pairs(r), repeat)
+    wr, cr, ref_pairs = timed(lambda: ref.query_pairs(r, output_type="ndarray"), repeat)
+    # same rows (ours sorted lexicographically, cKDTree's in no particular order)
+    assert np.array_equal(pairs, ref_pairs[np.lexsort((ref_pairs[:, 1], ref_pairs[:, 0]))])
     row(table, f"KDTree query_pairs n={n:,} ({len(pairs):,} pairs)", w, wr, "cKDTree", c, cr)
 
 
