@@ -303,12 +303,35 @@ class Heightfield(Shape):
         code = _spread_bits(cells[0]) | (_spread_bits(cells[1]) << np.uint64(1))
         return np.argsort(code, kind="stable")
 
+    def _hit_region_centres(self, starts, ends):
+        """``(n, 3)``: middle of the part of each segment within the field's height range.
+
+        Only hits there are possible, so ordering segments by these points (rather than by
+        their starts) makes consecutive segments read the same cells. Ordering only: no
+        result depends on it. ``None`` for small batches (they are not reordered).
+        """
+        if starts.shape[0] < _COHERENT_BATCH:
+            return None
+        low, high = self.level_bounds[self.level_offset[-2]]  # the root block
+        rise = ends[:, 1] - starts[:, 1]
+        flat = rise == 0.0
+        safe = np.where(flat, 1.0, rise)
+        at_low = np.where(flat, 0.0, (low - starts[:, 1]) / safe)
+        at_high = np.where(flat, 1.0, (high - starts[:, 1]) / safe)
+        enter = np.clip(np.minimum(at_low, at_high), 0.0, 1.0)
+        leave = np.clip(np.maximum(at_low, at_high), 0.0, 1.0)
+        centres = starts + (0.5 * (enter + leave))[:, None] * (ends - starts)
+        return np.nan_to_num(centres)
+
     def _contains(self, points):
         return kernels.contains_points(self.xs, self.zs, self.ys, points)
 
-    def _run(self, kernel, points, *more):
-        """``kernel(*tree, points, *more)``, in Morton order for large batches (same results)."""
-        order = self._coherent_order(points)
+    def _run(self, kernel, points, *more, order_by=None):
+        """``kernel(*tree, points, *more)``, in Morton order for large batches (same results).
+
+        The order is that of ``order_by (n, 3)`` (default ``points``).
+        """
+        order = self._coherent_order(points if order_by is None else order_by)
         if order is None:
             return kernel(*self._tree(), points, *more)
         result = kernel(*self._tree(), points[order], *(array[order] for array in more))
@@ -330,7 +353,8 @@ class Heightfield(Shape):
         return self._run(kernels.normals, points)
 
     def _intersect_segments(self, starts, ends):
-        t, index = self._run(kernels.first_hits, starts, ends)
+        t, index = self._run(kernels.first_hits, starts, ends,
+                             order_by=self._hit_region_centres(starts, ends))
         result = SegmentHits.misses(starts.shape[0])
         hit = index >= 0
         result.hit[hit] = True
