@@ -24,6 +24,8 @@ _SORT_QUERIES_FROM = 1024
 # (the pool is never touched beyond the rows written, so room costs only address space)
 _PAIR_ROWS = 32
 _PAIR_SLACK = 4096
+# ... and scans nodes of at most this many points pairwise instead of splitting them further
+_PAIR_NODE_POINTS = 40
 
 
 def _n_chunks(n):
@@ -257,7 +259,8 @@ class KDTree:
         rounds = []  # (pool_i, pool_j, starts, used) of each round
         while len(begin):
             pool_i, pool_j, used, stop = _k.pairs_round(r2, *self._nodes(), self.max_depth,
-                                                        tasks, begin, end, capacity)
+                                                        tasks, begin, end, capacity,
+                                                        _PAIR_NODE_POINTS)
             rounds.append((pool_i, pool_j, np.arange(len(used)) * capacity, used))
             left = stop < end
             begin, end = stop[left], end[left]
