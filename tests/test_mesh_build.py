@@ -119,7 +119,8 @@ def test_geometry_and_pseudonormals_match_numpy(seed, n_vertices, n_faces):
     mesh = TriangleMesh(vertices, faces)
     a, b, c = (vertices[faces[:, k]] for k in range(3))
     np.testing.assert_array_equal(mesh.tree.node_lower[0], np.minimum(np.minimum(a, b), c).min(0))
-    unit = _unit_rows(np.cross(b - a, c - a))
+    # a random closed face set may be inside out: reported normals then point the other way
+    unit = mesh.orientation * _unit_rows(np.cross(b - a, c - a))
     np.testing.assert_allclose(mesh.face_normals, unit, rtol=0, atol=1e-15)
 
     corners = (a, b, c)
@@ -134,7 +135,10 @@ def test_geometry_and_pseudonormals_match_numpy(seed, n_vertices, n_faces):
     defined = np.linalg.norm(vertex_sum, axis=1) > 1e-9  # away from cancellation to rounding
     np.testing.assert_allclose(mesh.vertex_normals[defined], _unit_rows(vertex_sum)[defined],
                                rtol=0, atol=1e-12)
-    assert np.all(mesh.vertex_normals[~np.any(vertex_sum != 0, axis=1)] == 0)
+    # vertices no face uses have no normal (where the sum merely cancels, its rounding noise
+    # differs between summation orders, so only unused vertices are checked for zero)
+    unused = np.bincount(faces.reshape(-1), minlength=n_vertices) == 0
+    assert np.all(mesh.vertex_normals[unused] == 0)
 
     edge_id, _, _ = _reference_edges(faces)
     edge_sum = np.zeros((edge_id.max() + 1, 3))
