@@ -9,9 +9,11 @@ predicates and the signs of determinants. A dispatcher's ``.py_func`` runs the
 same algorithm in plain Python for debugging.
 """
 
+import types
+
 import numba
 
-__all__ = ["njit", "pjit", "prange"]
+__all__ = ["njit", "pjit", "prange", "serial_and_parallel"]
 
 prange = numba.prange
 
@@ -30,3 +32,24 @@ def pjit(*args, **kwargs):
     """Like :func:`njit` with ``parallel=True`` (use ``prange`` for the outer loop)."""
     kwargs.setdefault("parallel", True)
     return njit(*args, **kwargs)
+
+
+def serial_and_parallel(function):
+    """Compile ``function`` twice: serially (``prange`` acts as ``range``) and in parallel.
+
+    Waking numba's thread pool costs from microseconds on an idle machine to tens of
+    milliseconds on a busy one, so batched queries call the serial twin for small
+    batches. The twin is a copy of the function under another qualified name, so the
+    two get separate on-disk cache entries (numba's cache key does not include the flags).
+
+    Returns
+    -------
+    (serial, parallel) : two numba dispatchers of the same algorithm
+    """
+    twin = types.FunctionType(
+        function.__code__, function.__globals__, function.__name__ + "_serial",
+        function.__defaults__, function.__closure__,
+    )
+    twin.__qualname__ = function.__qualname__ + "_serial"
+    twin.__doc__ = function.__doc__
+    return njit(twin), pjit(function)

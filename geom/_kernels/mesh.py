@@ -9,6 +9,7 @@ traversal stack once.
 import numpy as np
 
 from geom._jit import njit, pjit, prange
+from geom._jit import serial_and_parallel as _serial_and_parallel
 from geom._kernels.bvh import (
     box_distance2,
     nearest_init,
@@ -16,7 +17,6 @@ from geom._kernels.bvh import (
     stack_size,
 )
 from geom._kernels.predicates import orient2d, orient3d, orient3d_xyz
-from geom._kernels.primitives import _serial_and_parallel
 from geom._kernels.triangle import (
     closest_point_triangle,
     segment_triangle_crossing,

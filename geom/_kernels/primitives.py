@@ -38,11 +38,11 @@ underflow.
 """
 
 import math
-import types
 
 import numpy as np
 
-from .._jit import njit, pjit, prange
+from .._jit import njit, prange
+from .._jit import serial_and_parallel as _serial_and_parallel
 
 __all__ = [
     "START",
@@ -254,22 +254,6 @@ def _sign(x):
 # Below this many rows a kernel runs serially: launching numba's thread pool costs far more
 # than the work for small batches (measured 30 ms per call on a loaded 2-core machine).
 PARALLEL_MIN_ROWS = 20000
-
-
-def _serial_and_parallel(function):
-    """Compile ``function`` twice: serially (``prange`` acts as ``range``) and in parallel.
-
-    The serial twin is a copy of the function under another qualified name, so the two
-    get separate on-disk cache entries (numba's cache key does not include the flags).
-    """
-    twin = types.FunctionType(
-        function.__code__, function.__globals__, function.__name__ + "_serial",
-        function.__defaults__, function.__closure__,
-    )
-    twin.__qualname__ = function.__qualname__ + "_serial"
-    twin.__doc__ = function.__doc__
-    return njit(twin), pjit(function)
-
 
 
 # ---- plane ----------------------------------------------------------------------------
