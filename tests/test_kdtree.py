@@ -239,3 +239,17 @@ def test_large_batches_in_spatial_order(rng):
     d, i = check_knn(tree, data, x, 6, bound=0.5)
     d_small, i_small = tree.query(x[:800], k=6, distance_upper_bound=0.5)
     assert np.array_equal(d[:800], d_small) and np.array_equal(i[:800], i_small)
+
+
+@pytest.mark.parametrize("rows, slack", [(0.01, 1), (0.5, 3)])
+def test_query_pairs_overflow_rounds_give_the_same_rows(monkeypatch, rows, slack):
+    """Pool blocks too small for their pairs are rerun with more room: same rows as cKDTree."""
+    import geom.kdtree
+
+    monkeypatch.setattr(geom.kdtree, "_PAIR_ROWS", rows)
+    monkeypatch.setattr(geom.kdtree, "_PAIR_SLACK", slack)
+    rng = np.random.default_rng(11)
+    data = np.vstack([rng.uniform(0, 1, (3000, 3)), np.repeat(rng.uniform(0, 1, (5, 3)), 40, 0)])
+    expected = cKDTree(data).query_pairs(0.08, output_type="ndarray")
+    expected = expected[np.lexsort((expected[:, 1], expected[:, 0]))]
+    np.testing.assert_array_equal(geom.KDTree(data).query_pairs(0.08), expected)
