@@ -34,7 +34,10 @@ Traversals
 Both queries descend the pyramid depth first, children in order of their key (squared box
 distance for closest points, conservative box entry parameter for segments), and prune
 blocks whose key exceeds the best answer so far (strictly, so ties are all visited and the
-smallest triangle index wins, the same answer as a brute force over all triangles).
+smallest triangle index wins, the same answer as a brute force over all triangles; for
+segments the bound is the best t plus ``_T_SLACK`` of :mod:`geom._kernels.mesh`, the
+rounding bound of a reported t, so a block whose exact entry lies just after a rounded best
+t is still searched).
 
 For segments this descent takes the place of a cell-by-cell 2-D grid walk along the
 segment's xz projection (Amanatides & Woo 1987, "A fast voxel traversal algorithm for ray
@@ -54,7 +57,7 @@ import numpy as np
 
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
-from geom._kernels.mesh import _SLAB_TINY, _SLAB_WIDEN, _slab_axis
+from geom._kernels.mesh import _SLAB_TINY, _SLAB_WIDEN, _T_SLACK, _slab_axis
 from geom._kernels.predicates import orient2d, orient3d, orient3d_accurate, orient3d_xyz
 from geom._kernels.triangle import closest_point_triangle
 
@@ -794,7 +797,9 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, tri
     top = 1
     while top > 0:
         top -= 1
-        if stack_key[top] > best_t:
+        # a block entered after best_t + _T_SLACK cannot hold a smaller or tied reported t
+        # (the reported t is within 2**-39 of the exact crossing: see geom._kernels.mesh)
+        if stack_key[top] > best_t + _T_SLACK:
             continue
         level = stack_level[top]
         bi = stack_bi[top]
@@ -840,7 +845,7 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, tri
                 key = _block_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lx, ly, lz, hx, hy,
                                    hz)
                 # inf: the segment certainly misses the box (even while best_t is inf)
-                if key < np.inf and key <= best_t:
+                if key < np.inf and key <= best_t + _T_SLACK:
                     keys[count] = key
                     child_bi[count] = ci
                     child_bk[count] = ck
