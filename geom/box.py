@@ -6,15 +6,13 @@ from ._array import as_array, as_vector
 from ._kernels.primitives import (
     orthonormal_rotation,
     pad_bounds,
-    point_query,
-    segment_query,
 )
-from .shape import Shape
+from ._primitive import Primitive
 
 __all__ = ["Box"]
 
 
-class Box(Shape):
+class Box(Primitive):
     """The solid box ``|local_k| < half_extents_k`` for k = 0, 1, 2.
 
     Parameters
@@ -76,20 +74,11 @@ class Box(Shape):
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 
+    kind = "box"
+
     def _parameters(self):
         return (self.center, self.rotation, self.half_extents)
 
-    def _signed_distance(self, points):
-        return point_query("box_points", points, self._parameters(), "distance")
-
-    def _closest_point(self, points):
-        return point_query("box_points", points, self._parameters(), "closest")
-
-    def _normal(self, points):
-        return point_query("box_points", points, self._parameters(), "normal")
-
-    def _intersect_segments(self, starts, ends):
-        return segment_query("box_segments", starts, ends, self._parameters())
 
     def bounds(self):
         extent = np.abs(self.rotation) @ self.half_extents

@@ -5,16 +5,14 @@ import numpy as np
 from ._array import as_positive, as_vector
 from ._kernels.primitives import (
     pad_bounds,
-    point_query,
-    segment_query,
 )
+from ._primitive import Primitive
 from .cylinder import axis_frame
-from .shape import Shape
 
 __all__ = ["Capsule"]
 
 
-class Capsule(Shape):
+class Capsule(Primitive):
     """The points closer than ``radius`` to the segment from ``start`` to ``end``.
 
     Parameters
@@ -62,20 +60,11 @@ class Capsule(Shape):
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 
+    kind = "capsule"
+
     def _parameters(self):
         return (self.middle, self.frame, self.radius, self.half_length)
 
-    def _signed_distance(self, points):
-        return point_query("capsule_points", points, self._parameters(), "distance")
-
-    def _closest_point(self, points):
-        return point_query("capsule_points", points, self._parameters(), "closest")
-
-    def _normal(self, points):
-        return point_query("capsule_points", points, self._parameters(), "normal")
-
-    def _intersect_segments(self, starts, ends):
-        return segment_query("capsule_segments", starts, ends, self._parameters())
 
     def bounds(self):
         lower = np.minimum(self.start, self.end) - self.radius

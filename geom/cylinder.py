@@ -6,10 +6,8 @@ from ._array import as_positive, as_vector
 from ._kernels.primitives import (
     pad_bounds,
     perpendicular_frame,
-    point_query,
-    segment_query,
 )
-from .shape import Shape
+from ._primitive import Primitive
 
 __all__ = ["Cylinder", "axis_frame"]
 
@@ -45,7 +43,7 @@ def axis_frame(start, end, allow_point=False):
     return 0.5 * (start + end), perpendicular_frame(axis), 0.5 * length
 
 
-class Cylinder(Shape):
+class Cylinder(Primitive):
     """The solid capped circular cylinder of ``radius`` around the axis start -> end.
 
     Parameters
@@ -100,20 +98,11 @@ class Cylinder(Shape):
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 
+    kind = "cylinder"
+
     def _parameters(self):
         return (self.middle, self.frame, self.radius, self.half_length)
 
-    def _signed_distance(self, points):
-        return point_query("cylinder_points", points, self._parameters(), "distance")
-
-    def _closest_point(self, points):
-        return point_query("cylinder_points", points, self._parameters(), "closest")
-
-    def _normal(self, points):
-        return point_query("cylinder_points", points, self._parameters(), "normal")
-
-    def _intersect_segments(self, starts, ends):
-        return segment_query("cylinder_segments", starts, ends, self._parameters())
 
     def bounds(self):
         axis = self.frame[:, 2]

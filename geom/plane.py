@@ -3,13 +3,13 @@
 import numpy as np
 
 from ._array import as_vector
-from ._kernels.primitives import point_query, segment_query, unit_vector
-from .shape import Shape
+from ._kernels.primitives import unit_vector
+from ._primitive import Primitive
 
 __all__ = ["Plane"]
 
 
-class Plane(Shape):
+class Plane(Primitive):
     """The solid half-space ``(x - point) . normal < 0``; its surface is the plane.
 
     Parameters
@@ -48,20 +48,11 @@ class Plane(Shape):
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 
+    kind = "plane"
+
     def _parameters(self):
         return (self.point, self.unit_normal)
 
-    def _signed_distance(self, points):
-        return point_query("plane_points", points, self._parameters(), "distance")
-
-    def _closest_point(self, points):
-        return point_query("plane_points", points, self._parameters(), "closest")
-
-    def _normal(self, points):
-        return point_query("plane_points", points, self._parameters(), "normal")
-
-    def _intersect_segments(self, starts, ends):
-        return segment_query("plane_segments", starts, ends, self._parameters())
 
     def bounds(self):
         lower = np.full(3, -np.inf)

@@ -5,17 +5,15 @@ import numpy as np
 from ._array import as_positive, as_vector
 from ._kernels.primitives import (
     pad_bounds,
-    point_query,
-    segment_query,
 )
-from .shape import Shape
+from ._primitive import Primitive
 
 __all__ = ["Sphere"]
 
 _IDENTITY = np.eye(3)
 
 
-class Sphere(Shape):
+class Sphere(Primitive):
     """The solid ball ``|x - center| < radius``.
 
     Parameters
@@ -51,20 +49,11 @@ class Sphere(Shape):
     # length 0), so it runs the capsule kernels of geom/_kernels/primitives.py; the
     # capsule's axis direction v1 is then +x.
 
+    kind = "capsule"
+
     def _parameters(self):
         return (self.center, _IDENTITY, self.radius, 0.0)
 
-    def _signed_distance(self, points):
-        return point_query("capsule_points", points, self._parameters(), "distance")
-
-    def _closest_point(self, points):
-        return point_query("capsule_points", points, self._parameters(), "closest")
-
-    def _normal(self, points):
-        return point_query("capsule_points", points, self._parameters(), "normal")
-
-    def _intersect_segments(self, starts, ends):
-        return segment_query("capsule_segments", starts, ends, self._parameters())
 
     def bounds(self):
         return pad_bounds(self.center - self.radius, self.center + self.radius)
