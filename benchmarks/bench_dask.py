@@ -43,19 +43,28 @@ def main():
     points = rng.uniform(-1.5, 1.5, size=(n_points, 3))
     method = "signed_distance"
 
-    mesh.signed_distance(points[:1000])  # compile
+    # Warm both the serial and the parallel kernels (batches above 20,000 rows run in
+    # parallel) so that no timing below includes compiling or loading from numba's cache.
+    warm_points = points[:50_000].copy()
+    mesh.signed_distance(warm_points[:1000])
+    mesh.signed_distance(warm_points)
     seconds = _timed(lambda: mesh.signed_distance(points))
     rows = [("in-process (all cores)", n_points / seconds, seconds)]
 
     chunk = gdask.DEFAULT_CHUNK_ROWS
     per_worker = {}
     for workers in (1, 2):
+        # one numba thread per worker process (numba.set_num_threads is per thread, so it
+        # is set through the environment the nanny starts each worker with)
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
+                          dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}
+                          ) as cluster, Client(cluster) as client:
             dpoints = da.from_array(points, chunks=(chunk, 3)).persist()
-            client.run(lambda: __import__("numba").set_num_threads(1))
-            warm = gdask.query(mesh, method, dpoints[:1000])
-            dask.compute(warm)
+            assert set(client.run(lambda: __import__("numba").config.NUMBA_NUM_THREADS)
+                       .values()) == {1}
+            # every worker loads the kernels before the timed run
+            client.run(lambda m=mesh, w=warm_points: (m.signed_distance(w[:1000]),
+                                                      m.signed_distance(w)) and None)
             seconds = _timed(lambda d=dpoints: dask.compute(gdask.query(mesh, method, d)))
             per_worker[workers] = n_points / seconds
             rows.append((f"LocalCluster {workers} worker(s)", n_points / seconds, seconds))
