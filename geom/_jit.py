@@ -12,8 +12,9 @@ same algorithm in plain Python for debugging.
 import types
 
 import numba
+import numpy as np
 
-__all__ = ["njit", "pjit", "prange", "serial_and_parallel"]
+__all__ = ["njit", "pjit", "prange", "serial_and_parallel", "n_chunks", "chunk_bounds"]
 
 prange = numba.prange
 
@@ -53,3 +54,18 @@ def serial_and_parallel(function):
     twin.__qualname__ = function.__qualname__ + "_serial"
     twin.__doc__ = function.__doc__
     return njit(twin), pjit(function)
+
+
+def n_chunks(n):
+    """Chunks to split ``n`` batched rows into: a few per thread for load balance, never
+    more chunks than rows."""
+    return max(1, min(n, 8 * numba.get_num_threads()))
+
+
+@njit
+def chunk_bounds(n, n_chunks):
+    """``(n_chunks + 1,)`` intp boundaries splitting ``range(n)`` into near-equal chunks."""
+    bounds = np.empty(n_chunks + 1, np.intp)
+    for c in range(n_chunks + 1):
+        bounds[c] = (n * c) // n_chunks
+    return bounds

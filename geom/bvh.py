@@ -9,6 +9,7 @@ import numba
 import numpy as np
 
 from geom import _array
+from geom._jit import n_chunks
 from geom._kernels import bvh as _k
 from geom._kernels.kdtree import spatial_order
 from geom.kdtree import distance_bound
@@ -49,10 +50,6 @@ def _as_boxes(lower, upper, lower_name="lower", upper_name="upper"):
         )
     return lo, hi
 
-
-def _n_chunks(n):
-    # a few chunks per thread for load balance, never more chunks than rows
-    return max(1, min(n, 8 * numba.get_num_threads()))
 
 
 class AABBTree:
@@ -187,7 +184,7 @@ class AABBTree:
         perm = self._spatial_order(0.5 * a + 0.5 * b)
         if perm is not None:
             a, b = a[perm], b[perm]
-        bounds = np.linspace(0, q, _n_chunks(q) + 1).astype(np.intp)
+        bounds = np.linspace(0, q, n_chunks(q) + 1).astype(np.intp)
         begin, end = bounds[:-1].copy(), bounds[1:].copy()
         counts = np.zeros(q, np.intp)
         # generous: untouched pages of the pool are never committed by the OS
@@ -278,7 +275,7 @@ class AABBTree:
             if perm is not None:
                 p = p[perm]
             d2, i = _k.nearest_boxes(p, *self._arrays(), self.max_depth, bound * bound,
-                                     _n_chunks(q))
+                                     n_chunks(q))
             if perm is not None:
                 d2[perm], i[perm] = d2.copy(), i.copy()
             d = np.sqrt(d2)
@@ -318,7 +315,7 @@ class AABBTree:
             perm = self._spatial_order(0.5 * s + 0.5 * e)
             if perm is not None:
                 s, e = s[perm], e[perm]
-            t, i = _k.segments_boxes_first(s, e, *self._arrays(), self.max_depth, _n_chunks(q))
+            t, i = _k.segments_boxes_first(s, e, *self._arrays(), self.max_depth, n_chunks(q))
             if perm is not None:
                 t[perm], i[perm] = t.copy(), i.copy()
         if single:

@@ -7,10 +7,10 @@ so that code can switch between them; the build and every query are numba kernel
 
 import numbers
 
-import numba
 import numpy as np
 
 from geom import _array
+from geom._jit import n_chunks
 from geom._kernels import kdtree as _k
 
 __all__ = ["KDTree"]
@@ -27,9 +27,6 @@ _PAIR_SLACK = 4096
 # ... and scans nodes of at most this many points pairwise instead of splitting them further
 _PAIR_NODE_POINTS = 40
 
-
-def _n_chunks(n):
-    return max(1, min(n, 8 * numba.get_num_threads()))
 
 
 def distance_bound(value, name="distance_upper_bound"):
@@ -228,7 +225,7 @@ class KDTree:
             if perm is not None:
                 queries = queries[perm]
             d2, idx = _k.knn(queries, kmax, bound2, *self._nodes(), self.max_depth,
-                             _n_chunks(q))
+                             n_chunks(q))
             if perm is not None:
                 d2[perm], idx[perm] = d2.copy(), idx.copy()
         d = np.sqrt(d2)
@@ -246,14 +243,14 @@ class KDTree:
         # dual-tree traversal (each unordered leaf pair once) split into tasks, chunks of tasks
         # in parallel, each into its own block of a pool; chunks that run out of room continue
         # in another round with larger blocks (usually one round); then a counting sort by i
-        n_chunks = _n_chunks(self.n)
-        max_points = max(self.leafsize, self.n // (8 * n_chunks))
+        chunks = n_chunks(self.n)
+        max_points = max(self.leafsize, self.n // (8 * chunks))
         tasks = _k.pair_tasks(r2, self.node_lower, self.node_upper, self.node_left,
                               self.node_right, self.node_count, max_points)
         # tasks come breadth first (big self pairs together): deal them out round-robin so
         # that every chunk gets a similar mix
-        tasks = tasks[np.argsort(np.arange(len(tasks)) % n_chunks, kind="stable")]
-        bounds = np.linspace(0, len(tasks), min(n_chunks, len(tasks)) + 1).astype(np.intp)
+        tasks = tasks[np.argsort(np.arange(len(tasks)) % chunks, kind="stable")]
+        bounds = np.linspace(0, len(tasks), min(chunks, len(tasks)) + 1).astype(np.intp)
         begin, end = bounds[:-1].copy(), bounds[1:].copy()
         capacity = int(_PAIR_ROWS * self.n / max(1, len(begin))) + _PAIR_SLACK
         rounds = []  # (pool_i, pool_j, starts, used) of each round
@@ -272,7 +269,7 @@ class KDTree:
                         for k in (0, 1)]
             rounds = [(*gathered, np.zeros(1, np.intp), np.array([len(gathered[0])]))]
         pool_i, pool_j, starts, used = rounds[0]
-        return _k.group_pairs(pool_i, pool_j, starts, used, self.n, n_chunks)
+        return _k.group_pairs(pool_i, pool_j, starts, used, self.n, chunks)
 
     def _radius2(self, r, q):
         radius = _array.as_array(r, "r").reshape(np.shape(r))
@@ -295,7 +292,7 @@ class KDTree:
         if q == 0 or self.n == 0:
             return np.empty(0, np.intp), offsets, lead
         min_index = np.full(q, -1, np.intp)
-        chunks = _n_chunks(q)
+        chunks = n_chunks(q)
         counts = _k.count_ball(queries, r2, min_index, *self._nodes(), self.max_depth, chunks)
         np.cumsum(counts, out=offsets[1:])
         flat = _k.fill_ball(queries, r2, min_index, *self._nodes(), self.max_depth, offsets,

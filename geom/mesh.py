@@ -8,7 +8,8 @@ by an :class:`geom.AABBTree` over the faces and batched numba kernels
 import numpy as np
 
 from . import _array
-from .bvh import AABBTree, _n_chunks
+from ._jit import n_chunks
+from .bvh import AABBTree
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
@@ -287,7 +288,7 @@ class TriangleMesh(Shape):
 
         def kernel(p):
             return _k.closest_points(p, self.vertices, self.faces, *self._tree_arrays(),
-                                     _n_chunks(p.shape[0]))
+                                     n_chunks(p.shape[0]))
 
         return self._in_spatial_order(kernel, points)
 
@@ -358,7 +359,7 @@ class TriangleMesh(Shape):
 
         def kernel(p):
             return (_k.contains_closed(p, self.vertices, self.faces, self.repeated_index,
-                                       *self._tree_arrays(), _n_chunks(p.shape[0])),)
+                                       *self._tree_arrays(), n_chunks(p.shape[0])),)
 
         return self._in_spatial_order(kernel, points)[0]
 
@@ -400,7 +401,7 @@ class TriangleMesh(Shape):
 
         def kernel(s, e):
             return _k.first_hits(s, e, self.vertices, self.faces, *self._tree_arrays(),
-                                 _n_chunks(s.shape[0]))
+                                 n_chunks(s.shape[0]))
 
         hit, t, face = self._in_spatial_order(kernel, starts, ends)
         result = SegmentHits.misses(starts.shape[0])

@@ -130,7 +130,7 @@ items is the only other work.
 
 import numpy as np
 
-from geom._jit import njit, pjit, prange
+from geom._jit import chunk_bounds, njit, pjit, prange
 
 __all__ = [
     "EPS",
@@ -919,13 +919,6 @@ def _pairs_one(kind, a, b, lower, upper, node_lower, node_upper, node_left, node
     return found
 
 
-@njit
-def _chunks(n, n_chunks):
-    bounds = np.empty(n_chunks + 1, np.intp)
-    for c in range(n_chunks + 1):
-        bounds[c] = (n * c) // n_chunks
-    return bounds
-
 
 @pjit
 def pairs_round(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
@@ -981,7 +974,7 @@ def nearest_boxes(points, lower, upper, node_lower, node_upper, node_left, node_
     q = points.shape[0]
     best_d2 = np.full(q, np.inf)
     best_item = np.full(q, -1, np.intp)
-    bounds = _chunks(q, n_chunks)
+    bounds = chunk_bounds(q, n_chunks)
     for c in prange(n_chunks):
         size = stack_size(max_depth)
         stack_nodes = np.empty(size, np.intp)
@@ -1018,7 +1011,7 @@ def segments_boxes_first(starts, ends, lower, upper, node_lower, node_upper, nod
     q = starts.shape[0]
     best_t = np.full(q, np.inf)
     best_item = np.full(q, -1, np.intp)
-    bounds = _chunks(q, n_chunks)
+    bounds = chunk_bounds(q, n_chunks)
     for c in prange(n_chunks):
         size = stack_size(max_depth)
         stack_nodes = np.empty(size, np.intp)

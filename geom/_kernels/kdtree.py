@@ -16,7 +16,7 @@ parallel over query points in chunks (one stack per chunk).
 
 import numpy as np
 
-from geom._jit import njit, pjit, prange
+from geom._jit import chunk_bounds, njit, pjit, prange
 
 __all__ = [
     "build_kdtree",
@@ -222,13 +222,6 @@ def _point_d2(x, sorted_data, j):
     return d2
 
 
-@njit
-def _chunks(n, n_chunks):
-    bounds = np.empty(n_chunks + 1, np.intp)
-    for c in range(n_chunks + 1):
-        bounds[c] = (n * c) // n_chunks
-    return bounds
-
 
 @njit
 def _knn_one(x, k, best_d2, best_i, sorted_data, order, node_lower, node_upper, node_left,
@@ -286,7 +279,7 @@ def knn(queries, k, bound2, sorted_data, order, node_lower, node_upper, node_lef
     n = sorted_data.shape[0]
     out_d2 = np.empty((q, k))
     out_i = np.empty((q, k), np.intp)
-    bounds = _chunks(q, n_chunks)
+    bounds = chunk_bounds(q, n_chunks)
     for c in prange(n_chunks):
         stack_nodes = np.empty(max_depth + 2, np.intp)
         stack_keys = np.empty(max_depth + 2)
@@ -340,7 +333,7 @@ def count_ball(queries, r2, min_index, sorted_data, order, node_lower, node_uppe
     q = queries.shape[0]
     counts = np.zeros(q, np.intp)
     dummy = np.empty(0, np.intp)
-    bounds = _chunks(q, n_chunks)
+    bounds = chunk_bounds(q, n_chunks)
     for c in prange(n_chunks):
         stack = np.empty(max_depth + 2, np.intp)
         for i in range(bounds[c], bounds[c + 1]):
@@ -357,7 +350,7 @@ def fill_ball(queries, r2, min_index, sorted_data, order, node_lower, node_upper
     ``offsets[i]:offsets[i+1]``: ``(m,)`` intp."""
     q = queries.shape[0]
     out = np.empty(offsets[q], np.intp)
-    bounds = _chunks(q, n_chunks)
+    bounds = chunk_bounds(q, n_chunks)
     for c in prange(n_chunks):
         stack = np.empty(max_depth + 2, np.intp)
         for i in range(bounds[c], bounds[c + 1]):
@@ -560,7 +553,7 @@ def group_pairs(pool_i, pool_j, starts, lengths, n, n_chunks):
             out[fill[i], 0] = i
             out[fill[i], 1] = pool_j[k]
             fill[i] += 1
-    _sort_rows(out, offsets, _chunks(n, n_chunks))
+    _sort_rows(out, offsets, chunk_bounds(n, n_chunks))
     return out
 
 

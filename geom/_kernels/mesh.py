@@ -8,7 +8,7 @@ traversal stack once.
 
 import numpy as np
 
-from geom._jit import njit, pjit, prange
+from geom._jit import chunk_bounds, njit, pjit, prange
 from geom._jit import serial_and_parallel as _serial_and_parallel
 from geom._kernels.bvh import (
     box_distance2,
@@ -31,13 +31,6 @@ __all__ = [
     "first_hits",
 ]
 
-
-@njit
-def _chunk_bounds(n, n_chunks):
-    bounds = np.empty(n_chunks + 1, np.intp)
-    for c in range(n_chunks + 1):
-        bounds[c] = (n * c) // n_chunks
-    return bounds
 
 
 # ----------------------------------------------------------------------------------------
@@ -162,7 +155,7 @@ def closest_points(points, vertices, faces, node_lower, node_upper, node_left, n
     d2 = np.empty(n)
     face = np.empty(n, np.intp)
     bary = np.empty((n, 3))
-    bounds = _chunk_bounds(n, n_chunks)
+    bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
         size = stack_size(max_depth)
         stack_nodes = np.empty(size, np.intp)
@@ -275,7 +268,7 @@ def _contains_closed(points, vertices, faces, skip, node_lower, node_upper, node
     inside = np.zeros(n, np.bool_)
     lo = node_lower[0]
     hi = node_upper[0]
-    bounds = _chunk_bounds(n, n_chunks)
+    bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
         stack = np.empty(stack_size(max_depth), np.intp)
         far = np.empty(3)
@@ -525,7 +518,7 @@ def _first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left
     hit = np.zeros(n, np.bool_)
     t_out = np.full(n, np.inf)
     face = np.full(n, -1, np.intp)
-    bounds = _chunk_bounds(n, n_chunks)
+    bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
         size = 3 * max_depth + 4  # a four-wide step pushes up to 4 and pops 1
         stack_nodes = np.empty(size, np.intp)
