@@ -285,6 +285,12 @@ def test_segments_that_start_or_end_on_the_surface():
     hits = mesh.intersect_segments([[3.0, 3.0, 3.0]], [[3.0, 3.0, 3.0]])
     assert not hits.hit[0] and hits.t[0] == np.inf and hits.index[0] == -1
     assert np.isnan(hits.point[0]).all()
+    # one on the surface (face, edge, vertex) hits at t = 0, like every other shape
+    on = np.array([[0.0, 0.5, 0.25], [2.0, 1.0, 2.0], [2.0, 2.0, 2.0], [1.0, 1.0, 1.0]])
+    hits = mesh.intersect_segments(on, on)
+    np.testing.assert_array_equal(hits.hit, [True, True, True, False])
+    np.testing.assert_array_equal(hits.t[:3], 0.0)
+    np.testing.assert_array_equal(hits.point[:3], on[:3])
 
 
 def test_grid_cube_normals_and_pseudonormals():

@@ -155,14 +155,41 @@ def test_closest_point_of_points_on_the_triangle(tri):
 # ---- segment-triangle: an independent exact classifier -----------------------------------
 
 
+def _sub(u, v):
+    return [u[i] - v[i] for i in range(3)]
+
+
+def _cross(u, v):
+    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+
+
+def _dot(u, v):
+    return sum(u[i] * v[i] for i in range(3))
+
+
+def exact_point_on_triangle(p, a, b, c):
+    """In rationals: p lies on the closed triangle abc (a degenerate one is its edges)."""
+    n = _cross(_sub(b, a), _sub(c, a))
+    if any(n):
+        return _dot(n, _sub(p, a)) == 0 and all(
+            _dot(_cross(_sub(y, x), _sub(p, x)), n) >= 0 for x, y in ((a, b), (b, c), (c, a)))
+    return any(
+        not any(_cross(_sub(y, x), _sub(p, x)))
+        and all(min(x[i], y[i]) <= p[i] <= max(x[i], y[i]) for i in range(3))
+        for x, y in ((a, b), (b, c), (c, a)))
+
+
 def exact_segment_triangle(s, e, tri):
     """Solve s + t (e - s) = a + beta (b - a) + gamma (c - a) in rationals (Cramer's rule).
 
     Returns (hit, t, barycentric) with a miss for a singular system (segment parallel to
-    the plane or in it, zero-area triangle or zero-length segment), as the contract says.
+    the plane or in it, zero-area triangle), as the contract says; a zero-length segment
+    hits at t = 0 exactly when its point lies on the closed triangle (barycentric None).
     """
     s, e = [[Fraction(float(x)) for x in p] for p in (s, e)]
     a, b, c = [[Fraction(float(x)) for x in p] for p in tri]
+    if s == e:
+        return exact_point_on_triangle(s, a, b, c), Fraction(0), None
     cols = [
         [e[i] - s[i] for i in range(3)],
         [a[i] - b[i] for i in range(3)],
@@ -200,13 +227,13 @@ def check_hits(starts, ends, tris, slivers=False):
                 assert got.t[i] == 0.0
             if t == 1:
                 assert got.t[i] == 1.0
-            if slivers:  # weights are ill-conditioned there; they must reproduce the point
+            if slivers or bary is None:  # they must reproduce the point
                 bary_i = got.barycentric[i]
                 assert np.all(bary_i >= 0) and abs(bary_i.sum() - 1) < 1e-12
                 np.testing.assert_allclose(bary_i @ tris[i], got.point[i], atol=1e-9)
             else:
                 np.testing.assert_allclose(got.barycentric[i], [float(x) for x in bary], atol=1e-9)
-            assert np.all(got.barycentric[i][np.array(bary) == 0] == 0)
+                assert np.all(got.barycentric[i][np.array(bary) == 0] == 0)
         else:
             assert got.t[i] == np.inf and np.all(np.isnan(got.point[i]))
     return got, n_hits
@@ -290,6 +317,28 @@ def test_hit_coplanar_and_endpoint_on_triangle(rng):
     assert n_hits > 100
     assert np.all(~got.hit[::6])  # the coplanar ones
     assert np.all(got.t[1::6][got.hit[1::6]] == 0.0)
+    assert np.all(got.hit[5::6]) and np.all(got.t[5::6] == 0.0)  # zero length on it
+
+
+def test_hit_zero_length_segments(rng):
+    # a zero-length segment is a point: it hits (t = 0) exactly when the point lies on the
+    # closed triangle: vertices, edge points, 1 ulp off an edge in the plane, off the plane,
+    # and zero-area triangles (a point on their segment hits)
+    points, tris = [], []
+    for _ in range(60):
+        tri = rng.integers(-9, 10, (3, 3)).astype(float)
+        if rng.random() < 0.2:  # collinear: c on the line through a and b
+            tri[2] = tri[0] + 2.0 * (tri[1] - tri[0])
+        middle = (tri[0] + tri[1]) / 2
+        normal = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        points += [tri[0], tri[2], middle, (tri[0] + tri[1] + 2 * tri[2]) / 4,
+                   np.nextafter(middle, middle + (middle - tri[2])), middle + normal,
+                   (tri[1] + tri[2]) / 2]
+        tris += [tri] * 7
+    points = np.array(points)
+    got, n_hits = check_hits(points, points.copy(), np.array(tris))
+    assert 150 < n_hits < len(points)
+    assert np.all(got.t[got.hit] == 0.0)
 
 
 def test_hit_slivers(rng):
@@ -540,3 +589,27 @@ def test_kernels_python_twins_agree(rng):
             kernels.segment_triangle_hit(s, e, a, b, c)[0]
             == (kernels.segment_triangle_hit.py_func(s, e, a, b, c)[0])
         )
+
+
+def test_scalar_segment_kernel_equals_the_array_kernel(rng):
+    # segment_triangle_t (scalars, inlined filters, for the mesh and heightfield searches)
+    # must give the decision and the t of segment_triangle_hit bit for bit
+    from geom._kernels.triangle import segment_triangle_hit, segment_triangle_t
+
+    n = 4000
+    tris = rng.integers(-4, 5, (n, 3, 3)).astype(float)
+    starts = rng.integers(-4, 5, (n, 3)).astype(float) / 2
+    ends = rng.integers(-4, 5, (n, 3)).astype(float) / 2
+    ends[::7] = starts[::7]  # zero length
+    tris[1::7, 2] = 2 * tris[1::7, 1] - tris[1::7, 0]  # zero area
+    slivers = rng.standard_normal((n // 4, 3))
+    tris[2::4, 2] = tris[2::4, 0] + 1e-13 * slivers[: len(tris[2::4])]  # near-degenerate
+    hits = 0
+    for i in range(n):
+        s, e, (a, b, c) = starts[i], ends[i], tris[i]
+        hit, t = segment_triangle_hit(s, e, a, b, c)[:2]
+        hits += hit
+        t_scalar = segment_triangle_t(*s, *e, *a, *b, *c)
+        assert (t_scalar < np.inf) == hit, i
+        assert t_scalar == t or not hit, i
+    assert 150 < hits < n

@@ -49,8 +49,10 @@ so a vertical segment starts at its own cell. Robustness: a block is skipped onl
 widened slab test :func:`_block_entry` proves that the segment misses its closed box, so a
 segment along a grid line, through a grid vertex, along a diagonal, vertical (zero xz
 projection) or partly off the footprint reaches every cell it touches, with no tie rules to
-get wrong; exact orient3d signs decide (:func:`_segment_triangle_t`,
-the decision and t of ``segment_triangle_hit`` without its barycentric coordinates).
+get wrong; exact orient3d signs decide
+(:func:`geom._kernels.triangle.segment_triangle_t`, the decision and t of
+``segment_triangle_hit`` without its barycentric coordinates; a zero-length segment hits
+where its point lies on the surface).
 """
 
 import numpy as np
@@ -58,8 +60,8 @@ import numpy as np
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
 from geom._kernels.mesh import _SLAB_TINY, _SLAB_WIDEN, _T_SLACK, _slab_axis
-from geom._kernels.predicates import orient2d, orient3d, orient3d_accurate, orient3d_xyz
-from geom._kernels.triangle import closest_point_triangle
+from geom._kernels.predicates import orient2d, orient3d
+from geom._kernels.triangle import closest_point_triangle, segment_triangle_t
 
 __all__ = [
     "build_pyramid",
@@ -630,17 +632,6 @@ def triangle_normals(xs, zs, ys, faces):
 # segments
 
 
-@njit
-def _point_on_triangle(tri, p):
-    """Exact: ``p (3,)`` lies on the closed triangle in the rows of ``tri`` (a grid triangle)."""
-    for a in range(3):
-        b = (a + 1) % 3
-        # grid triangles are clockwise in the xz plane: the inside is where orient2d <= 0
-        if orient2d(tri[a, 0], tri[a, 2], tri[b, 0], tri[b, 2], p[0], p[2]) > 0:
-            return False
-    return orient3d(tri[0], tri[1], tri[2], p) == 0
-
-
 @njit(inline="always")
 def _block_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lo0, lo1, lo2, hi0, hi1, hi2):
     """Conservative entry parameter of ``s + t d``, t in [0, 1], into a closed box; inf if
@@ -668,41 +659,6 @@ def _block_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lo0, lo1, lo2, hi0
     t0 = t0 - abs(t0) * _SLAB_WIDEN - _SLAB_TINY
     t1 = t1 + abs(t1) * _SLAB_WIDEN + _SLAB_TINY
     return t0 if t0 <= t1 else np.inf
-
-
-@njit
-def _segment_triangle_t(s, e, s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2, tri):
-    """Segment parameter where ``s -> e`` meets the closed triangle ``abc``, ``inf`` if not.
-
-    The same decision and the same ``t`` as
-    :func:`geom._kernels.triangle.segment_triangle_hit` (the same exact ``orient3d`` signs,
-    in the same order, and the same ``orient3d_accurate`` volumes for ``t``), without its
-    barycentric coordinates, which the first-hit search does not need. Scalars until a hit:
-    only then are the corners written into ``tri (3, 3)`` for ``orient3d_accurate``.
-    """
-    side_s = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
-    side_e = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
-    if side_s == side_e:  # same side, or both in the plane
-        return np.inf
-    sab = orient3d_xyz(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
-    sbc = orient3d_xyz(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
-    if sab * sbc < 0:
-        return np.inf
-    sca = orient3d_xyz(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
-    if sab * sca < 0 or sbc * sca < 0:
-        return np.inf
-    if side_s == 0:
-        return 0.0
-    if side_e == 0:
-        return 1.0
-    tri[0, 0], tri[0, 1], tri[0, 2] = a0, a1, a2
-    tri[1, 0], tri[1, 1], tri[1, 2] = b0, b1, b2
-    tri[2, 0], tri[2, 1], tri[2, 2] = c0, c1, c2
-    vs = orient3d_accurate(tri[0], tri[1], tri[2], s)
-    ve = orient3d_accurate(tri[0], tri[1], tri[2], e)
-    denominator = vs - ve
-    t = vs / denominator if denominator != 0.0 else 0.5
-    return min(max(t, 0.0), 1.0)
 
 
 @njit
@@ -771,10 +727,8 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, tri
     cells_z = zs.shape[0] - 1
     best_t = np.inf
     best_index = -1
-    # a zero-length segment hits (t = 0) where its point lies on the surface
     s0, s1, s2 = s[0], s[1], s[2]
     e0, e1, e2 = e[0], e[1], e[2]
-    point = s0 == e0 and s1 == e1 and s2 == e2
     d0 = e0 - s0
     d1 = e1 - s1
     d2 = e2 - s2
@@ -812,19 +766,14 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, tri
             y00 = ys[bi, bk]
             y11 = ys[bi + 1, bk + 1]
             for t in range(2):
-                if point:
-                    _fill_triangle(xs, zs, ys, bi, bk, t, tri)
-                    hit, th = _point_on_triangle(tri, s), 0.0
+                # triangle 0 is (v00, v11, v10), triangle 1 is (v00, v01, v11)
+                if t == 0:
+                    bx, by, bz, cx, cy, cz = x1, y11, z1, x1, ys[bi + 1, bk], z0
                 else:
-                    # triangle 0 is (v00, v11, v10), triangle 1 is (v00, v01, v11)
-                    if t == 0:
-                        bx, by, bz, cx, cy, cz = x1, y11, z1, x1, ys[bi + 1, bk], z0
-                    else:
-                        bx, by, bz, cx, cy, cz = x0, ys[bi, bk + 1], z1, x1, y11, z1
-                    th = _segment_triangle_t(s, e, s0, s1, s2, e0, e1, e2, x0, y00, z0, bx, by,
-                                             bz, cx, cy, cz, tri)
-                    hit = th < np.inf
-                if hit:
+                    bx, by, bz, cx, cy, cz = x0, ys[bi, bk + 1], z1, x1, y11, z1
+                th = segment_triangle_t(s0, s1, s2, e0, e1, e2, x0, y00, z0, bx, by, bz, cx, cy,
+                                        cz)
+                if th < np.inf:
                     index = 2 * (bi * cells_z + bk) + t
                     if th < best_t or (th == best_t and index < best_index):
                         best_t = th

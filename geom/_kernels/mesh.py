@@ -16,11 +16,12 @@ from geom._kernels.bvh import (
     nearest_next_leaf,
     stack_size,
 )
-from geom._kernels.predicates import orient2d, orient3d, orient3d_xyz
-from geom._kernels.triangle import (
+from geom._kernels.triangle import (  # noqa: F401  (point_on_*: re-exported)
     closest_point_triangle,
+    point_on_segment,
+    point_on_triangle,
     segment_triangle_crossing,
-    segment_triangle_hit,
+    segment_triangle_t,
 )
 
 __all__ = [
@@ -31,58 +32,6 @@ __all__ = [
     "first_hits",
 ]
 
-
-
-# ----------------------------------------------------------------------------------------
-# exact "on the surface" predicates
-
-
-@njit
-def point_on_segment(p, a, b):
-    """Exactly whether point ``p`` lies on the closed segment ``[a, b]`` (each (3,) float64).
-
-    Collinearity is ``(b - a) x (p - a) == 0``, whose three components are exact ``orient2d``
-    signs in the three coordinate planes; then ``p`` must lie in the segment's box. A segment
-    with ``a == b`` is the point ``a``.
-    """
-    for k in range(3):
-        if p[k] < min(a[k], b[k]) or p[k] > max(a[k], b[k]):
-            return False
-    if orient2d(a[0], a[1], b[0], b[1], p[0], p[1]) != 0:
-        return False
-    if orient2d(a[1], a[2], b[1], b[2], p[1], p[2]) != 0:
-        return False
-    if orient2d(a[2], a[0], b[2], b[0], p[2], p[0]) != 0:
-        return False
-    return True
-
-
-@njit
-def point_on_triangle(p, a, b, c):
-    """Exactly whether point ``p`` lies on the closed triangle ``abc`` (each (3,) float64).
-
-    ``p`` must be coplanar (exact ``orient3d == 0``) and inside the closed triangle in a
-    coordinate projection where the triangle does not collapse (exact ``orient2d``; any such
-    projection gives the same answer for a coplanar point). A triangle that collapses in every
-    projection is a segment or a point: ``p`` must lie on one of its edges.
-    """
-    if orient3d(a, b, c, p) != 0:
-        return False
-    for drop in range(3):
-        i = (drop + 1) % 3
-        j = (drop + 2) % 3
-        o = orient2d(a[i], a[j], b[i], b[j], c[i], c[j])
-        if o == 0:
-            continue
-        o1 = orient2d(a[i], a[j], b[i], b[j], p[i], p[j])
-        if o1 == -o:
-            return False
-        o2 = orient2d(b[i], b[j], c[i], c[j], p[i], p[j])
-        if o2 == -o:
-            return False
-        o3 = orient2d(c[i], c[j], a[i], a[j], p[i], p[j])
-        return o3 != -o
-    return point_on_segment(p, a, b) or point_on_segment(p, b, c) or point_on_segment(p, c, a)
 
 
 # ----------------------------------------------------------------------------------------
@@ -360,28 +309,6 @@ def _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower, upper, row, 
 
 
 @njit(inline="always")
-def _may_hit(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
-    """False when exact orient3d signs already rule out that ``s -> e`` hits triangle ``abc``.
-
-    The same first tests, with the same exact predicates, as
-    :func:`geom._kernels.triangle.segment_triangle_hit` (so no hit is ever filtered out):
-    ``s`` and ``e`` on one side of the plane or both in it, or the segment's line passing
-    strictly outside an edge. Each ``orient3d`` is its floating-point filter unless that is
-    unsure, so this skips that kernel's work on t and the barycentric coordinates for most
-    faces that are missed. Scalars only.
-    """
-    side_s = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
-    if side_s == orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2):
-        return False
-    sab = orient3d_xyz(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
-    sbc = orient3d_xyz(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
-    if sab * sbc < 0:
-        return False
-    sca = orient3d_xyz(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
-    return not (sab * sca < 0 or sbc * sca < 0)
-
-
-@njit(inline="always")
 def _push(stack_nodes, stack_keys, top, nearest, node, t):
     # push `node` with entry parameter t unless it is missed (inf); keep `nearest` the stack
     # position of the smallest key pushed so far in this step
@@ -407,9 +334,9 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
     (a leaf child stands for itself), the way a four-wide tree would: half the pops of the
     binary descent; the nearest of them is popped next, the others later in any order (their
     keys are checked against the best hit when popped). Faces whose own box passes go
-    through the exact pre-test :func:`_may_hit`,
-    then :func:`geom._kernels.triangle.segment_triangle_hit`. Ties go to the smaller face
-    index. Everything in the loop is scalar indexing (no row views).
+    through :func:`geom._kernels.triangle.segment_triangle_t` (the exact decision and t of
+    ``segment_triangle_hit``, scalars only). Ties go to the smaller face index. Everything
+    in the loop is scalar indexing (no row views).
     """
     s0 = starts[i, 0]
     s1 = starts[i, 1]
@@ -449,14 +376,11 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
                 fa = faces[f, 0]
                 fb = faces[f, 1]
                 fc = faces[f, 2]
-                if not _may_hit(s0, s1, s2, e0, e1, e2,
-                                vertices[fa, 0], vertices[fa, 1], vertices[fa, 2],
-                                vertices[fb, 0], vertices[fb, 1], vertices[fb, 2],
-                                vertices[fc, 0], vertices[fc, 1], vertices[fc, 2]):
-                    continue
-                h, t, u, v, w = segment_triangle_hit(starts[i], ends[i], vertices[fa],
-                                                     vertices[fb], vertices[fc])
-                if h and (t < best_t or (t == best_t and f < best_face)):
+                t = segment_triangle_t(s0, s1, s2, e0, e1, e2,
+                                       vertices[fa, 0], vertices[fa, 1], vertices[fa, 2],
+                                       vertices[fb, 0], vertices[fb, 1], vertices[fb, 2],
+                                       vertices[fc, 0], vertices[fc, 1], vertices[fc, 2])
+                if t < best_t or (t == best_t and t < np.inf and f < best_face):
                     best_t = t
                     t_prune = t + _T_SLACK
                     best_face = f

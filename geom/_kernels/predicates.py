@@ -61,6 +61,7 @@ __all__ = [
     "orient3d_sos",
     "orient3d_value",
     "orient3d_accurate",
+    "orient3d_accurate_xyz",
     "SOS_TERMS",
 ]
 
@@ -628,8 +629,13 @@ def orient3d_accurate(a, b, c, d):
     expansion is computed and rounded (a few ulps). Exactly 0 only for coplanar points.
     For interpolation weights (e.g. where a segment crosses a sliver's plane).
     """
-    ax, ay, az, bx, by, bz = a[0], a[1], a[2], b[0], b[1], b[2]
-    cx, cy, cz, dx, dy, dz = c[0], c[1], c[2], d[0], d[1], d[2]
+    return orient3d_accurate_xyz(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0],
+                                 d[1], d[2])
+
+
+@njit
+def orient3d_accurate_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """:func:`orient3d_accurate` on 12 scalar coordinates."""
     det, errbound, _ = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
     if errbound <= _ACCURATE * abs(det):
         return det

@@ -2,6 +2,7 @@
 
 - ``closest_point_triangle(p, a, b, c) -> (qx, qy, qz, u, v, w, d2)``
 - ``segment_triangle_hit(s, e, a, b, c) -> (hit, t, u, v, w)``
+- ``segment_triangle_t(s0, s1, s2, e0, e1, e2, a0, ..., c2) -> t`` (the same, scalars only)
 - ``segment_triangle_crossing(s, e, a, b, c, ia, ib, ic) -> int``
 
 All points are float64 arrays of shape (3,). Barycentric coordinates ``(u, v, w)`` weigh
@@ -15,14 +16,28 @@ so in Simulation of Simplicity the end points move less than any vertex.
 
 import math
 
+import numpy as np
+
 from geom._jit import njit
-from geom._kernels.predicates import orient3d, orient3d_accurate, orient3d_sos
+from geom._kernels.predicates import (
+    _ACCURATE,
+    _orient3d_filter,
+    orient2d,
+    orient3d,
+    orient3d_accurate,
+    orient3d_accurate_xyz,
+    orient3d_sos,
+    orient3d_xyz,
+)
 
 __all__ = [
     "closest_point_triangle",
     "closest_point_triangle_xyz",
     "closest_point_segment",
     "segment_triangle_hit",
+    "segment_triangle_t",
+    "point_on_segment",
+    "point_on_triangle",
     "segment_triangle_crossing",
     "START_INDEX",
     "END_INDEX",
@@ -171,6 +186,22 @@ def _weight(sign, value):
     return min(value, 0.0)
 
 
+@njit(inline="always")
+def _same_point(s, e):
+    return s[0] == e[0] and s[1] == e[1] and s[2] == e[2]
+
+
+@njit
+def _point_hit(p0, p1, p2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
+    # t of a zero-length segment at p: 0 on the closed triangle, inf off it (rare: p exactly
+    # in the triangle's plane, so the arrays are allocated here only)
+    p = np.array([p0, p1, p2])
+    a = np.array([a0, a1, a2])
+    b = np.array([b0, b1, b2])
+    c = np.array([c0, c1, c2])
+    return 0.0 if point_on_triangle(p, a, b, c) else math.inf
+
+
 @njit
 def segment_triangle_hit(s, e, a, b, c):
     """Where the segment s-e meets the closed triangle a, b, c.
@@ -183,9 +214,10 @@ def segment_triangle_hit(s, e, a, b, c):
     -------
     hit : bool
         True when the segment meets the closed triangle (edges, vertices and the end points
-        count), decided exactly from orient3d signs; a segment lying in the triangle's plane
-        (including a zero-length one on it, and any segment for a zero-area triangle) does
-        not hit.
+        count), decided exactly from orient3d signs; a segment of nonzero length lying in
+        the triangle's plane (and any such segment for a zero-area triangle) does not hit.
+        A zero-length segment hits (t = 0) exactly when its point lies on the closed
+        triangle, as for every other shape.
     t : float
         Segment parameter in [0, 1] of the meeting point (exactly 0 when s lies on the
         triangle, exactly 1 when e does); ``inf`` on a miss.
@@ -209,6 +241,9 @@ def segment_triangle_hit(s, e, a, b, c):
     side_s = orient3d(a, b, c, s)
     side_e = orient3d(a, b, c, e)
     if side_s == side_e:  # same side, or both in the plane
+        if side_s == 0 and _same_point(s, e) and point_on_triangle(s, a, b, c):
+            u, v, w = closest_point_triangle(s, a, b, c)[3:6]
+            return True, 0.0, u, v, w  # a zero-length segment on the triangle
         return False, math.inf, math.nan, math.nan, math.nan
     sab = orient3d(s, e, a, b)
     sbc = orient3d(s, e, b, c)
@@ -253,6 +288,105 @@ def segment_triangle_hit(s, e, a, b, c):
         wa, wb, wc = abs(sbc) * 1.0, abs(sca) * 1.0, abs(sab) * 1.0
         total = wa + wb + wc
     return True, t, wa / total, wb / total, wc / total
+
+
+@njit
+def point_on_segment(p, a, b):
+    """Exactly whether point ``p`` lies on the closed segment ``[a, b]`` (each (3,) float64).
+
+    Collinearity is ``(b - a) x (p - a) == 0``, whose three components are exact ``orient2d``
+    signs in the three coordinate planes; then ``p`` must lie in the segment's box. A segment
+    with ``a == b`` is the point ``a``.
+    """
+    for k in range(3):
+        if p[k] < min(a[k], b[k]) or p[k] > max(a[k], b[k]):
+            return False
+    if orient2d(a[0], a[1], b[0], b[1], p[0], p[1]) != 0:
+        return False
+    if orient2d(a[1], a[2], b[1], b[2], p[1], p[2]) != 0:
+        return False
+    if orient2d(a[2], a[0], b[2], b[0], p[2], p[0]) != 0:
+        return False
+    return True
+
+
+@njit
+def point_on_triangle(p, a, b, c):
+    """Exactly whether point ``p`` lies on the closed triangle ``abc`` (each (3,) float64).
+
+    ``p`` must be coplanar (exact ``orient3d == 0``) and inside the closed triangle in a
+    coordinate projection where the triangle does not collapse (exact ``orient2d``; any such
+    projection gives the same answer for a coplanar point). A triangle that collapses in every
+    projection is a segment or a point: ``p`` must lie on one of its edges.
+    """
+    if orient3d(a, b, c, p) != 0:
+        return False
+    for drop in range(3):
+        i = (drop + 1) % 3
+        j = (drop + 2) % 3
+        o = orient2d(a[i], a[j], b[i], b[j], c[i], c[j])
+        if o == 0:
+            continue
+        o1 = orient2d(a[i], a[j], b[i], b[j], p[i], p[j])
+        if o1 == -o:
+            return False
+        o2 = orient2d(b[i], b[j], c[i], c[j], p[i], p[j])
+        if o2 == -o:
+            return False
+        o3 = orient2d(c[i], c[j], a[i], a[j], p[i], p[j])
+        return o3 != -o
+    return point_on_segment(p, a, b) or point_on_segment(p, b, c) or point_on_segment(p, c, a)
+
+
+@njit(inline="always")
+def _orient3d_sign(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """``(sign, det, errbound)``: the exact orient3d sign, with the filter's determinant and
+    error bound (the adaptive stages run only when the filter is unsure)."""
+    det, errbound, _ = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+    if det > errbound:
+        return 1, det, errbound
+    if -det > errbound:
+        return -1, det, errbound
+    return orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz), det, errbound
+
+
+@njit
+def segment_triangle_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
+    """Segment parameter where ``s -> e`` meets the closed triangle ``abc``; ``inf`` if not.
+
+    The decision and the ``t`` of :func:`segment_triangle_hit`, bit for bit (the same exact
+    orient3d signs, the same volumes for ``t``), without its barycentric coordinates, for
+    first-hit searches over many triangles: scalars only, the floating-point filter of each
+    orient3d inlined (its adaptive and exact stages run only when the filter is unsure), and
+    the two plane volumes reused for ``t`` where the filter already meets
+    ``orient3d_accurate``'s accuracy. Cheap rejections come first: the plane test, then
+    the edges one by one.
+    """
+    side_s, vs, err_s = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
+    side_e, ve, err_e = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
+    if side_s == side_e:  # same side, or both in the plane
+        if side_s == 0 and s0 == e0 and s1 == e1 and s2 == e2:
+            return _point_hit(s0, s1, s2, a0, a1, a2, b0, b1, b2, c0, c1, c2)
+        return math.inf
+    sab = _orient3d_sign(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)[0]
+    sbc = _orient3d_sign(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)[0]
+    if sab * sbc < 0:
+        return math.inf
+    sca = _orient3d_sign(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)[0]
+    if sab * sca < 0 or sbc * sca < 0:
+        return math.inf
+    if side_s == 0:
+        return 0.0
+    if side_e == 0:
+        return 1.0
+    # orient3d_accurate's value: the filter's determinant when its bound is within 2**-40
+    if not err_s <= _ACCURATE * abs(vs):
+        vs = orient3d_accurate_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
+    if not err_e <= _ACCURATE * abs(ve):
+        ve = orient3d_accurate_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
+    denominator = vs - ve
+    t = vs / denominator if denominator != 0.0 else 0.5
+    return min(max(t, 0.0), 1.0)
 
 
 @njit
