@@ -22,6 +22,10 @@ _SURFACE_TOLERANCE = 2.0**-33
 _FALLBACK_AXIS = np.array([0.0, 0.0, 1.0])
 # batches at least this large are queried in Morton order (cache locality)
 _SORT_QUERIES_FROM = 1024
+# Segments are sorted only on meshes this large: on smaller ones the tree stays in cache and
+# the sort and the copies cost more than they save (100k segments, 20k faces: 41 ms
+# unsorted, 36 ms sorted + 19 ms sorting and copying; 320k faces: 143 ms against 102 + 19)
+_SORT_SEGMENTS_FROM_FACES = 65536
 # default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
 _MERGE_TOLERANCE = 2.0**-40
 
@@ -400,18 +404,9 @@ class TriangleMesh(Shape):
         from ._kernels import mesh as _k
 
         def kernel(s, e):
-            return _k.first_hits(s, e, self.vertices, self.faces, *self._tree_arrays(),
-                                 n_chunks(s.shape[0]))
+            return _k.first_hits(s, e, self.vertices, self.faces, self.fallback_normals,
+                                 *self._tree_arrays(), n_chunks(s.shape[0]))
 
-        hit, t, face = self._in_spatial_order(kernel, starts, ends)
-        result = SegmentHits.misses(starts.shape[0])
-        if hit.any():
-            s, e, th = starts[hit], ends[hit], t[hit]
-            point = s + th[:, None] * (e - s)
-            point[th == 1.0] = e[th == 1.0]
-            result.point[hit] = point
-            result.normal[hit] = self.fallback_normals[face[hit]]
-            result.t[hit] = th
-            result.index[hit] = face[hit]
-            result.hit[hit] = True
-        return result
+        if self.n_faces < _SORT_SEGMENTS_FROM_FACES:
+            return SegmentHits(*kernel(starts, ends))
+        return SegmentHits(*self._in_spatial_order(kernel, starts, ends))

@@ -58,12 +58,18 @@ def test_first_hits_equal_brute_force(parallel, subdivisions):
     mesh = TriangleMesh(sphere.vertices, sphere.faces)
     starts, ends = _segments(mesh, 3000, np.random.default_rng(subdivisions))
     kernel = mesh_kernels._FIRST_HITS[1 if parallel else 0]
-    hit, t, face = kernel(starts, ends, mesh.vertices, mesh.faces, *mesh._tree_arrays(), 7)
+    hit, t, point, normal, face = kernel(starts, ends, mesh.vertices, mesh.faces,
+                                         mesh.fallback_normals, *mesh._tree_arrays(), 7)
     best_t, best_face = _brute_first_hits(starts, ends, mesh.vertices, mesh.faces)
     assert hit.sum() > 1000
     np.testing.assert_array_equal(hit, best_face >= 0)
     np.testing.assert_array_equal(face, best_face)
     np.testing.assert_array_equal(t, best_t)
+    expected = starts + np.where(hit, best_t, 0.0)[:, None] * (ends - starts)
+    expected[best_t == 1.0] = ends[best_t == 1.0]
+    np.testing.assert_array_equal(point[hit], expected[hit])
+    np.testing.assert_array_equal(normal[hit], mesh.fallback_normals[face[hit]])
+    assert np.isnan(point[~hit]).all() and np.isnan(normal[~hit]).all()
 
 
 def test_intersect_segments_uses_the_same_faces():

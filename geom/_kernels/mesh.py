@@ -16,6 +16,7 @@ from geom._kernels.bvh import (
     nearest_next_leaf,
     stack_size,
 )
+from geom._kernels.results import segment_hit_arrays, store_segment_hit
 from geom._kernels.triangle import (  # noqa: F401  (point_on_*: re-exported)
     closest_point_triangle,
     point_on_segment,
@@ -422,26 +423,31 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
     return best_t, best_face
 
 
-def _first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, order, max_depth, sorted_lower, sorted_upper, n_chunks):
-    """First face each segment meets (see :func:`first_hit_one`).
+def _first_hits(starts, ends, vertices, faces, face_normals, node_lower, node_upper,
+                node_left, node_right, node_start, node_count, order, max_depth, sorted_lower,
+                sorted_upper, n_chunks):
+    """First face each segment meets (see :func:`first_hit_one`), as result arrays.
 
     Parameters
     ----------
     starts, ends : (n, 3) float64
+    face_normals : (m, 3) float64
+        The unit normal reported for a hit on each face.
 
     Returns
     -------
     hit : (n,) bool
     t : (n,) float64
         Smallest segment parameter of a hit (inf on a miss).
+    point : (n, 3) float64
+        ``start + t (end - start)`` (NaN on a miss).
+    normal : (n, 3) float64
+        ``face_normals`` of the face hit (NaN on a miss).
     face : (n,) intp
         The face hit there (smallest index among ties; -1 on a miss).
     """
     n = starts.shape[0]
-    hit = np.zeros(n, np.bool_)
-    t_out = np.full(n, np.inf)
-    face = np.full(n, -1, np.intp)
+    hit, t_out, point, normal, face = segment_hit_arrays(n)
     bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
         size = 3 * max_depth + 4  # a four-wide step pushes up to 4 and pops 1
@@ -451,11 +457,10 @@ def _first_hits(starts, ends, vertices, faces, node_lower, node_upper, node_left
             t, f = first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper,
                                  node_left, node_right, node_start, node_count, order,
                                  sorted_lower, sorted_upper, stack_nodes, stack_keys)
-            if f >= 0:
-                hit[i] = True
-                t_out[i] = t
-                face[i] = f
-    return hit, t_out, face
+            g = max(f, 0)
+            store_segment_hit(i, starts, ends, t, f, face_normals[g, 0], face_normals[g, 1],
+                              face_normals[g, 2], hit, t_out, point, normal, face)
+    return hit, t_out, point, normal, face
 
 
 # -----------------------------------------------------------------------------------------
