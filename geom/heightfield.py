@@ -353,16 +353,8 @@ class Heightfield(Shape):
         return self._run(kernels.normals, points)
 
     def _intersect_segments(self, starts, ends):
-        t, index = self._run(kernels.first_hits, starts, ends,
-                             order_by=self._hit_region_centres(starts, ends))
-        result = SegmentHits.misses(starts.shape[0])
-        hit = index >= 0
-        result.hit[hit] = True
-        result.t[hit] = t[hit]
-        result.point[hit] = starts[hit] + t[hit, None] * (ends[hit] - starts[hit])
-        result.normal[hit] = kernels.triangle_normals(self.xs, self.zs, self.ys, index[hit])
-        result.index[hit] = index[hit]
-        return result
+        return SegmentHits(*self._run(kernels.first_hits, starts, ends,
+                                      order_by=self._hit_region_centres(starts, ends)))
 
     def __repr__(self):
         nx, nz = self.heights.shape

@@ -613,3 +613,26 @@ def test_scalar_segment_kernel_equals_the_array_kernel(rng):
         assert (t_scalar < np.inf) == hit, i
         assert t_scalar == t or not hit, i
     assert 150 < hits < n
+
+
+def test_crossing_t_of_long_segments_through_tiny_triangles(rng):
+    # the case the volumes over the triangle's own edges are for: a segment 1e6 times longer
+    # than the triangle (orient3d measured from the far ends cancels); t must stay within
+    # the documented 2**-39 of the exact crossing (the mesh search prunes with that slack)
+    n = 300
+    centres = rng.uniform(-1, 1, (n, 3))
+    tris = centres[:, None, :] + 1e-6 * rng.standard_normal((n, 3, 3))
+    through = tris.mean(axis=1)
+    direction = rng.standard_normal((n, 3))
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    starts = through - rng.uniform(0.5, 2, (n, 1)) * direction
+    ends = through + rng.uniform(0.5, 2, (n, 1)) * direction
+    got = triangle.intersect_segments(starts, ends, tris)
+    checked = 0
+    for i in range(n):
+        hit, t, _ = exact_segment_triangle(starts[i], ends[i], tris[i])
+        assert got.hit[i] == hit
+        if hit:
+            checked += 1
+            assert abs(got.t[i] - float(t)) <= 2.0**-39, i
+    assert checked > 250

@@ -61,6 +61,7 @@ from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
 from geom._kernels.mesh import _SLAB_TINY, _SLAB_WIDEN, _T_SLACK, _slab_axis
 from geom._kernels.predicates import orient2d, orient3d
+from geom._kernels.results import segment_hit_arrays, store_segment_hit
 from geom._kernels.triangle import closest_point_triangle, segment_triangle_t
 
 __all__ = [
@@ -73,7 +74,6 @@ __all__ = [
     "signed_distances",
     "normals",
     "first_hits",
-    "triangle_normals",
 ]
 
 # Relative distance below which a point counts as on the surface for `normals`: there the
@@ -611,23 +611,6 @@ def normals(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     return out
 
 
-@pjit
-def triangle_normals(xs, zs, ys, faces):
-    """Unit upward normals ``(m, 3)`` of the triangles with global indices ``faces (m,)``."""
-    m = faces.shape[0]
-    out = np.empty((m, 3))
-    cells_z = zs.shape[0] - 1
-    for j in prange(m):
-        tri = np.empty((3, 3))
-        cell = faces[j] // 2
-        _fill_triangle(xs, zs, ys, cell // cells_z, cell % cells_z, faces[j] % 2, tri)
-        nx, ny, nz = _unit_normal(tri)
-        out[j, 0] = nx
-        out[j, 1] = ny
-        out[j, 2] = nz
-    return out
-
-
 # ----------------------------------------------------------------------------------------
 # segments
 
@@ -808,17 +791,25 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, tri
 def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends):
     """First crossings of the segments ``starts (n, 3) -> ends (n, 3)``.
 
-    Returns ``t (n,)`` float64 (inf on a miss) and ``index (n,)`` intp (-1 on a miss).
+    Returns the arrays of :class:`geom.results.SegmentHits`: ``hit (n,)`` bool, ``t (n,)``
+    float64 (inf on a miss), ``point (n, 3)``, ``normal (n, 3)`` (the triangle's upward
+    unit normal; NaN on a miss) and ``index (n,)`` intp (-1 on a miss).
     """
     n = starts.shape[0]
-    t = np.empty(n)
-    index = np.empty(n, np.intp)
+    hit, t_out, point, normal, index_out = segment_hit_arrays(n)
+    cells_z = zs.shape[0] - 1
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
             level_dims.shape[0])
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
-            t[j], index[j] = _first_hit_one(xs, zs, ys, level_bounds, level_offset,
-                                            level_dims, starts[j], ends[j], tri, stack_level,
-                                            stack_bi, stack_bk, stack_key, keys, child_bi,
-                                            child_bk)
-    return t, index
+            t, index = _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims,
+                                      starts[j], ends[j], tri, stack_level, stack_bi, stack_bk,
+                                      stack_key, keys, child_bi, child_bk)
+            nx = ny = nz = 0.0
+            if index >= 0:
+                cell = index // 2
+                _fill_triangle(xs, zs, ys, cell // cells_z, cell % cells_z, index % 2, tri)
+                nx, ny, nz = _unit_normal(tri)
+            store_segment_hit(j, starts, ends, t, index, nx, ny, nz, hit, t_out, point, normal,
+                              index_out)
+    return hit, t_out, point, normal, index_out

@@ -21,6 +21,8 @@ import numpy as np
 from geom._jit import njit
 from geom._kernels.predicates import (
     _ACCURATE,
+    _O3D_ERRBOUND_A,
+    _UNDERFLOW_SLACK,
     _orient3d_filter,
     orient2d,
     orient3d,
@@ -230,11 +232,12 @@ def segment_triangle_hit(s, e, a, b, c):
     Two orient3d signs of s and e against the plane of a, b, c decide that the segment
     reaches the plane; the three signs of orient3d(s, e, x, y) over the edges x-y decide that
     its line passes through the closed triangle (all >= 0 or all <= 0). The value of t is
-    ``Vs / (Vs - Ve)`` from the signed volumes of s and e, clamped to [0, 1], and the
-    barycentric coordinates are the three edge volumes normalised. The volumes come from
-    ``orient3d_accurate`` (relative error about 2**-40 or better, exact expansion where the
-    float value is not that sure, as for slivers, whose plane is ill-conditioned), so t and
-    the coordinates are accurate while the hit decision itself is exact. Through an edge or
+    ``Vs / (Vs - Ve)`` from the signed volumes of s and e (:func:`_crossing_t`), clamped to
+    [0, 1], and the barycentric coordinates are the three edge volumes normalised. The
+    volumes have a relative error of about 2**-40 or better (``orient3d_accurate``'s exact
+    expansion where the float value is not that sure, as for slivers, whose plane is
+    ill-conditioned), so t and the coordinates are accurate while the hit decision itself
+    is exact. Through an edge or
     a vertex (exact zero signs) the coordinates are exact zeros there and the position along
     the edge comes from projecting the meeting point onto it.
     """
@@ -255,11 +258,8 @@ def segment_triangle_hit(s, e, a, b, c):
     elif side_e == 0:
         t = 1.0
     else:
-        vs = orient3d_accurate(a, b, c, s)
-        ve = orient3d_accurate(a, b, c, e)
-        denominator = vs - ve
-        t = vs / denominator if denominator != 0.0 else 0.5
-        t = min(max(t, 0.0), 1.0)
+        t = _crossing_t(s[0], s[1], s[2], e[0], e[1], e[2], a[0], a[1], a[2], b[0], b[1], b[2],
+                        c[0], c[1], c[2])
     x = s[0] + t * (e[0] - s[0])
     y = s[1] + t * (e[1] - s[1])
     z = s[2] + t * (e[2] - s[2])
@@ -340,14 +340,69 @@ def point_on_triangle(p, a, b, c):
 
 @njit(inline="always")
 def _orient3d_sign(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
-    """``(sign, det, errbound)``: the exact orient3d sign, with the filter's determinant and
-    error bound (the adaptive stages run only when the filter is unsure)."""
+    """The exact orient3d sign with its floating-point filter inlined (the adaptive and exact
+    stages run, in a call, only when the filter is unsure)."""
     det, errbound, _ = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
     if det > errbound:
-        return 1, det, errbound
+        return 1
     if -det > errbound:
-        return -1, det, errbound
-    return orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz), det, errbound
+        return -1
+    return orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
+
+
+@njit(inline="always")
+def _plane_volume(nx, ny, nz, px, py, pz, ax, ay, az, qx, qy, qz):
+    """``n . (q - a)`` and its error bound, for ``n = (b - a) x (c - a)`` computed from
+    rounded differences and ``p`` the sums of absolute products of each component of n.
+
+    The expansion of det[b - a, c - a, q - a] along its last row: the evaluation of
+    Shewchuk's orient3d filter (a sum of three ``x (y z - w v)`` of rounded differences),
+    so its bound ``(7 + 56 eps) eps`` times the permanent holds (Shewchuk 1997, 4.3), plus
+    the same margin for subnormal products.
+    """
+    dx = qx - ax
+    dy = qy - ay
+    dz = qz - az
+    volume = nx * dx + ny * dy + nz * dz
+    permanent = px * abs(dx) + py * abs(dy) + pz * abs(dz)
+    bound = _O3D_ERRBOUND_A * permanent + _UNDERFLOW_SLACK * (1.0 + abs(dx) + abs(dy) + abs(dz))
+    return volume, bound
+
+
+@njit(inline="always")
+def _crossing_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
+    """``t = Vs / (Vs - Ve)`` in [0, 1] for a segment whose ends lie strictly on opposite
+    sides of the plane of ``abc`` (signed volumes of s and e over the triangle).
+
+    Each volume is ``((b - a) x (c - a)) . (q - a)``: measured from the triangle's own small
+    edges, it stays accurate when the segment is long against the triangle (where
+    ``orient3d(a, b, c, q)``, measured from q, loses its digits to cancellation). Where its
+    error bound is above 2**-40 of its value (q nearly in the plane), the exact
+    ``orient3d_accurate`` takes over, so either way each volume has a relative error of
+    about 2**-40 or better and t is within about 2**-39 of the exact crossing.
+    """
+    bax = b0 - a0
+    bay = b1 - a1
+    baz = b2 - a2
+    cax = c0 - a0
+    cay = c1 - a1
+    caz = c2 - a2
+    nx = bay * caz - baz * cay
+    ny = baz * cax - bax * caz
+    nz = bax * cay - bay * cax
+    px = abs(bay * caz) + abs(baz * cay)
+    py = abs(baz * cax) + abs(bax * caz)
+    pz = abs(bax * cay) + abs(bay * cax)
+    vs, bound_s = _plane_volume(nx, ny, nz, px, py, pz, a0, a1, a2, s0, s1, s2)
+    ve, bound_e = _plane_volume(nx, ny, nz, px, py, pz, a0, a1, a2, e0, e1, e2)
+    # n . (q - a) = det[b - a, c - a, q - a] = -orient3d(a, b, c, q); t needs only the ratio
+    if not bound_s <= _ACCURATE * abs(vs):
+        vs = -orient3d_accurate_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
+    if not bound_e <= _ACCURATE * abs(ve):
+        ve = -orient3d_accurate_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
+    denominator = vs - ve
+    t = vs / denominator if denominator != 0.0 else 0.5
+    return min(max(t, 0.0), 1.0)
 
 
 @njit
@@ -355,38 +410,29 @@ def segment_triangle_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c
     """Segment parameter where ``s -> e`` meets the closed triangle ``abc``; ``inf`` if not.
 
     The decision and the ``t`` of :func:`segment_triangle_hit`, bit for bit (the same exact
-    orient3d signs, the same volumes for ``t``), without its barycentric coordinates, for
+    orient3d signs, the same :func:`_crossing_t`), without its barycentric coordinates, for
     first-hit searches over many triangles: scalars only, the floating-point filter of each
-    orient3d inlined (its adaptive and exact stages run only when the filter is unsure), and
-    the two plane volumes reused for ``t`` where the filter already meets
-    ``orient3d_accurate``'s accuracy. Cheap rejections come first: the plane test, then
-    the edges one by one.
+    orient3d inlined (its adaptive and exact stages run only when the filter is unsure).
+    Cheap rejections come first: the plane test, then the edges one by one.
     """
-    side_s, vs, err_s = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
-    side_e, ve, err_e = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
+    side_s = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
+    side_e = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
     if side_s == side_e:  # same side, or both in the plane
         if side_s == 0 and s0 == e0 and s1 == e1 and s2 == e2:
             return _point_hit(s0, s1, s2, a0, a1, a2, b0, b1, b2, c0, c1, c2)
         return math.inf
-    sab = _orient3d_sign(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)[0]
-    sbc = _orient3d_sign(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)[0]
+    sab = _orient3d_sign(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
+    sbc = _orient3d_sign(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
     if sab * sbc < 0:
         return math.inf
-    sca = _orient3d_sign(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)[0]
+    sca = _orient3d_sign(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
     if sab * sca < 0 or sbc * sca < 0:
         return math.inf
     if side_s == 0:
         return 0.0
     if side_e == 0:
         return 1.0
-    # orient3d_accurate's value: the filter's determinant when its bound is within 2**-40
-    if not err_s <= _ACCURATE * abs(vs):
-        vs = orient3d_accurate_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
-    if not err_e <= _ACCURATE * abs(ve):
-        ve = orient3d_accurate_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
-    denominator = vs - ve
-    t = vs / denominator if denominator != 0.0 else 0.5
-    return min(max(t, 0.0), 1.0)
+    return _crossing_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2)
 
 
 @njit
