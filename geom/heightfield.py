@@ -6,6 +6,7 @@ import numpy as np
 
 from ._array import as_array, as_finite_scalar, as_points, as_positive, as_vector, unbatch
 from ._kernels import heightfield as kernels
+from ._kernels.results import unpermute_segment_hits
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
@@ -16,19 +17,8 @@ _MODE_MAX = {"1": 1.0, "L": 255.0, "I;16": 65535.0, "I;16B": 65535.0, "I;16L": 6
              "I": 65535.0}
 
 
-# batches at least this large are run in Morton order of their cells (see _coherent_order)
+# batches at least this large are run in the tile order of kernels.point_order / segment_order
 _COHERENT_BATCH = 4096
-
-
-def _spread_bits(values):
-    """Put the low 21 bits of ``values (n,) uint64`` at the even bit positions (Morton code)."""
-    # the standard "magic bits" 2-D interleave (Warren, Hacker's Delight, 7-2)
-    v = values & np.uint64(0x1FFFFF)
-    for shift, mask in ((16, 0x0000FFFF0000FFFF), (8, 0x00FF00FF00FF00FF),
-                        (4, 0x0F0F0F0F0F0F0F0F), (2, 0x3333333333333333),
-                        (1, 0x5555555555555555)):
-        v = (v | (v << np.uint64(shift))) & np.uint64(mask)
-    return v
 
 
 class Heightfield(Shape):
@@ -286,55 +276,16 @@ class Heightfield(Shape):
         return np.array([[self.xs[0], self.ys.min(), self.zs[0]],
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 
-    def _coherent_order(self, points):
-        """Permutation of ``points (n, 3)`` along a Morton (Z-order) curve of their grid cells.
-
-        Queries near each other then run one after the other and share cached pyramid blocks
-        and heights (random batches over a large field otherwise miss the caches on almost
-        every block). Only the order of the work changes, never a result. ``None`` for
-        small batches.
-        """
-        if points.shape[0] < _COHERENT_BATCH:
-            return None
-        cells = []
-        for axis, coords in ((0, self.xs), (2, self.zs)):
-            scaled = (points[:, axis] - coords[0]) / (coords[-1] - coords[0]) * (len(coords) - 1)
-            cells.append(np.clip(scaled, 0, 2**21 - 1).astype(np.uint64))
-        code = _spread_bits(cells[0]) | (_spread_bits(cells[1]) << np.uint64(1))
-        return np.argsort(code, kind="stable")
-
-    def _hit_region_centres(self, starts, ends):
-        """``(n, 3)``: middle of the part of each segment within the field's height range.
-
-        Only hits there are possible, so ordering segments by these points (rather than by
-        their starts) makes consecutive segments read the same cells. Ordering only: no
-        result depends on it. ``None`` for small batches (they are not reordered).
-        """
-        if starts.shape[0] < _COHERENT_BATCH:
-            return None
-        low, high = self.level_bounds[self.level_offset[-2]]  # the root block
-        rise = ends[:, 1] - starts[:, 1]
-        flat = rise == 0.0
-        safe = np.where(flat, 1.0, rise)
-        at_low = np.where(flat, 0.0, (low - starts[:, 1]) / safe)
-        at_high = np.where(flat, 1.0, (high - starts[:, 1]) / safe)
-        enter = np.clip(np.minimum(at_low, at_high), 0.0, 1.0)
-        leave = np.clip(np.maximum(at_low, at_high), 0.0, 1.0)
-        centres = starts + (0.5 * (enter + leave))[:, None] * (ends - starts)
-        return np.nan_to_num(centres)
-
     def _contains(self, points):
         return kernels.contains_points(self.xs, self.zs, self.ys, points)
 
-    def _run(self, kernel, points, *more, order_by=None):
-        """``kernel(*tree, points, *more)``, in Morton order for large batches (same results).
-
-        The order is that of ``order_by (n, 3)`` (default ``points``).
-        """
-        order = self._coherent_order(points if order_by is None else order_by)
-        if order is None:
-            return kernel(*self._tree(), points, *more)
-        result = kernel(*self._tree(), points[order], *(array[order] for array in more))
+    def _run(self, kernel, points):
+        """``kernel(*tree, points)``, in the tile order of :func:`kernels.point_order` for
+        large batches (the same results, in the callers' order)."""
+        if points.shape[0] < _COHERENT_BATCH:
+            return kernel(*self._tree(), points)
+        order = kernels.point_order(self.xs, self.zs, points)
+        result = kernel(*self._tree(), points[order])
         outputs = result if isinstance(result, tuple) else (result,)
         restored = []
         for output in outputs:
@@ -353,8 +304,13 @@ class Heightfield(Shape):
         return self._run(kernels.normals, points)
 
     def _intersect_segments(self, starts, ends):
-        return SegmentHits(*self._run(kernels.first_hits, starts, ends,
-                                      order_by=self._hit_region_centres(starts, ends)))
+        if starts.shape[0] < _COHERENT_BATCH:
+            return SegmentHits(*kernels.first_hits(*self._tree(), starts, ends))
+        # in tile order (sequential reads and writes), then back in the callers' order
+        low, high = self.level_bounds[self.level_offset[-2]]  # the root block's heights
+        rows = kernels.segment_order(self.xs, self.zs, low, high, starts, ends)
+        in_order = kernels.first_hits(*self._tree(), starts[rows], ends[rows])
+        return SegmentHits(*unpermute_segment_hits(rows, *in_order))
 
     def __repr__(self):
         nx, nz = self.heights.shape

@@ -458,7 +458,7 @@ def _first_hits(starts, ends, vertices, faces, face_normals, node_lower, node_up
                                  node_left, node_right, node_start, node_count, order,
                                  sorted_lower, sorted_upper, stack_nodes, stack_keys)
             g = max(f, 0)
-            store_segment_hit(i, starts, ends, t, f, face_normals[g, 0], face_normals[g, 1],
+            store_segment_hit(i, i, starts, ends, t, f, face_normals[g, 0], face_normals[g, 1],
                               face_normals[g, 2], hit, t_out, point, normal, face)
     return hit, t_out, point, normal, face
 

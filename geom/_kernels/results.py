@@ -6,9 +6,9 @@ own position, so no NumPy pass gathers, scatters or masks them afterwards.
 
 import numpy as np
 
-from geom._jit import njit
+from geom._jit import njit, pjit, prange
 
-__all__ = ["segment_hit_arrays", "store_segment_hit"]
+__all__ = ["segment_hit_arrays", "store_segment_hit", "unpermute_segment_hits"]
 
 
 @njit
@@ -20,10 +20,11 @@ def segment_hit_arrays(n):
 
 
 @njit(inline="always")
-def store_segment_hit(i, starts, ends, t, index, nx, ny, nz, hit, t_out, point, normal,
+def store_segment_hit(i, j, starts, ends, t, index, nx, ny, nz, hit, t_out, point, normal,
                       index_out):
-    """Write row ``i``: the crossing at parameter ``t`` of item ``index`` with unit normal
-    ``(nx, ny, nz)``, or a miss when ``index < 0`` (t inf, NaN point and normal, index -1).
+    """Write row ``i`` of the result arrays for segment ``j``: its crossing at parameter
+    ``t`` of item ``index`` with unit normal ``(nx, ny, nz)``, or a miss when ``index < 0``
+    (t inf, NaN point and normal, index -1).
 
     The point is ``start + t (end - start)``, exactly ``end`` at ``t = 1`` (and exactly
     ``start`` at ``t = 0``).
@@ -40,7 +41,24 @@ def store_segment_hit(i, starts, ends, t, index, nx, ny, nz, hit, t_out, point, 
     t_out[i] = t
     index_out[i] = index
     for k in range(3):
-        point[i, k] = ends[i, k] if t == 1.0 else starts[i, k] + t * (ends[i, k] - starts[i, k])
+        point[i, k] = ends[j, k] if t == 1.0 else starts[j, k] + t * (ends[j, k] - starts[j, k])
     normal[i, 0] = nx
     normal[i, 1] = ny
     normal[i, 2] = nz
+
+
+@pjit
+def unpermute_segment_hits(rows, hit, t, point, normal, index):
+    """The result arrays of segments answered in the order ``rows (n,)`` (row ``r`` of each
+    array answers segment ``rows[r]``), put back in the segments' own order (new arrays)."""
+    n = rows.shape[0]
+    out = segment_hit_arrays(n)
+    for r in prange(n):
+        j = rows[r]
+        out[0][j] = hit[r]
+        out[1][j] = t[r]
+        out[4][j] = index[r]
+        for k in range(3):
+            out[2][j, k] = point[r, k]
+            out[3][j, k] = normal[r, k]
+    return out
