@@ -59,6 +59,7 @@ import numpy as np
 
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
+from geom._kernels.kdtree import spatial_order
 from geom._kernels.mesh import _SLAB_TINY, _SLAB_WIDEN, _T_SLACK, _slab_axis
 from geom._kernels.predicates import orient2d, orient3d
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
@@ -819,63 +820,24 @@ def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends)
 # query order
 
 
-# tiles per axis of the ordering grid: 2**8, so codes fit the 2**16 buckets of one pass
-_TILE_BITS = 8
-
-
-@njit(inline="always")
-def _spread8(v):
-    # the low 8 bits of v at the even bit positions (the "magic bits" interleave, Warren,
-    # Hacker's Delight, 7-2)
-    v = (v | (v << 4)) & 0x0F0F
-    v = (v | (v << 2)) & 0x3333
-    return (v | (v << 1)) & 0x5555
-
-
-@njit(inline="always")
-def _tile(value, first, span):
-    # tile index in [0, 2**_TILE_BITS) of a coordinate (NaN and far values clamp)
-    tiles = 1 << _TILE_BITS
-    scaled = (value - first) / span * tiles
-    if not scaled >= 0.0:
-        return 0
-    if scaled >= tiles - 1:
-        return tiles - 1
-    return int(scaled)
-
-
 @njit
-def _order_by_tile(xs, zs, x, z):
-    """Permutation ``(n,)`` intp sorting the points ``(x[i], z[i])`` by the Morton (Z-order)
-    code of their tile in a 256 x 256 grid over the footprint: a counting sort (one pass,
-    stable), so queries near each other run one after the other and share cached pyramid
-    blocks and heights. Only the order of the work changes, never a result."""
-    n = x.shape[0]
-    buckets = 1 << (2 * _TILE_BITS)
-    codes = np.empty(n, np.int64)
-    counts = np.zeros(buckets + 1, np.int64)
-    x_first = xs[0]
-    x_span = xs[xs.shape[0] - 1] - x_first
-    z_first = zs[0]
-    z_span = zs[zs.shape[0] - 1] - z_first
-    for i in range(n):
-        code = _spread8(_tile(x[i], x_first, x_span)) | (_spread8(_tile(z[i], z_first, z_span))
-                                                        << 1)
-        codes[i] = code
-        counts[code + 1] += 1
-    for b in range(buckets):
-        counts[b + 1] += counts[b]
-    rows = np.empty(n, np.intp)
-    for i in range(n):
-        rows[counts[codes[i]]] = i
-        counts[codes[i]] += 1
-    return rows
+def _footprint_order(xs, zs, xz):
+    # Morton order of the points xz (n, 2) over the footprint (geom._kernels.kdtree)
+    lower = np.array([xs[0], zs[0]])
+    upper = np.array([xs[xs.shape[0] - 1], zs[zs.shape[0] - 1]])
+    return spatial_order(xz, lower, upper)
 
 
 @njit
 def point_order(xs, zs, points):
-    """Processing order ``(n,)`` intp of queries at ``points (n, 3)`` (by their x and z)."""
-    return _order_by_tile(xs, zs, points[:, 0], points[:, 2])
+    """Processing order ``(n,)`` intp of queries at ``points (n, 3)``: Morton order of their
+    x and z over the footprint, so queries near each other run one after the other and
+    share cached pyramid blocks and heights. Only the order of the work changes."""
+    xz = np.empty((points.shape[0], 2))
+    for i in range(points.shape[0]):
+        xz[i, 0] = points[i, 0]
+        xz[i, 1] = points[i, 2]
+    return _footprint_order(xs, zs, xz)
 
 
 @njit
@@ -886,8 +848,7 @@ def segment_order(xs, zs, low, high, starts, ends):
     field: only there can it hit, so consecutive segments then read the same cells.
     """
     n = starts.shape[0]
-    x = np.empty(n)
-    z = np.empty(n)
+    xz = np.empty((n, 2))
     for i in range(n):
         enter = 0.0
         leave = 1.0
@@ -898,6 +859,6 @@ def segment_order(xs, zs, low, high, starts, ends):
             enter = min(max(min(at_low, at_high), 0.0), 1.0)
             leave = min(max(max(at_low, at_high), 0.0), 1.0)
         middle = 0.5 * (enter + leave)
-        x[i] = starts[i, 0] + middle * (ends[i, 0] - starts[i, 0])
-        z[i] = starts[i, 2] + middle * (ends[i, 2] - starts[i, 2])
-    return _order_by_tile(xs, zs, x, z)
+        xz[i, 0] = starts[i, 0] + middle * (ends[i, 0] - starts[i, 0])
+        xz[i, 1] = starts[i, 2] + middle * (ends[i, 2] - starts[i, 2])
+    return _footprint_order(xs, zs, xz)

@@ -576,23 +576,26 @@ def _sort_rows(out, offsets, bounds):
                 out[pos, 1] = v
 
 
+# Buckets of the query order: 2**18 (64 cells per axis in 3-D, 512 in 2-D), fine enough
+# that the queries of one bucket share cached tree nodes, few enough for one counting pass
+_ORDER_BITS = 18
+
+
 @njit
-def morton_codes(points, lower, upper):
+def morton_codes(points, lower, upper, bits):
     """Z-order (Morton) keys of points ``(q, dim)`` in the box ``[lower, upper]`` (each (dim,)).
 
-    Each coordinate is quantized to ``b = min(21, 63 // dim)`` bits and the bits are
-    interleaved (Morton 1966), so that sorting by the key visits space cell by cell. Used to
-    process query batches in a cache-friendly order; any order gives the same results.
-    Returns ``(q,)`` int64.
+    Each coordinate is quantized to ``bits`` bits (values outside the box clamp; NaN goes
+    to cell 0) and the bits are interleaved (Morton 1966), so that sorting by the key visits
+    space cell by cell. Returns ``(q,)`` int64 (needs ``bits * dim <= 63``).
     """
     q, dim = points.shape
-    bits = min(21, 63 // dim)
     cells = (1 << bits) - 1
     scale = np.empty(dim)
     for a in range(dim):
         extent = upper[a] - lower[a]
         scale[a] = cells / extent if extent > 0.0 else 0.0
-    quantized = np.empty((q, dim), np.int64)
+    quantized = np.empty(dim, np.int64)
     codes = np.empty(q, np.int64)
     for i in range(q):
         for a in range(dim):
@@ -602,15 +605,35 @@ def morton_codes(points, lower, upper):
                 c = cells
             elif cell > 0.0:
                 c = int(cell)
-            quantized[i, a] = c
+            quantized[a] = c
         code = 0
         for bit in range(bits - 1, -1, -1):
             for a in range(dim):
-                code = (code << 1) | ((quantized[i, a] >> bit) & 1)
+                code = (code << 1) | ((quantized[a] >> bit) & 1)
         codes[i] = code
     return codes
 
 
+@njit
 def spatial_order(points, lower, upper):
-    """Permutation ``(q,)`` intp sorting ``points (q, dim)`` along the Morton curve."""
-    return np.argsort(morton_codes(points, lower, upper)).astype(np.intp)
+    """Permutation ``(q,)`` intp putting ``points (q, dim)`` in Morton order of a grid of
+    about 2**18 cells over ``[lower, upper]``.
+
+    Used to process query batches in a cache-friendly order (neighbouring queries share
+    cached tree nodes); any order gives the same results. One stable counting-sort pass,
+    O(q + 2**18) (an argsort of full-precision keys cost more than the order saved).
+    """
+    q, dim = points.shape
+    bits = max(1, _ORDER_BITS // max(dim, 1))
+    codes = morton_codes(points, lower, upper, bits)
+    buckets = 1 << (bits * dim)
+    start = np.zeros(buckets + 1, np.int64)
+    for i in range(q):
+        start[codes[i] + 1] += 1
+    for b in range(buckets):
+        start[b + 1] += start[b]
+    order = np.empty(q, np.intp)
+    for i in range(q):
+        order[start[codes[i]]] = i
+        start[codes[i]] += 1
+    return order

@@ -16,6 +16,7 @@ from geom._kernels.bvh import (
     nearest_next_leaf,
     stack_size,
 )
+from geom._kernels.predicates import orient2d, orient3d_xyz
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
 from geom._kernels.triangle import (  # noqa: F401  (point_on_*: re-exported)
     closest_point_triangle,
@@ -122,20 +123,67 @@ def closest_points(points, vertices, faces, node_lower, node_upper, node_left, n
 # inside test of closed meshes: exact ray parity
 
 
-@njit
-def _ray_touches_box(p, axis, direction, lo, hi):
+@njit(inline="always")
+def _ray_touches_box(p, axis, direction, lower, upper, row):
     # the axis-parallel ray p + s * direction * unit(axis), s >= 0, meets the closed box
-    # [lo, hi] (exact comparisons)
+    # ``row`` of lower, upper (m, 3) (exact comparisons; scalar indexing, no row views)
     for k in range(3):
+        lo = lower[row, k]
+        hi = upper[row, k]
         if k == axis:
             if direction > 0:
-                if hi[k] < p[k]:
+                if hi < p[k]:
                     return False
-            elif lo[k] > p[k]:
+            elif lo > p[k]:
                 return False
-        elif lo[k] > p[k] or hi[k] < p[k]:
+        elif lo > p[k] or hi < p[k]:
             return False
     return True
+
+
+@njit(inline="always")
+def _ray_crossing(p, far, axis, vertices, ia, ib, ic):
+    """Crossings (0 or 1) of the axis-parallel segment ``p -> far`` with triangle
+    ``ia, ib, ic``, or -1 when ``p`` lies on it; -2 when a tie needs the symbolic kernel.
+
+    Along an axis, ``orient3d(p, far, x, y)`` is a fixed nonzero multiple of the ``orient2d``
+    of p, x, y projected along it, so three exact nonzero orient2d signs decide whether the
+    line through p meets the triangle (all equal) as the exact orient3d signs would; then
+    the exact plane sides of p and far decide the crossing (p on the plane: on the face).
+    With every sign nonzero, Simulation of Simplicity changes nothing, so this agrees with
+    :func:`geom._kernels.triangle.segment_triangle_crossing`; a zero sign returns -2.
+    """
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    pi = p[i]
+    pj = p[j]
+    ai = vertices[ia, i]
+    aj = vertices[ia, j]
+    bi = vertices[ib, i]
+    bj = vertices[ib, j]
+    ci = vertices[ic, i]
+    cj = vertices[ic, j]
+    o_ab = orient2d(ai, aj, bi, bj, pi, pj)
+    if o_ab == 0:
+        return -2
+    o_bc = orient2d(bi, bj, ci, cj, pi, pj)
+    if o_bc == 0:
+        return -2
+    if o_bc != o_ab:
+        return 0
+    o_ca = orient2d(ci, cj, ai, aj, pi, pj)
+    if o_ca == 0:
+        return -2
+    if o_ca != o_ab:
+        return 0
+    a0, a1, a2 = vertices[ia, 0], vertices[ia, 1], vertices[ia, 2]
+    b0, b1, b2 = vertices[ib, 0], vertices[ib, 1], vertices[ib, 2]
+    c0, c1, c2 = vertices[ic, 0], vertices[ic, 1], vertices[ic, 2]
+    side_p = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, p[0], p[1], p[2])
+    if side_p == 0:
+        return -1
+    side_far = orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, far[0], far[1], far[2])
+    return 1 if side_far != side_p else 0
 
 
 @njit
@@ -145,41 +193,42 @@ def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, no
 
     Counts the crossings of an axis-parallel segment from ``p`` to a point ``far`` beyond
     the mesh's bounds (``far (3,)`` is scratch space), along the axis direction that leaves
-    the bounds soonest, with every face whose box the segment touches, by the symbolic (SoS)
-    crossing kernel :func:`geom._kernels.triangle.segment_triangle_crossing`; the parity of
-    the count decides (any ray gives the same parity under the symbolic perturbation). A
-    point on a face (exact :func:`point_on_triangle`) is on the surface: not inside. Faces
-    with ``skip[f]`` (a repeated vertex index) are left out. ``sorted_lower/upper (m, 3)``
-    are the face boxes in tree order.
+    the bounds soonest, with every face whose box the segment touches: by exact orient2d
+    and orient3d signs (:func:`_ray_crossing`) where none is zero, else by the symbolic
+    (SoS) crossing kernel :func:`geom._kernels.triangle.segment_triangle_crossing`; the
+    parity of the count decides (any ray gives the same parity under the symbolic
+    perturbation). A point on a face (exact :func:`point_on_triangle`) is on the surface:
+    not inside. Faces with ``skip[f]`` (a repeated vertex index) are left out.
+    ``sorted_lower/upper (m, 3)`` are the face boxes in tree order.
     """
-    lo = node_lower[0]
-    hi = node_upper[0]
     axis = 0
     direction = 1
     best = np.inf
     for k in range(3):
-        if hi[k] - p[k] < best:
-            best = hi[k] - p[k]
+        if node_upper[0, k] - p[k] < best:
+            best = node_upper[0, k] - p[k]
             axis = k
             direction = 1
-        if p[k] - lo[k] < best:
-            best = p[k] - lo[k]
+        if p[k] - node_lower[0, k] < best:
+            best = p[k] - node_lower[0, k]
             axis = k
             direction = -1
     for k in range(3):
         far[k] = p[k]
     # strictly beyond the bounds: adding |x| + 1 to x cannot be absorbed by rounding
     if direction > 0:
-        far[axis] = hi[axis] + (abs(hi[axis]) + 1.0)
+        hi = node_upper[0, axis]
+        far[axis] = hi + (abs(hi) + 1.0)
     else:
-        far[axis] = lo[axis] - (abs(lo[axis]) + 1.0)
+        lo = node_lower[0, axis]
+        far[axis] = lo - (abs(lo) + 1.0)
     crossings = 0
     stack[0] = 0
     top = 1
     while top > 0:
         top -= 1
         node = stack[top]
-        if not _ray_touches_box(p, axis, direction, node_lower[node], node_upper[node]):
+        if not _ray_touches_box(p, axis, direction, node_lower, node_upper, node):
             continue
         if node_left[node] >= 0:
             stack[top] = node_right[node]
@@ -187,9 +236,7 @@ def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, no
             top += 2
             continue
         for j in range(node_start[node], node_start[node] + node_count[node]):
-            flo = sorted_lower[j]
-            fhi = sorted_upper[j]
-            if not _ray_touches_box(p, axis, direction, flo, fhi):
+            if not _ray_touches_box(p, axis, direction, sorted_lower, sorted_upper, j):
                 continue
             f = order[j]
             if skip[f]:
@@ -197,12 +244,18 @@ def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, no
             ia = faces[f, 0]
             ib = faces[f, 1]
             ic = faces[f, 2]
-            a = vertices[ia]
-            b = vertices[ib]
-            c = vertices[ic]
-            if flo[axis] <= p[axis] <= fhi[axis] and point_on_triangle(p, a, b, c):
+            crossing = _ray_crossing(p, far, axis, vertices, ia, ib, ic)
+            if crossing == -1:
                 return False
-            crossings += abs(segment_triangle_crossing(p, far, a, b, c, ia, ib, ic))
+            if crossing == -2:  # a zero sign: the on-face test and the symbolic kernel
+                a = vertices[ia]
+                b = vertices[ib]
+                c = vertices[ic]
+                if (sorted_lower[j, axis] <= p[axis] <= sorted_upper[j, axis]
+                        and point_on_triangle(p, a, b, c)):
+                    return False
+                crossing = abs(segment_triangle_crossing(p, far, a, b, c, ia, ib, ic))
+            crossings += crossing
     return crossings % 2 == 1
 
 
