@@ -192,7 +192,7 @@ def stack_size(max_depth):
 # so they inline.
 
 
-@njit
+@njit(inline="always")
 def _gap2(v, lo, hi):
     # squared distance from coordinate v to the interval [lo, hi]
     if v < lo:
@@ -202,7 +202,7 @@ def _gap2(v, lo, hi):
     return 0.0
 
 
-@njit
+@njit(inline="always")
 def box_distance2_scalar(p0, p1, p2, lo0, lo1, lo2, hi0, hi1, hi2):
     """Squared distance from point ``(p0, p1, p2)`` to the box ``[lo, hi]``, scalars only."""
     return _gap2(p0, lo0, hi0) + _gap2(p1, lo1, hi1) + _gap2(p2, lo2, hi2)
@@ -217,7 +217,7 @@ def box_distance2(p, lo, hi):
     return box_distance2_scalar(p[0], p[1], p[2], lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
 
 
-@njit
+@njit(inline="always")
 def box_distance2_row(p, lower, upper, row):
     """:func:`box_distance2` to box ``row`` of ``lower, upper (m, 3)`` (no array views)."""
     return box_distance2_scalar(p[0], p[1], p[2], lower[row, 0], lower[row, 1], lower[row, 2],

@@ -63,7 +63,7 @@ from geom._kernels.kdtree import spatial_order
 from geom._kernels.mesh import _SLAB_TINY, _SLAB_WIDEN, _T_SLACK, _slab_axis
 from geom._kernels.predicates import orient2d, orient3d
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
-from geom._kernels.triangle import closest_point_triangle, segment_triangle_t
+from geom._kernels.triangle import closest_point_triangle_xyz, segment_triangle_t
 
 __all__ = [
     "build_pyramid",
@@ -220,6 +220,19 @@ def _fill_triangle(xs, zs, ys, i, k, t, tri):
         tri[corner, 2] = zs[vk]
 
 
+@njit(inline="always")
+def _closest_on_triangle(xs, zs, ys, i, k, t, p):
+    """:func:`geom._kernels.triangle.closest_point_triangle_xyz` of ``p (3,)`` on triangle
+    ``t`` of cell ``(i, k)``, the corners read as scalars (no scratch rows)."""
+    # corner 0 is (i, k); triangle 0 is (v00, v11, v10), triangle 1 is (v00, v01, v11)
+    if t == 0:
+        bi, bk, ci, ck = i + 1, k + 1, i + 1, k
+    else:
+        bi, bk, ci, ck = i, k + 1, i + 1, k + 1
+    return closest_point_triangle_xyz(p[0], p[1], p[2], xs[i], ys[i, k], zs[k], xs[bi],
+                                      ys[bi, bk], zs[bk], xs[ci], ys[ci, ck], zs[ck])
+
+
 @njit
 def _unit_normal(tri):
     """Unit normal ``(b - a) x (c - a)`` of the triangle in the rows of ``tri`` (points up)."""
@@ -374,8 +387,7 @@ def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
     # seed the bound with the triangle under p: blocks farther than it are pruned at once
     i, k, t = locate_triangle(xs, zs, p[0], p[2])
     if i >= 0:
-        _fill_triangle(xs, zs, ys, i, k, t, tri)
-        qx, qy, qz, u, v, w, best_d2 = closest_point_triangle(p, tri[0], tri[1], tri[2])
+        qx, qy, qz, u, v, w, best_d2 = _closest_on_triangle(xs, zs, ys, i, k, t, p)
         best = (qx, qy, qz, u, v, w)
         best_index = 2 * (i * cells_z + k) + t
     stack_level[0] = levels - 1
@@ -392,8 +404,7 @@ def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
         bk = stack_bk[top]
         if level == 0:
             for t in range(2):
-                _fill_triangle(xs, zs, ys, bi, bk, t, tri)
-                qx, qy, qz, u, v, w, d2 = closest_point_triangle(p, tri[0], tri[1], tri[2])
+                qx, qy, qz, u, v, w, d2 = _closest_on_triangle(xs, zs, ys, bi, bk, t, p)
                 index = 2 * (bi * cells_z + bk) + t
                 if d2 < best_d2 or (d2 == best_d2 and index < best_index):
                     best_d2 = d2

@@ -11,7 +11,7 @@ import numpy as np
 from geom._jit import chunk_bounds, njit, pjit, prange
 from geom._jit import serial_and_parallel as _serial_and_parallel
 from geom._kernels.bvh import (
-    box_distance2,
+    box_distance2_row,
     nearest_init,
     nearest_next_leaf,
     stack_size,
@@ -19,7 +19,7 @@ from geom._kernels.bvh import (
 from geom._kernels.predicates import orient2d, orient3d_xyz
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
 from geom._kernels.triangle import (  # noqa: F401  (point_on_*: re-exported)
-    closest_point_triangle,
+    closest_point_triangle_xyz,
     point_on_segment,
     point_on_triangle,
     segment_triangle_crossing,
@@ -62,12 +62,16 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
         if leaf < 0:
             break
         for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
-            if box_distance2(p, sorted_lower[j], sorted_upper[j]) > best_d2:
+            if box_distance2_row(p, sorted_lower, sorted_upper, j) > best_d2:
                 continue
             f = order[j]
-            qx, qy, qz, u, v, w, d2 = closest_point_triangle(
-                p, vertices[faces[f, 0]], vertices[faces[f, 1]], vertices[faces[f, 2]]
-            )
+            fa = faces[f, 0]
+            fb = faces[f, 1]
+            fc = faces[f, 2]
+            qx, qy, qz, u, v, w, d2 = closest_point_triangle_xyz(
+                p[0], p[1], p[2], vertices[fa, 0], vertices[fa, 1], vertices[fa, 2],
+                vertices[fb, 0], vertices[fb, 1], vertices[fb, 2], vertices[fc, 0],
+                vertices[fc, 1], vertices[fc, 2])
             if d2 < best_d2 or (d2 == best_d2 and f < best_face):
                 best_d2 = d2
                 best_face = f
