@@ -86,7 +86,7 @@ def _ours(vertices, faces, points, ends, out):
     ):
         first, _ = _timed(call, few, ends[:64])
         compile_times[name] = first
-        seconds, _ = _timed(call, points, ends, repeat=2)
+        seconds, _ = _timed(call, points, ends, repeat=5)
         out[name] = len(points) / seconds
     return mesh, compile_times
 
@@ -111,7 +111,7 @@ def _open3d(vertices, faces, points, ends, out):
         ("contains", lambda: scene.compute_occupancy(p)),
         ("segments", lambda: scene.cast_rays(rays)),
     ):
-        seconds, _ = _timed(call, repeat=2)
+        seconds, _ = _timed(call, repeat=5)
         out[name] = len(points) / seconds
 
 

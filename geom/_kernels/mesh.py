@@ -43,7 +43,7 @@ __all__ = [
 @njit
 def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, node_right,
                       node_start, node_count, order, sorted_lower, sorted_upper, stack_nodes,
-                      stack_keys, out_q, out_bary):
+                      stack_keys, out_q, out_bary, seed_face=-1):
     """Closest point of the mesh to ``p (3,)``; fills ``out_q (3,)``, ``out_bary (3,)``.
 
     Returns ``(d2, face)``: the squared distance and the face holding the closest point (the
@@ -51,10 +51,15 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
     (:func:`geom._kernels.bvh.nearest_next_leaf`); in a leaf, faces whose box
     (``sorted_lower[j]``, ``sorted_upper[j]``, the boxes in tree order) is farther than the
     best so far are skipped, the others tested by
-    :func:`geom._kernels.triangle.closest_point_triangle`.
+    :func:`geom._kernels.triangle.closest_point_triangle`. ``seed_face >= 0`` (the answer of
+    a nearby query) is measured first: its distance bounds the search from the start. The
+    answer does not depend on it: every face within that bound is still examined.
     """
     best_d2 = np.inf
     best_face = -1
+    if seed_face >= 0:
+        best_d2 = _face_distance2(p, vertices, faces, seed_face, out_q, out_bary)
+        best_face = seed_face
     top = nearest_init(stack_nodes, stack_keys, node_lower, node_upper, p)
     while True:
         leaf, top = nearest_next_leaf(stack_nodes, stack_keys, top, best_d2, p, node_lower,
@@ -75,13 +80,31 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
             if d2 < best_d2 or (d2 == best_d2 and f < best_face):
                 best_d2 = d2
                 best_face = f
-                out_q[0] = qx
-                out_q[1] = qy
-                out_q[2] = qz
-                out_bary[0] = u
-                out_bary[1] = v
-                out_bary[2] = w
+                _store_point(out_q, out_bary, qx, qy, qz, u, v, w)
     return best_d2, best_face
+
+
+@njit(inline="always")
+def _store_point(out_q, out_bary, qx, qy, qz, u, v, w):
+    out_q[0] = qx
+    out_q[1] = qy
+    out_q[2] = qz
+    out_bary[0] = u
+    out_bary[1] = v
+    out_bary[2] = w
+
+
+@njit
+def _face_distance2(p, vertices, faces, f, out_q, out_bary):
+    # squared distance from p to face f; its closest point into out_q, out_bary
+    fa = faces[f, 0]
+    fb = faces[f, 1]
+    fc = faces[f, 2]
+    qx, qy, qz, u, v, w, d2 = closest_point_triangle_xyz(
+        p[0], p[1], p[2], vertices[fa, 0], vertices[fa, 1], vertices[fa, 2], vertices[fb, 0],
+        vertices[fb, 1], vertices[fb, 2], vertices[fc, 0], vertices[fc, 1], vertices[fc, 2])
+    _store_point(out_q, out_bary, qx, qy, qz, u, v, w)
+    return d2
 
 
 @pjit
@@ -115,11 +138,13 @@ def closest_points(points, vertices, faces, node_lower, node_upper, node_left, n
         size = stack_size(max_depth)
         stack_nodes = np.empty(size, np.intp)
         stack_keys = np.empty(size)
+        seed = -1  # the previous answer of the chunk: queries come in spatial order
         for i in range(bounds[c], bounds[c + 1]):
             d2[i], face[i] = closest_point_one(points[i], vertices, faces, node_lower,
                                                node_upper, node_left, node_right, node_start,
                                                node_count, order, sorted_lower, sorted_upper,
-                                               stack_nodes, stack_keys, q[i], bary[i])
+                                               stack_nodes, stack_keys, q[i], bary[i], seed)
+            seed = face[i]
     return q, d2, face, bary
 
 
