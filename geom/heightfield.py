@@ -76,7 +76,8 @@ class Heightfield(Shape):
     ``intersect_segments`` uses the exact closed segment-triangle test on every cell whose
     box a conservative slab test cannot rule out, so segments through grid vertices, along
     grid lines or diagonals, vertical segments and segments starting on the surface (t = 0)
-    are never missed; a segment lying in a triangle's plane does not hit that triangle.
+    are never missed; a segment lying in a triangle's plane does not hit that triangle; a
+    zero-length segment hits (t = 0) where its point lies on the surface.
     ``closest_point`` is the minimum over the triangles of the point-triangle distance
     (computed in floating point); blocks are pruned by a lower bound, ties between equally
     near triangles go to the smallest index. ``height`` interpolates barycentrically on the

@@ -123,8 +123,10 @@ class TriangleMesh(Shape):
     (``winding_at_least``).
     A point on an open surface has winding number about 1/2 and may go either way.
 
-    *Distance.* Closest points are exact to rounding (a best-first tree search with the
-    barycentric closest-point kernel); zero-area faces count as their segment or point.
+    *Distance.* Closest points are exact to rounding (an ordered depth-first tree search,
+    nearer child first, with the barycentric closest-point kernel; each query is seeded
+    with the previous one's face, which bounds the search without changing the answer);
+    zero-area faces count as their segment or point.
     ``signed_distance`` carries the sign of ``contains`` (0 on the surface).
 
     *Normals.* ``normal`` is ``sign * (p - q) / |p - q|`` (``q`` the closest point, ``sign``
@@ -137,7 +139,8 @@ class TriangleMesh(Shape):
 
     *Segments.* ``intersect_segments`` reports the smallest ``t`` over the faces the segment
     meets (closed triangles: edges and vertices count; a segment lying in a face's plane does
-    not hit that face), with the outward face normal of the face hit.
+    not hit that face; a zero-length segment hits, at t = 0, where its point lies on a
+    face), with the outward face normal of the face hit.
 
     *Loading.* :meth:`load` and :meth:`from_trimesh` merge coincident vertices (STL stores
     every triangle separately; without merging no STL would be closed): bit-identical ones,
