@@ -49,10 +49,10 @@ def _csg_solid(segments):
             np.asarray(mesh.tri_verts, dtype=np.int64))
 
 
-def _meshes(quick):
+def _meshes(quick, levels=None):
     import trimesh
 
-    levels = [5] if quick else [5, 6, 7]
+    levels = levels or ([5] if quick else [5, 6, 7])
     for level in levels:
         sphere = trimesh.creation.icosphere(level)
         yield f"icosphere {len(sphere.faces) // 1000}k", np.asarray(sphere.vertices), np.asarray(
@@ -171,6 +171,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes, short run")
     parser.add_argument("--points", type=int, default=None, help="query points per mesh")
+    parser.add_argument("--levels", type=int, nargs="*", default=None,
+                        help="icosphere subdivision levels (default 5 6 7; --quick: 5)")
+    parser.add_argument("--no-csg", action="store_true", help="skip the CSG solid")
     args = parser.parse_args()
     n = args.points or (100_000 if args.quick else 1_000_000)
     n_slow = 1_000 if args.quick else 3_000
@@ -178,13 +181,18 @@ def main():
     import numba
 
     print(f"bench_mesh: {n} points per mesh, numba threads {numba.get_num_threads()}")
-    for label, vertices, faces in _meshes(args.quick):
+    for label, vertices, faces in _meshes(args.quick, args.levels):
+        if args.no_csg and label.startswith("CSG"):
+            continue
         points, ends = _queries(vertices, n, rng)
         results = {lib: {} for lib in ("geom", "open3d", "libigl", "trimesh", "fcl")}
         _, compile_times = _ours(vertices, faces, points, ends, results["geom"])
         _open3d(vertices, faces, points, ends, results["open3d"])
         _igl(vertices, faces, points[: max(n // 10, 1000)], results["libigl"])
-        _trimesh(vertices, faces, points, ends, results["trimesh"], n_slow)
+        # trimesh's proximity queries hold (points x candidate faces) arrays: 3000 points
+        # on the 320k-face sphere took over 20 GB, so its subsample shrinks with the mesh
+        _trimesh(vertices, faces, points, ends, results["trimesh"],
+                 max(100, min(n_slow, n_slow * 20480 // len(faces))))
         _fcl(vertices, faces, points, results["fcl"], n_slow // 4)
         print(f"\n{label} ({len(faces)} faces)   queries/s, and geom / peer")
         print(f"  {'query':16s} {'geom':>11s} {'first call s':>13s}" + "".join(
