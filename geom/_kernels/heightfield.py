@@ -709,8 +709,8 @@ def _start_block(xs, zs, levels, s, e):
 
 
 @njit
-def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, tri,
-                   stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
+def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, stack_level,
+                   stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
     """First crossing of the segment ``s -> e`` with the surface: ``(t, index)``.
 
     ``t = inf`` and ``index = -1`` on a miss. Equal ``t`` in several triangles: the smallest
@@ -815,7 +815,7 @@ def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends)
             level_dims.shape[0])
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             t, index = _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims,
-                                      starts[j], ends[j], tri, stack_level, stack_bi, stack_bk,
+                                      starts[j], ends[j], stack_level, stack_bi, stack_bk,
                                       stack_key, keys, child_bi, child_bk)
             nx = ny = nz = 0.0
             if index >= 0:
