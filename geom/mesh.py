@@ -355,20 +355,29 @@ class TriangleMesh(Shape):
 
         return self._in_spatial_order(kernel, points)[0]
 
+    def _contains_closed(self, p):
+        from ._kernels import mesh as _k
+
+        return _k.contains_closed(p, self.vertices, self.faces, self.repeated_index,
+                                  *self._tree_arrays(), n_chunks(p.shape[0]))
+
     def _contains(self, points):
         if not self.is_closed:
             return self._contains_open(points)
-        from ._kernels import mesh as _k
-
-        def kernel(p):
-            return (_k.contains_closed(p, self.vertices, self.faces, self.repeated_index,
-                                       *self._tree_arrays(), n_chunks(p.shape[0])),)
-
-        return self._in_spatial_order(kernel, points)[0]
+        return self._in_spatial_order(lambda p: (self._contains_closed(p),), points)[0]
 
     def _signed_distance(self, points):
-        distance = self._closest_point(points).distance
-        return np.where(self._contains(points), -distance, distance)
+        if not self.is_closed:
+            distance = self._closest_point(points).distance
+            return np.where(self._contains_open(points), -distance, distance)
+        from ._kernels import mesh as _k
+
+        def kernel(p):  # both queries on one spatial order of the points
+            distance = np.sqrt(_k.closest_points(p, self.vertices, self.faces,
+                                                 *self._tree_arrays(), n_chunks(p.shape[0]))[1])
+            return (np.where(self._contains_closed(p), -distance, distance),)
+
+        return self._in_spatial_order(kernel, points)[0]
 
     def _normal(self, points):
         q, d2, face, bary = self._closest(points)
