@@ -22,6 +22,11 @@ _SURFACE_TOLERANCE = 2.0**-33
 _FALLBACK_AXIS = np.array([0.0, 0.0, 1.0])
 # batches at least this large are queried in Morton order (cache locality)
 _SORT_QUERIES_FROM = 1024
+# Segments are sorted spatially only on meshes this large: below, the sort and the copies
+# cost more than they save (1M random segments on 20k / 82k / 328k faces: 0.28 / 0.43 /
+# 0.69 s unsorted, 0.46 / 0.53 / 0.69 s sorted; 1M segments on the 2.09M-face surface of
+# bench_heightfield: 2.2 s unsorted, 1.4 s sorted)
+_SORT_SEGMENTS_FROM_FACES = 2**19
 # default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
 _MERGE_TOLERANCE = 2.0**-40
 
@@ -411,9 +416,10 @@ class TriangleMesh(Shape):
     def _intersect_segments(self, starts, ends):
         from ._kernels import mesh as _k
 
-        # in the callers' order: sorting segments spatially cost more than it saved (1M
-        # segments on 20k / 82k / 328k faces: 0.28 / 0.43 / 0.69 s unsorted, 0.46 / 0.53 /
-        # 0.69 s sorted), unlike point queries
-        return SegmentHits(*_k.first_hits(starts, ends, self.vertices, self.faces,
-                                          self.fallback_normals, *self._tree_arrays(),
-                                          n_chunks(starts.shape[0])))
+        def kernel(s, e):
+            return _k.first_hits(s, e, self.vertices, self.faces, self.fallback_normals,
+                                 *self._tree_arrays(), n_chunks(s.shape[0]))
+
+        if self.n_faces < _SORT_SEGMENTS_FROM_FACES:
+            return SegmentHits(*kernel(starts, ends))
+        return SegmentHits(*self._in_spatial_order(kernel, starts, ends))

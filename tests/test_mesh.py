@@ -596,8 +596,12 @@ def test_hollow_shell_parity_and_outward_normals():
     assert np.all(np.einsum("ij,ij->i", n, directions) < -0.99)
 
 
-def test_large_batches_in_spatial_order_give_the_same_answers(meshes):
+def test_large_batches_in_spatial_order_give_the_same_answers(meshes, monkeypatch):
     # batches of >= 1024 rows are queried in Morton order and put back in the callers' order
+    # (segments only on very large meshes: forced here)
+    import geom.mesh
+
+    monkeypatch.setattr(geom.mesh, "_SORT_SEGMENTS_FROM_FACES", 0)
     mesh = meshes["fandisk.obj"]
     rng = np.random.default_rng(10)
     lo, hi = mesh.bounds()
