@@ -46,10 +46,10 @@ order the segment enters them, so cells come in the order such a walk would visi
 a block whose height interval the segment passes above or below is skipped whole. It starts
 at the smallest block holding the segment's xz bounding box (found with exact comparisons),
 so a vertical segment starts at its own cell. Robustness: a block is skipped only when the
-widened slab test :func:`_block_entry` proves that the segment misses its closed box, so a
-segment along a grid line, through a grid vertex, along a diagonal, vertical (zero xz
-projection) or partly off the footprint reaches every cell it touches, with no tie rules to
-get wrong; exact orient3d signs decide
+widened slab test :func:`geom._kernels.mesh.slab_entry` proves that the segment misses its
+closed box, so a segment along a grid line, through a grid vertex, along a diagonal,
+vertical (zero xz projection) or partly off the footprint reaches every cell it touches,
+with no tie rules to get wrong; exact orient3d signs decide
 (:func:`geom._kernels.triangle.segment_triangle_t`, the decision and t of
 ``segment_triangle_hit`` without its barycentric coordinates; a zero-length segment hits
 where its point lies on the surface).
@@ -60,7 +60,7 @@ import numpy as np
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
 from geom._kernels.kdtree import spatial_order
-from geom._kernels.mesh import _SLAB_TINY, _SLAB_WIDEN, _T_SLACK, _slab_axis
+from geom._kernels.mesh import _T_SLACK, slab_entry
 from geom._kernels.predicates import orient2d, orient3d
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
 from geom._kernels.triangle import closest_point_triangle_xyz, segment_triangle_t
@@ -627,35 +627,6 @@ def normals(xs, zs, ys, level_bounds, level_offset, level_dims, points):
 # segments
 
 
-@njit(inline="always")
-def _block_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lo0, lo1, lo2, hi0, hi1, hi2):
-    """Conservative entry parameter of ``s + t d``, t in [0, 1], into a closed box; inf if
-    the segment certainly misses it.
-
-    Never larger than the exact entry parameter: the slab method (Kay & Kajiya 1986) with the
-    inverse direction ``i = 1 / d`` computed once per segment, every parameter widened outward
-    by its rounding bound (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2)), as in
-    :func:`geom._kernels.mesh._slab_entry`; ``regular`` says all three inverses are finite
-    (then no branches). Scalars only, inlined.
-    """
-    if regular:
-        a0 = (lo0 - s0) * i0
-        b0 = (hi0 - s0) * i0
-        a1 = (lo1 - s1) * i1
-        b1 = (hi1 - s1) * i1
-        a2 = (lo2 - s2) * i2
-        b2 = (hi2 - s2) * i2
-        t0 = max(max(min(a0, b0), min(a1, b1)), max(min(a2, b2), 0.0))
-        t1 = min(min(max(a0, b0), max(a1, b1)), min(max(a2, b2), 1.0))
-    else:
-        t0, t1 = _slab_axis(s0, d0, i0, lo0, hi0, 0.0, 1.0)
-        t0, t1 = _slab_axis(s1, d1, i1, lo1, hi1, t0, t1)
-        t0, t1 = _slab_axis(s2, d2, i2, lo2, hi2, t0, t1)
-    t0 = t0 - abs(t0) * _SLAB_WIDEN - _SLAB_TINY
-    t1 = t1 + abs(t1) * _SLAB_WIDEN + _SLAB_TINY
-    return t0 if t0 <= t1 else np.inf
-
-
 @njit
 def _first_cell(coords, x):
     """Lowest cell along one axis whose closed range reaches ``x`` (0 below the grid)."""
@@ -736,7 +707,7 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
         return best_t, best_index
     lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_bounds, level_offset, level_dims,
                                         level, bi, bk)
-    entry = _block_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lx, ly, lz, hx, hy, hz)
+    entry = slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lx, ly, lz, hx, hy, hz, 1.0)
     if entry == np.inf:
         return best_t, best_index
     stack_level[0] = level
@@ -786,8 +757,8 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
                     continue
                 lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_bounds, level_offset,
                                                     level_dims, child, ci, ck)
-                key = _block_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lx, ly, lz, hx, hy,
-                                   hz)
+                key = slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lx, ly, lz, hx, hy,
+                                 hz, 1.0)
                 # inf: the segment certainly misses the box (even while best_t is inf)
                 if key < np.inf and key <= best_t + _T_SLACK:
                     keys[count] = key

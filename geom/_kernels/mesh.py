@@ -355,23 +355,19 @@ def _slab_axis(s, d, inv, lo, hi, t0, t1):
 
 
 @njit(inline="always")
-def _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower, upper, row, t_max):
-    """Conservative entry parameter of the segment ``s + t d`` into box ``row`` of
-    ``lower, upper (m, 3)``, scalars only (no array views: see :mod:`geom._kernels.bvh`).
+def slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lo0, lo1, lo2, hi0, hi1, hi2,
+               t_max):
+    """Conservative entry parameter of the segment ``s + t d``, t in [0, min(t_max, 1)],
+    into the closed box ``[lo, hi]``; scalars only, inlined.
 
-    ``i0, i1, i2`` are ``1 / d`` per axis; ``regular`` says that all three are finite (then
-    the slab parameters are products, free of branches). Returns a value never larger than
-    the exact entry parameter, or inf when the segment certainly misses the box or enters it
-    after ``t_max``: the parameters are widened outward by their rounding bound before they
-    are compared (the widening is monotone, so widening the max / min is the same as
-    widening every slab).
+    The slab method (Kay & Kajiya 1986) with ``i0, i1, i2 = 1 / d`` computed once per
+    segment; ``regular`` says that all three are finite (then the slab parameters are
+    products, free of branches). Returns a value never larger than the exact entry
+    parameter, or inf when the segment certainly misses the box or enters it after
+    ``t_max``: the parameters are widened outward by their rounding bound before they are
+    compared (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2); the widening is monotone, so
+    widening the max / min is the same as widening every slab).
     """
-    lo0 = lower[row, 0]
-    lo1 = lower[row, 1]
-    lo2 = lower[row, 2]
-    hi0 = upper[row, 0]
-    hi1 = upper[row, 1]
-    hi2 = upper[row, 2]
     t_cap = min(t_max, 1.0)
     if regular:
         a0 = (lo0 - s0) * i0
@@ -389,6 +385,14 @@ def _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower, upper, row, 
     t0 = t0 - abs(t0) * _SLAB_WIDEN - _SLAB_TINY
     t1 = t1 + abs(t1) * _SLAB_WIDEN + _SLAB_TINY
     return t0 if t0 <= t1 else np.inf
+
+
+@njit(inline="always")
+def _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower, upper, row, t_max):
+    # slab_entry into box ``row`` of lower, upper (m, 3), by scalar indexing (no row views)
+    return slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower[row, 0],
+                      lower[row, 1], lower[row, 2], upper[row, 0], upper[row, 1],
+                      upper[row, 2], t_max)
 
 
 @njit(inline="always")
