@@ -60,7 +60,7 @@ import numpy as np
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
 from geom._kernels.kdtree import spatial_order
-from geom._kernels.mesh import _T_SLACK, slab_entry
+from geom._kernels.mesh import _T_SLACK, segment_direction, slab_entry
 from geom._kernels.predicates import orient2d, orient3d
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
 from geom._kernels.triangle import closest_point_triangle_xyz, segment_triangle_t
@@ -695,13 +695,7 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
     best_index = -1
     s0, s1, s2 = s[0], s[1], s[2]
     e0, e1, e2 = e[0], e[1], e[2]
-    d0 = e0 - s0
-    d1 = e1 - s1
-    d2 = e2 - s2
-    i0 = 1.0 / d0 if d0 != 0.0 else np.inf
-    i1 = 1.0 / d1 if d1 != 0.0 else np.inf
-    i2 = 1.0 / d2 if d2 != 0.0 else np.inf
-    regular = abs(i0) < np.inf and abs(i1) < np.inf and abs(i2) < np.inf
+    d0, d1, d2, i0, i1, i2, regular = segment_direction(s0, s1, s2, e0, e1, e2)
     level, bi, bk = _start_block(xs, zs, levels, s, e)
     if level < 0:
         return best_t, best_index

@@ -355,6 +355,21 @@ def _slab_axis(s, d, inv, lo, hi, t0, t1):
 
 
 @njit(inline="always")
+def segment_direction(s0, s1, s2, e0, e1, e2):
+    """``(d0, d1, d2, i0, i1, i2, regular)`` of the segment s -> e for :func:`slab_entry`:
+    ``d = e - s``, ``i = 1 / d`` per axis (inf where d is 0), ``regular`` when all three
+    inverses are finite."""
+    d0 = e0 - s0
+    d1 = e1 - s1
+    d2 = e2 - s2
+    i0 = 1.0 / d0 if d0 != 0.0 else np.inf
+    i1 = 1.0 / d1 if d1 != 0.0 else np.inf
+    i2 = 1.0 / d2 if d2 != 0.0 else np.inf
+    regular = abs(i0) < np.inf and abs(i1) < np.inf and abs(i2) < np.inf
+    return d0, d1, d2, i0, i1, i2, regular
+
+
+@njit(inline="always")
 def slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lo0, lo1, lo2, hi0, hi1, hi2,
                t_max):
     """Conservative entry parameter of the segment ``s + t d``, t in [0, min(t_max, 1)],
@@ -431,13 +446,7 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
     e0 = ends[i, 0]
     e1 = ends[i, 1]
     e2 = ends[i, 2]
-    d0 = e0 - s0
-    d1 = e1 - s1
-    d2 = e2 - s2
-    i0 = 1.0 / d0 if d0 != 0.0 else np.inf
-    i1 = 1.0 / d1 if d1 != 0.0 else np.inf
-    i2 = 1.0 / d2 if d2 != 0.0 else np.inf
-    regular = abs(i0) < np.inf and abs(i1) < np.inf and abs(i2) < np.inf
+    d0, d1, d2, i0, i1, i2, regular = segment_direction(s0, s1, s2, e0, e1, e2)
     best_t = np.inf
     best_face = -1
     t_prune = np.inf  # best_t + _T_SLACK: boxes entered after it cannot hold a better hit
@@ -472,36 +481,21 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
                     t_prune = t + _T_SLACK
                     best_face = f
             continue
-        right = node_right[node]
         # four-wide step: test the grandchildren (or a leaf child itself) directly
         base = top
         nearest = top
-        ll = node_left[left]
-        if ll < 0:
-            top, nearest = _push(stack_nodes, stack_keys, top, nearest, left,
-                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, left, t_prune))
-        else:
-            top, nearest = _push(stack_nodes, stack_keys, top, nearest, ll,
-                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, ll, t_prune))
-            lr = node_right[left]
-            top, nearest = _push(stack_nodes, stack_keys, top, nearest, lr,
-                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, lr, t_prune))
-        rl = node_left[right]
-        if rl < 0:
-            top, nearest = _push(stack_nodes, stack_keys, top, nearest, right,
-                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, right, t_prune))
-        else:
-            top, nearest = _push(stack_nodes, stack_keys, top, nearest, rl,
-                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, rl, t_prune))
-            rr = node_right[right]
-            top, nearest = _push(stack_nodes, stack_keys, top, nearest, rr,
-                                 _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular,
-                                             node_lower, node_upper, rr, t_prune))
+        for child in (left, node_right[node]):
+            grandchild = node_left[child]
+            if grandchild < 0:
+                members = (child, -1)
+            else:
+                members = (grandchild, node_right[child])
+            for member in members:
+                if member >= 0:
+                    top, nearest = _push(stack_nodes, stack_keys, top, nearest, member,
+                                         _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2,
+                                                     regular, node_lower, node_upper, member,
+                                                     t_prune))
         if top > base and nearest != top - 1:  # the nearest box is popped next
             k = top - 1
             stack_nodes[k], stack_nodes[nearest] = stack_nodes[nearest], stack_nodes[k]
