@@ -413,12 +413,28 @@ class TriangleMesh(Shape):
             n[near] = surface
         return n
 
+    def _first_hit_arrays(self):
+        """The arguments of the segment kernel ``geom._kernels.mesh.first_hits`` after the
+        segments: the mesh, face normals, root box, tree order and the eight-wide face tree
+        (:mod:`geom._kernels.widebvh`). The wide tree is collapsed from the binary one on
+        first use and kept as plain attributes ``wide_boxes``, ``wide_child``,
+        ``wide_depth``."""
+        if not hasattr(self, "wide_boxes"):
+            from ._kernels.widebvh import wide_tree
+
+            self.wide_boxes, self.wide_child, _, self.wide_depth = wide_tree(
+                self.tree_node_lower, self.tree_node_upper, self.tree_node_left,
+                self.tree_node_right, self.tree_node_start, self.tree_node_count,
+                self.tree_sorted_lower, self.tree_sorted_upper)
+        return (self.vertices, self.faces, self.fallback_normals, self.tree_node_lower[0],
+                self.tree_node_upper[0], self.tree_order, self.wide_boxes, self.wide_child,
+                self.wide_depth)
+
     def _intersect_segments(self, starts, ends):
         from ._kernels import mesh as _k
 
         def kernel(s, e):
-            return _k.first_hits(s, e, self.vertices, self.faces, self.fallback_normals,
-                                 *self._tree_arrays(), n_chunks(s.shape[0]))
+            return _k.first_hits(s, e, *self._first_hit_arrays(), n_chunks(s.shape[0]))
 
         if self.n_faces < _SORT_SEGMENTS_FROM_FACES:
             return SegmentHits(*kernel(starts, ends))

@@ -58,8 +58,7 @@ def test_first_hits_equal_brute_force(parallel, subdivisions):
     mesh = TriangleMesh(sphere.vertices, sphere.faces)
     starts, ends = _segments(mesh, 3000, np.random.default_rng(subdivisions))
     kernel = mesh_kernels._FIRST_HITS[1 if parallel else 0]
-    hit, t, point, normal, face = kernel(starts, ends, mesh.vertices, mesh.faces,
-                                         mesh.fallback_normals, *mesh._tree_arrays(), 7)
+    hit, t, point, normal, face = kernel(starts, ends, *mesh._first_hit_arrays(), 7)
     best_t, best_face = _brute_first_hits(starts, ends, mesh.vertices, mesh.faces)
     assert hit.sum() > 1000
     np.testing.assert_array_equal(hit, best_face >= 0)
@@ -80,3 +79,25 @@ def test_intersect_segments_uses_the_same_faces():
     best_t, best_face = _brute_first_hits(starts, ends, mesh.vertices, mesh.faces)
     np.testing.assert_array_equal(hits.index, best_face)
     np.testing.assert_array_equal(hits.t, best_t)
+
+
+def test_first_hits_with_many_identical_faces(rng):
+    # 30 copies of one triangle (their centroids coincide: one leaf of 30 faces, split into
+    # runs in the wide tree) next to a small sphere; segments through it, its edges, corners
+    sphere = trimesh.creation.icosphere(1)
+    tri = np.array([[2.0, 0, 0], [3, 0, 0], [2, 1, 0]])
+    vertices = np.vstack([sphere.vertices, tri])
+    v = len(sphere.vertices)
+    faces = np.vstack([sphere.faces, np.tile([v, v + 1, v + 2], (30, 1)),
+                       np.tile([v, v + 2, v + 1], (5, 1))])
+    mesh = TriangleMesh(vertices, faces)
+    starts, ends = _segments(mesh, 1200, rng)
+    targets = tri[rng.integers(0, 3, 300)] * 0.75 + tri.mean(axis=0) * 0.25
+    starts[-300:] = targets + rng.normal(size=(300, 3))
+    ends[-300:] = 2.0 * targets - starts[-300:]
+    starts[-10:], ends[-10:] = tri[0] + [0, 0, 1], tri[0] - [0, 0, 1]  # through a corner
+    hits = mesh.intersect_segments(starts, ends)
+    best_t, best_face = _brute_first_hits(starts, ends, mesh.vertices, mesh.faces)
+    assert np.array_equal(hits.t, best_t)
+    assert np.array_equal(hits.index, best_face)
+    assert (best_face >= len(sphere.faces)).sum() > 200

@@ -46,7 +46,7 @@ order the segment enters them, so cells come in the order such a walk would visi
 a block whose height interval the segment passes above or below is skipped whole. It starts
 at the smallest block holding the segment's xz bounding box (found with exact comparisons),
 so a vertical segment starts at its own cell. Robustness: a block is skipped only when the
-widened slab test :func:`geom._kernels.mesh.slab_entry` proves that the segment misses its
+widened slab test :func:`geom._kernels.slab.slab_entry` proves that the segment misses its
 closed box, so a segment along a grid line, through a grid vertex, along a diagonal,
 vertical (zero xz projection) or partly off the footprint reaches every cell it touches,
 with no tie rules to get wrong; exact orient3d signs decide
@@ -60,9 +60,10 @@ import numpy as np
 from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
 from geom._kernels.kdtree import spatial_order
-from geom._kernels.mesh import _T_SLACK, segment_direction, slab_entry
+from geom._kernels.mesh import _T_SLACK
 from geom._kernels.predicates import orient2d, orient3d
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
+from geom._kernels.slab import segment_direction, slab_entry
 from geom._kernels.triangle import closest_point_triangle_xyz, segment_triangle_t
 
 __all__ = [

@@ -7,6 +7,7 @@ traversal stack once.
 """
 
 import numpy as np
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 from geom._jit import chunk_bounds, njit, pjit, prange
 from geom._jit import serial_and_parallel as _serial_and_parallel
@@ -18,6 +19,7 @@ from geom._kernels.bvh import (
 )
 from geom._kernels.predicates import orient2d, orient3d_xyz
 from geom._kernels.results import segment_hit_arrays, store_segment_hit
+from geom._kernels.slab import WIDTH, lane_axis, segment_direction, slab_entries, slab_entry
 from geom._kernels.triangle import (  # noqa: F401  (point_on_*: re-exported)
     closest_point_triangle_xyz,
     point_on_segment,
@@ -319,15 +321,6 @@ def _contains_closed(points, vertices, faces, skip, node_lower, node_upper, node
 # segments: first hit
 
 
-# unit roundoff, and the outward widening of slab parameters: t = fl(fl(lo - s) * fl(1 / fl(e
-# - s))) carries four roundings, |error| <= gamma_4 |t| (Higham, Accuracy and Stability of
-# Numerical Algorithms, 3.1; Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2)); widened by
-# twice that for margin, plus an absolute term for parameters that underflow
-_U = 2.0**-53
-_SLAB_WIDEN = 2.0 * (4.0 * _U / (1.0 - 4.0 * _U))
-_SLAB_TINY = 1e-300
-
-
 # Bound on the rounding error of the t that segment_triangle_hit reports for a crossing:
 # t = vs / (vs - ve), vs and ve of opposite signs each within 2**-40 relative (orient3d_accurate),
 # so t (in [0, 1]) is within about 2**-39 of the exact parameter of the crossing point. A box
@@ -338,137 +331,45 @@ _T_SLACK = 2.0**-36
 
 
 @njit(inline="always")
-def _slab_axis(s, d, inv, lo, hi, t0, t1):
-    # clip [t0, t1] by the slab lo <= s + t d <= hi of one axis (general case: d may be 0, or
-    # so small that inv = 1 / d overflowed); t0 > t1 when empty
-    if d == 0.0:
-        if s < lo or s > hi:
-            return 1.0, 0.0
-        return t0, t1
-    if inv == np.inf or inv == -np.inf:  # 1 / d overflows: divide instead
-        ta = (lo - s) / d
-        tb = (hi - s) / d
-    else:
-        ta = (lo - s) * inv
-        tb = (hi - s) * inv
-    return max(t0, min(ta, tb)), min(t1, max(ta, tb))
+def first_hit_one(s0, s1, s2, e0, e1, e2, vertices, faces, order, root_lower, root_upper,
+                  wide_boxes, wide_child, stack_nodes, stack_keys, lane_t):
+    """First face the segment ``s -> e`` meets: ``(t, face)``, ``(inf, -1)`` on a miss.
 
-
-@njit(inline="always")
-def segment_direction(s0, s1, s2, e0, e1, e2):
-    """``(d0, d1, d2, i0, i1, i2, regular)`` of the segment s -> e for :func:`slab_entry`:
-    ``d = e - s``, ``i = 1 / d`` per axis (inf where d is 0), ``regular`` when all three
-    inverses are finite."""
-    d0 = e0 - s0
-    d1 = e1 - s1
-    d2 = e2 - s2
-    i0 = 1.0 / d0 if d0 != 0.0 else np.inf
-    i1 = 1.0 / d1 if d1 != 0.0 else np.inf
-    i2 = 1.0 / d2 if d2 != 0.0 else np.inf
-    regular = abs(i0) < np.inf and abs(i1) < np.inf and abs(i2) < np.inf
-    return d0, d1, d2, i0, i1, i2, regular
-
-
-@njit(inline="always")
-def slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lo0, lo1, lo2, hi0, hi1, hi2,
-               t_max):
-    """Conservative entry parameter of the segment ``s + t d``, t in [0, min(t_max, 1)],
-    into the closed box ``[lo, hi]``; scalars only, inlined.
-
-    The slab method (Kay & Kajiya 1986) with ``i0, i1, i2 = 1 / d`` computed once per
-    segment; ``regular`` says that all three are finite (then the slab parameters are
-    products, free of branches). Returns a value never larger than the exact entry
-    parameter, or inf when the segment certainly misses the box or enters it after
-    ``t_max``: the parameters are widened outward by their rounding bound before they are
-    compared (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2); the widening is monotone, so
-    widening the max / min is the same as widening every slab).
+    Front-to-back search of the wide tree (:mod:`geom._kernels.widebvh`): each step tests
+    the lanes of one node together (:func:`geom._kernels.slab.slab_entries`, conservative
+    entry parameters, the inverse direction computed once per segment); a lane holding a
+    face whose box is entered goes straight to
+    :func:`geom._kernels.triangle.segment_triangle_t` (the exact decision and t of
+    ``segment_triangle_hit``, scalars only), the nearest node entered is visited next and the
+    others are pushed with their entry parameters (checked against the best hit when
+    popped). Boxes entered after ``best_t + _T_SLACK`` are pruned. Ties go to the smaller
+    face index. ``lane_t (WIDTH,) float64`` is scratch.
     """
-    t_cap = min(t_max, 1.0)
-    if regular:
-        a0 = (lo0 - s0) * i0
-        b0 = (hi0 - s0) * i0
-        a1 = (lo1 - s1) * i1
-        b1 = (hi1 - s1) * i1
-        a2 = (lo2 - s2) * i2
-        b2 = (hi2 - s2) * i2
-        t0 = max(max(min(a0, b0), min(a1, b1)), max(min(a2, b2), 0.0))
-        t1 = min(min(max(a0, b0), max(a1, b1)), min(max(a2, b2), t_cap))
-    else:
-        t0, t1 = _slab_axis(s0, d0, i0, lo0, hi0, 0.0, t_cap)
-        t0, t1 = _slab_axis(s1, d1, i1, lo1, hi1, t0, t1)
-        t0, t1 = _slab_axis(s2, d2, i2, lo2, hi2, t0, t1)
-    t0 = t0 - abs(t0) * _SLAB_WIDEN - _SLAB_TINY
-    t1 = t1 + abs(t1) * _SLAB_WIDEN + _SLAB_TINY
-    return t0 if t0 <= t1 else np.inf
-
-
-@njit(inline="always")
-def _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower, upper, row, t_max):
-    # slab_entry into box ``row`` of lower, upper (m, 3), by scalar indexing (no row views)
-    return slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lower[row, 0],
-                      lower[row, 1], lower[row, 2], upper[row, 0], upper[row, 1],
-                      upper[row, 2], t_max)
-
-
-@njit(inline="always")
-def _push(stack_nodes, stack_keys, top, nearest, node, t):
-    # push `node` with entry parameter t unless it is missed (inf); keep `nearest` the stack
-    # position of the smallest key pushed so far in this step
-    if t == np.inf:
-        return top, nearest
-    stack_nodes[top] = node
-    stack_keys[top] = t
-    if t < stack_keys[nearest] or nearest == top:
-        nearest = top
-    return top + 1, nearest
-
-
-@njit
-def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node_left,
-                  node_right, node_start, node_count, order, sorted_lower, sorted_upper,
-                  stack_nodes, stack_keys):
-    """First face segment ``i`` (``starts[i] -> ends[i]``) meets: ``(t, face)``, ``(inf, -1)``
-    on a miss.
-
-    Front-to-back traversal by conservative slab entry parameter (:func:`_slab_entry`, with
-    the inverse direction computed once per segment), pruning boxes entered after the best
-    hit so far. Each step tests the (up to four) grandchildren of the popped node directly
-    (a leaf child stands for itself), the way a four-wide tree would: half the pops of the
-    binary descent; the nearest of them is popped next, the others later in any order (their
-    keys are checked against the best hit when popped). Faces whose own box passes go
-    through :func:`geom._kernels.triangle.segment_triangle_t` (the exact decision and t of
-    ``segment_triangle_hit``, scalars only). Ties go to the smaller face index. Everything
-    in the loop is scalar indexing (no row views).
-    """
-    s0 = starts[i, 0]
-    s1 = starts[i, 1]
-    s2 = starts[i, 2]
-    e0 = ends[i, 0]
-    e1 = ends[i, 1]
-    e2 = ends[i, 2]
     d0, d1, d2, i0, i1, i2, regular = segment_direction(s0, s1, s2, e0, e1, e2)
     best_t = np.inf
     best_face = -1
     t_prune = np.inf  # best_t + _T_SLACK: boxes entered after it cannot hold a better hit
-    t_root = _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, node_lower, node_upper,
-                         0, 1.0)
-    if t_root == np.inf:
+    if slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, root_lower[0], root_lower[1],
+                  root_lower[2], root_upper[0], root_upper[1], root_upper[2], 1.0) == np.inf:
         return best_t, best_face
-    stack_nodes[0] = 0
-    stack_keys[0] = t_root
-    top = 1
-    while top > 0:
-        top -= 1
-        if stack_keys[top] > t_prune:
-            continue
-        node = stack_nodes[top]
-        left = node_left[node]
-        if left < 0:
-            for j in range(node_start[node], node_start[node] + node_count[node]):
-                if _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, sorted_lower,
-                               sorted_upper, j, t_prune) == np.inf:
-                    continue
-                f = order[j]
+    axis0 = lane_axis(s0, e0, d0, i0)
+    axis1 = lane_axis(s1, e1, d1, i1)
+    axis2 = lane_axis(s2, e2, d2, i2)
+    top = 0
+    node = 0
+    while node >= 0:
+        mask = slab_entries(wide_boxes, node, s0, s1, s2, axis0, axis1, axis2, t_prune, lane_t)
+        next_node = -1
+        next_t = np.inf
+        while mask != 0:
+            k = trailing_zeros(mask)
+            mask &= mask - 1
+            t = lane_t[k]
+            if t > t_prune:  # a face of an earlier lane was hit before this box
+                continue
+            c = wide_child[node, k]
+            if c < 0:
+                f = order[-1 - c]
                 fa = faces[f, 0]
                 fb = faces[f, 1]
                 fc = faces[f, 2]
@@ -480,32 +381,27 @@ def first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper, node
                     best_t = t
                     t_prune = t + _T_SLACK
                     best_face = f
-            continue
-        # four-wide step: test the grandchildren (or a leaf child itself) directly
-        base = top
-        nearest = top
-        for child in (left, node_right[node]):
-            grandchild = node_left[child]
-            if grandchild < 0:
-                members = (child, -1)
+            elif t < next_t:  # the nearest node so far is visited next, the former one waits
+                if next_node >= 0:
+                    stack_nodes[top] = next_node
+                    stack_keys[top] = next_t
+                    top += 1
+                next_node = c
+                next_t = t
             else:
-                members = (grandchild, node_right[child])
-            for member in members:
-                if member >= 0:
-                    top, nearest = _push(stack_nodes, stack_keys, top, nearest, member,
-                                         _slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2,
-                                                     regular, node_lower, node_upper, member,
-                                                     t_prune))
-        if top > base and nearest != top - 1:  # the nearest box is popped next
-            k = top - 1
-            stack_nodes[k], stack_nodes[nearest] = stack_nodes[nearest], stack_nodes[k]
-            stack_keys[k], stack_keys[nearest] = stack_keys[nearest], stack_keys[k]
+                stack_nodes[top] = c
+                stack_keys[top] = t
+                top += 1
+        while next_node < 0 and top > 0:
+            top -= 1
+            if stack_keys[top] <= t_prune:
+                next_node = stack_nodes[top]
+        node = next_node
     return best_t, best_face
 
 
-def _first_hits(starts, ends, vertices, faces, face_normals, node_lower, node_upper,
-                node_left, node_right, node_start, node_count, order, max_depth, sorted_lower,
-                sorted_upper, n_chunks):
+def _first_hits(starts, ends, vertices, faces, face_normals, root_lower, root_upper, order,
+                wide_boxes, wide_child, wide_depth, n_chunks):
     """First face each segment meets (see :func:`first_hit_one`), as result arrays.
 
     Parameters
@@ -513,6 +409,12 @@ def _first_hits(starts, ends, vertices, faces, face_normals, node_lower, node_up
     starts, ends : (n, 3) float64
     face_normals : (m, 3) float64
         The unit normal reported for a hit on each face.
+    root_lower, root_upper : (3,) float64
+        The box of all faces.
+    order : (m,) intp
+        Faces in tree order.
+    wide_boxes, wide_child, wide_depth
+        The wide face tree (:func:`geom._kernels.widebvh.wide_tree`).
 
     Returns
     -------
@@ -530,16 +432,25 @@ def _first_hits(starts, ends, vertices, faces, face_normals, node_lower, node_up
     hit, t_out, point, normal, face = segment_hit_arrays(n)
     bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
-        size = 3 * max_depth + 4  # a four-wide step pushes up to 4 and pops 1
+        # a step pushes at most WIDTH - 1 nodes and takes one: the stack never holds more
+        # than (WIDTH - 1) per level
+        size = (WIDTH - 1) * (wide_depth + 1) + 1
         stack_nodes = np.empty(size, np.intp)
         stack_keys = np.empty(size)
+        lane_t = np.empty(WIDTH)
         for i in range(bounds[c], bounds[c + 1]):
-            t, f = first_hit_one(starts, ends, i, vertices, faces, node_lower, node_upper,
-                                 node_left, node_right, node_start, node_count, order,
-                                 sorted_lower, sorted_upper, stack_nodes, stack_keys)
+            t_out[i], face[i] = first_hit_one(
+                starts[i, 0], starts[i, 1], starts[i, 2], ends[i, 0], ends[i, 1], ends[i, 2],
+                vertices, faces, order, root_lower, root_upper, wide_boxes, wide_child,
+                stack_nodes, stack_keys, lane_t)
+        # the other results in a second pass: written in the search loop they cost registers
+        # there, 20-30 ns a segment (measured)
+        for i in range(bounds[c], bounds[c + 1]):
+            f = face[i]
             g = max(f, 0)
-            store_segment_hit(i, i, starts, ends, t, f, face_normals[g, 0], face_normals[g, 1],
-                              face_normals[g, 2], hit, t_out, point, normal, face)
+            store_segment_hit(i, i, starts, ends, t_out[i], f, face_normals[g, 0],
+                              face_normals[g, 1], face_normals[g, 2], hit, t_out, point, normal,
+                              face)
     return hit, t_out, point, normal, face
 
 

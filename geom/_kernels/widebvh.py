@@ -1,0 +1,172 @@
+"""An eight-wide tree collapsed from the binary face tree, for first-hit segment searches.
+
+Layout (``k`` wide nodes, root is node 0; ``WIDTH`` = :data:`geom._kernels.slab.WIDTH`):
+
+- ``wide_boxes (k, 6, WIDTH)`` float32: the box of each lane of each node, rows lower x,
+  y, z, upper x, y, z (so one row of a node is one vector register; see
+  :func:`geom._kernels.slab.slab_entries`), rounded outward from the float64 boxes (each
+  contains its float64 box: half the memory and cache of float64, as in Embree; the exact
+  triangle tests decide, so the answers do not change); an unused lane holds the empty box
+  (lower +inf, upper -inf);
+- ``wide_child (k, WIDTH)`` intp: what a lane holds: a wide node ``c >= 0``, or the single
+  item ``order[j]`` of the binary tree, encoded ``-1 - j`` (``j`` is the item's position in
+  tree order, so the lane's box is ``sorted_lower[j], sorted_upper[j]``);
+- ``wide_count (k,)`` intp: lanes in use, 1 to ``WIDTH``.
+
+A segment search pops a node and tests all its lanes at once: about half the pops of the
+binary tree with a four-wide step, and the box tests are vector operations. Collapsing
+(Wald et al. 2008, "Getting rid of packets: efficient SIMD single-ray traversal using
+multi-branching BVHs"): starting from a node's two children, the child of largest surface
+area is replaced by its own children (a leaf by its items) while they fit in ``WIDTH``
+lanes; every lane left holding a binary inner node or a leaf of several items becomes a wide
+node of its own. A leaf of more than ``WIDTH`` items (all centroids equal) is split into
+``WIDTH`` runs. Every wide box is a binary node's box or the exact union of item boxes, so
+a search that skips lanes only by conservative slab tests finds what the binary tree finds.
+"""
+
+import numpy as np
+
+from geom._jit import njit
+from geom._kernels.slab import WIDTH
+
+__all__ = ["collapse", "wide_tree"]
+
+
+@njit(inline="always")
+def _area(lower, upper, row):
+    dx = upper[row, 0] - lower[row, 0]
+    dy = upper[row, 1] - lower[row, 1]
+    dz = upper[row, 2] - lower[row, 2]
+    return dx * dy + dy * dz + dz * dx
+
+
+@njit
+def collapse(node_lower, node_upper, node_left, node_right, node_start, node_count,
+             sorted_lower, sorted_upper):
+    """The wide tree (layout above) of a binary tree in the flat layout of
+    :mod:`geom._kernels.bvh` with item boxes ``sorted_lower, sorted_upper (n, 3)`` in tree
+    order.
+
+    Returns
+    -------
+    wide_boxes : (k, 6, WIDTH) float64
+    wide_child : (k, WIDTH) intp
+    wide_count : (k,) intp
+    wide_depth : int
+        Edges on the longest root-to-node path of the wide tree.
+    """
+    n_items = sorted_lower.shape[0]
+    cap = node_left.shape[0] + n_items + 1
+    boxes = np.empty((cap, 6, WIDTH))
+    boxes[:, :3] = np.inf  # unused lanes hold the empty box
+    boxes[:, 3:] = -np.inf
+    child = np.zeros((cap, WIDTH), np.intp)
+    count = np.zeros(cap, np.intp)
+    # pending wide nodes: (kind, a, n, node, depth); kind 0: binary node a, kind 1: the run
+    # of n items from tree position a
+    work = np.empty((cap, 5), np.intp)
+    work[0, 0] = 0
+    work[0, 1] = 0
+    work[0, 2] = 0
+    work[0, 3] = 0
+    work[0, 4] = 0
+    top = 1
+    n_wide = 1
+    depth_max = 0
+    # the lanes of the node being made: kind 0 binary node, 1 run of items, 2 one item
+    lane_kind = np.empty(WIDTH, np.intp)
+    lane_a = np.empty(WIDTH, np.intp)
+    lane_n = np.empty(WIDTH, np.intp)
+    while top > 0:
+        top -= 1
+        kind, a, n, w, depth = work[top, 0], work[top, 1], work[top, 2], work[top, 3], work[top, 4]
+        depth_max = max(depth_max, depth)
+        lanes = 0
+        if kind == 0 and node_left[a] >= 0:
+            lane_kind[0], lane_a[0] = 0, node_left[a]
+            lane_kind[1], lane_a[1] = 0, node_right[a]
+            lanes = 2
+            while True:  # open the largest lane that still fits
+                best, best_area = -1, -1.0
+                for k in range(lanes):
+                    x = lane_a[k]
+                    if lane_kind[k] != 0:
+                        continue
+                    extra = 1 if node_left[x] >= 0 else node_count[x] - 1
+                    if extra > 0 and lanes + extra <= WIDTH:
+                        area = _area(node_lower, node_upper, x)
+                        if area > best_area:
+                            best, best_area = k, area
+                if best < 0:
+                    break
+                x = lane_a[best]
+                if node_left[x] >= 0:
+                    lane_a[best] = node_left[x]
+                    lane_kind[lanes], lane_a[lanes] = 0, node_right[x]
+                    lanes += 1
+                else:
+                    for j in range(node_start[x], node_start[x] + node_count[x]):
+                        k = best if j == node_start[x] else lanes
+                        lane_kind[k], lane_a[k] = 2, j
+                        if k == lanes:
+                            lanes += 1
+        else:
+            if kind == 0:
+                a, n = node_start[a], node_count[a]
+            if n <= WIDTH:
+                for j in range(a, a + n):
+                    lane_kind[lanes], lane_a[lanes] = 2, j
+                    lanes += 1
+            else:
+                for part in range(WIDTH):
+                    lo = a + (n * part) // WIDTH
+                    lane_kind[lanes], lane_a[lanes] = 1, lo
+                    lane_n[lanes] = a + (n * (part + 1)) // WIDTH - lo
+                    lanes += 1
+        for k in range(lanes):
+            kind_k, x = lane_kind[k], lane_a[k]
+            if kind_k == 0 and node_left[x] < 0 and node_count[x] == 1:
+                kind_k, x = 2, node_start[x]
+            if kind_k == 2:
+                for axis in range(3):
+                    boxes[w, axis, k] = sorted_lower[x, axis]
+                    boxes[w, 3 + axis, k] = sorted_upper[x, axis]
+                child[w, k] = -1 - x
+                continue
+            if kind_k == 0:
+                for axis in range(3):
+                    boxes[w, axis, k] = node_lower[x, axis]
+                    boxes[w, 3 + axis, k] = node_upper[x, axis]
+            else:
+                for axis in range(3):
+                    lo, hi = np.inf, -np.inf
+                    for j in range(x, x + lane_n[k]):
+                        lo = min(lo, sorted_lower[j, axis])
+                        hi = max(hi, sorted_upper[j, axis])
+                    boxes[w, axis, k] = lo
+                    boxes[w, 3 + axis, k] = hi
+            child[w, k] = n_wide
+            work[top, 0], work[top, 1], work[top, 2] = kind_k, x, lane_n[k]
+            work[top, 3], work[top, 4] = n_wide, depth + 1
+            top += 1
+            n_wide += 1
+        count[w] = lanes
+    return boxes[:n_wide].copy(), child[:n_wide].copy(), count[:n_wide].copy(), depth_max
+
+
+def wide_tree(node_lower, node_upper, node_left, node_right, node_start, node_count,
+              sorted_lower, sorted_upper):
+    """:func:`collapse` with the lane boxes rounded outward to float32 (``wide_boxes (k, 6,
+    WIDTH) float32``, every float32 box contains its float64 box; infinite where a bound
+    exceeds the float32 range). Returns ``(wide_boxes, wide_child, wide_count,
+    wide_depth)``."""
+    boxes, child, count, depth = collapse(node_lower, node_upper, node_left, node_right,
+                                          node_start, node_count, sorted_lower, sorted_upper)
+    with np.errstate(over="ignore"):
+        single = boxes.astype(np.float32)
+    lower, upper = single[:, :3], single[:, 3:]  # views: rounded in place
+    down = lower > boxes[:, :3]
+    lower[down] = np.nextafter(lower[down], np.float32(-np.inf))
+    up = upper < boxes[:, 3:]
+    upper[up] = np.nextafter(upper[up], np.float32(np.inf))
+    return single, child, count, depth
