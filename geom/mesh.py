@@ -420,9 +420,9 @@ class TriangleMesh(Shape):
         first use and kept as plain attributes ``wide_boxes``, ``wide_child``,
         ``wide_depth``."""
         if not hasattr(self, "wide_boxes"):
-            from ._kernels.widebvh import wide_tree
+            from ._kernels.widebvh import collapse
 
-            self.wide_boxes, self.wide_child, _, self.wide_depth = wide_tree(
+            self.wide_boxes, self.wide_child, _, self.wide_depth = collapse(
                 self.tree_node_lower, self.tree_node_upper, self.tree_node_left,
                 self.tree_node_right, self.tree_node_start, self.tree_node_count,
                 self.tree_sorted_lower, self.tree_sorted_upper)

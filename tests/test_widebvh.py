@@ -17,7 +17,7 @@ from test_bvh import exact_entry
 from geom import AABBTree
 from geom._jit import njit
 from geom._kernels.slab import WIDTH, lane_axis, segment_direction, slab_entries, slab_entry
-from geom._kernels.widebvh import collapse, wide_tree
+from geom._kernels.widebvh import collapse
 
 
 @njit
@@ -122,10 +122,20 @@ def test_lanes_never_miss_a_touched_box(rng, dtype, t_max):
     assert checked > 500
 
 
+def _outward32(lower, upper):
+    """float32 rounding of a float64 box, lower down and upper up (NumPy's nextafter)."""
+    with np.errstate(over="ignore"):
+        lo, hi = lower.astype(np.float32), upper.astype(np.float32)
+    lo = np.where(lo > lower, np.nextafter(lo, np.float32(-np.inf)), lo)
+    hi = np.where(hi < upper, np.nextafter(hi, np.float32(np.inf)), hi)
+    return np.concatenate([lo, hi])
+
+
 def _check_collapse(tree):
     boxes, child, count, depth = collapse(
         tree.node_lower, tree.node_upper, tree.node_left, tree.node_right, tree.node_start,
         tree.node_count, tree.sorted_lower, tree.sorted_upper)
+    assert boxes.dtype == np.float32
     k = boxes.shape[0]
     seen_items = np.zeros(len(tree.order), int)
     seen_nodes = np.zeros(k, int)
@@ -138,26 +148,19 @@ def _check_collapse(tree):
             c = child[node, lane]
             if c < 0:
                 seen_items[-1 - c] += 1
-                expected = np.concatenate([tree.sorted_lower[-1 - c], tree.sorted_upper[-1 - c]])
+                items = [-1 - c]
             else:
                 assert c > node
                 seen_nodes[c] += 1
                 node_depth[c] = node_depth[node] + 1
                 items = _items_below(child, count, c)
-                expected = np.concatenate([tree.sorted_lower[items].min(axis=0),
-                                           tree.sorted_upper[items].max(axis=0)])
+            # the exact union of the items below, rounded outward to float32
+            expected = _outward32(tree.sorted_lower[items].min(axis=0),
+                                  tree.sorted_upper[items].max(axis=0))
             assert np.array_equal(boxes[node, :, lane], expected)
     assert np.all(seen_items == 1)
     assert seen_nodes[0] == 0 and np.all(seen_nodes[1:] == 1)
     assert depth == node_depth.max()
-    single, child32, count32, depth32 = wide_tree(
-        tree.node_lower, tree.node_upper, tree.node_left, tree.node_right, tree.node_start,
-        tree.node_count, tree.sorted_lower, tree.sorted_upper)
-    assert single.dtype == np.float32 and np.array_equal(child32, child)
-    assert np.all(single[:, :3] <= boxes[:, :3]) and np.all(single[:, 3:] >= boxes[:, 3:])
-    used = np.broadcast_to((np.arange(WIDTH) < count[:, None])[:, None], boxes.shape)
-    gap = np.abs(single.astype(float)[used] - boxes[used])
-    assert np.all(gap <= np.abs(boxes)[used] * 2.0**-22 + 1e-44)  # about one float32 ulp
     return count
 
 
@@ -180,9 +183,11 @@ def test_collapse_of_a_mesh_tree():
 
 
 def test_collapse_of_big_leaves_and_tiny_trees(rng):
-    # 40 identical boxes (one leaf: their centroids coincide) and a few others
-    lower = np.vstack([np.zeros((40, 3)), rng.uniform(0, 1, (5, 3))])
-    upper = lower + 1.0
+    # 200 identical boxes (one leaf: their centroids coincide) and others, some beyond the
+    # float32 range or not representable in it
+    lower = np.vstack([np.full((200, 3), 0.1), rng.uniform(0, 1, (5, 3)), [[1e39, 0, 0]],
+                       [[-1e39, 1e-50, 0]]])
+    upper = lower + np.vstack([np.ones((205, 3)), [[1e39, 1, 1]], [[1.0, 1e-50, 1]]])
     _check_collapse(AABBTree(lower, upper))
     _check_collapse(AABBTree(np.zeros((1, 3)), np.ones((1, 3))))
     _check_collapse(AABBTree(lower[:7], upper[:7], leaf_size=8))

@@ -414,7 +414,7 @@ def _first_hits(starts, ends, vertices, faces, face_normals, root_lower, root_up
     order : (m,) intp
         Faces in tree order.
     wide_boxes, wide_child, wide_depth
-        The wide face tree (:func:`geom._kernels.widebvh.wide_tree`).
+        The wide face tree (:func:`geom._kernels.widebvh.collapse`).
 
     Returns
     -------

@@ -29,7 +29,7 @@ import numpy as np
 from geom._jit import njit
 from geom._kernels.slab import WIDTH
 
-__all__ = ["collapse", "wide_tree"]
+__all__ = ["collapse"]
 
 
 @njit(inline="always")
@@ -38,6 +38,39 @@ def _area(lower, upper, row):
     dy = upper[row, 1] - lower[row, 1]
     dz = upper[row, 2] - lower[row, 2]
     return dx * dy + dy * dz + dz * dx
+
+
+@njit(inline="always")
+def _round_down(x):
+    # the largest float32 <= x (-inf below the float32 range)
+    y = np.float32(x)
+    return np.nextafter(y, np.float32(-np.inf)) if y > x else y
+
+
+@njit(inline="always")
+def _round_up(x):
+    y = np.float32(x)
+    return np.nextafter(y, np.float32(np.inf)) if y < x else y
+
+
+@njit
+def _empty_boxes(n):
+    boxes = np.empty((n, 6, WIDTH), np.float32)
+    boxes[:, :3] = np.inf  # unused lanes hold the empty box
+    boxes[:, 3:] = -np.inf
+    return boxes
+
+
+@njit
+def _grown(boxes, child, count):
+    n = boxes.shape[0]
+    new_boxes = _empty_boxes(2 * n)
+    new_boxes[:n] = boxes
+    new_child = np.zeros((2 * n, WIDTH), np.intp)
+    new_child[:n] = child
+    new_count = np.zeros(2 * n, np.intp)
+    new_count[:n] = count
+    return new_boxes, new_child, new_count
 
 
 @njit
@@ -49,22 +82,24 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
 
     Returns
     -------
-    wide_boxes : (k, 6, WIDTH) float64
+    wide_boxes : (k, 6, WIDTH) float32
+        Rounded outward: every float32 box contains the float64 box (infinite where a bound
+        exceeds the float32 range).
     wide_child : (k, WIDTH) intp
     wide_count : (k,) intp
     wide_depth : int
         Edges on the longest root-to-node path of the wide tree.
     """
     n_items = sorted_lower.shape[0]
-    cap = node_left.shape[0] + n_items + 1
-    boxes = np.empty((cap, 6, WIDTH))
-    boxes[:, :3] = np.inf  # unused lanes hold the empty box
-    boxes[:, 3:] = -np.inf
+    # each wide node but the root is one lane holding a binary node or a run of items: at
+    # most (binary nodes) + (items) / 7 of them; arrays grow by doubling from a guess
+    cap = node_left.shape[0] // 2 + 2
+    boxes = _empty_boxes(cap)
     child = np.zeros((cap, WIDTH), np.intp)
     count = np.zeros(cap, np.intp)
     # pending wide nodes: (kind, a, n, node, depth); kind 0: binary node a, kind 1: the run
     # of n items from tree position a
-    work = np.empty((cap, 5), np.intp)
+    work = np.empty((node_left.shape[0] + n_items // 7 + 2, 5), np.intp)
     work[0, 0] = 0
     work[0, 1] = 0
     work[0, 2] = 0
@@ -127,24 +162,23 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
             kind_k, x = lane_kind[k], lane_a[k]
             if kind_k == 0 and node_left[x] < 0 and node_count[x] == 1:
                 kind_k, x = 2, node_start[x]
-            if kind_k == 2:
-                for axis in range(3):
-                    boxes[w, axis, k] = sorted_lower[x, axis]
-                    boxes[w, 3 + axis, k] = sorted_upper[x, axis]
-                child[w, k] = -1 - x
-                continue
-            if kind_k == 0:
-                for axis in range(3):
-                    boxes[w, axis, k] = node_lower[x, axis]
-                    boxes[w, 3 + axis, k] = node_upper[x, axis]
-            else:
-                for axis in range(3):
+            for axis in range(3):
+                if kind_k == 2:
+                    lo, hi = sorted_lower[x, axis], sorted_upper[x, axis]
+                elif kind_k == 0:
+                    lo, hi = node_lower[x, axis], node_upper[x, axis]
+                else:
                     lo, hi = np.inf, -np.inf
                     for j in range(x, x + lane_n[k]):
                         lo = min(lo, sorted_lower[j, axis])
                         hi = max(hi, sorted_upper[j, axis])
-                    boxes[w, axis, k] = lo
-                    boxes[w, 3 + axis, k] = hi
+                boxes[w, axis, k] = _round_down(lo)
+                boxes[w, 3 + axis, k] = _round_up(hi)
+            if kind_k == 2:
+                child[w, k] = -1 - x
+                continue
+            if n_wide == boxes.shape[0]:
+                boxes, child, count = _grown(boxes, child, count)
             child[w, k] = n_wide
             work[top, 0], work[top, 1], work[top, 2] = kind_k, x, lane_n[k]
             work[top, 3], work[top, 4] = n_wide, depth + 1
@@ -153,20 +187,3 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
         count[w] = lanes
     return boxes[:n_wide].copy(), child[:n_wide].copy(), count[:n_wide].copy(), depth_max
 
-
-def wide_tree(node_lower, node_upper, node_left, node_right, node_start, node_count,
-              sorted_lower, sorted_upper):
-    """:func:`collapse` with the lane boxes rounded outward to float32 (``wide_boxes (k, 6,
-    WIDTH) float32``, every float32 box contains its float64 box; infinite where a bound
-    exceeds the float32 range). Returns ``(wide_boxes, wide_child, wide_count,
-    wide_depth)``."""
-    boxes, child, count, depth = collapse(node_lower, node_upper, node_left, node_right,
-                                          node_start, node_count, sorted_lower, sorted_upper)
-    with np.errstate(over="ignore"):
-        single = boxes.astype(np.float32)
-    lower, upper = single[:, :3], single[:, 3:]  # views: rounded in place
-    down = lower > boxes[:, :3]
-    lower[down] = np.nextafter(lower[down], np.float32(-np.inf))
-    up = upper < boxes[:, 3:]
-    upper[up] = np.nextafter(upper[up], np.float32(np.inf))
-    return single, child, count, depth
