@@ -412,7 +412,7 @@ def _first_hits(starts, ends, vertices, faces, face_normals, root_lower, root_up
     root_lower, root_upper : (3,) float64
         The box of all faces.
     order : (m,) intp
-        Faces in tree order.
+        Faces in the order of the wide tree's items.
     wide_boxes, wide_child, wide_depth
         The wide face tree (:func:`geom._kernels.widebvh.collapse`).
 

@@ -29,7 +29,7 @@ import numpy as np
 from geom._jit import njit
 from geom._kernels.slab import WIDTH
 
-__all__ = ["collapse"]
+__all__ = ["WIDTH", "collapse"]
 
 
 @njit(inline="always")
