@@ -1,4 +1,4 @@
-"""An eight-wide tree collapsed from the binary face tree, for first-hit segment searches.
+"""An eight-wide tree collapsed from a binary box tree, for first-hit segment searches.
 
 Layout (``k`` wide nodes, root is node 0; ``WIDTH`` = :data:`geom._kernels.slab.WIDTH`):
 
@@ -20,8 +20,10 @@ multi-branching BVHs"): starting from a node's two children, the child of larges
 area is replaced by its own children (a leaf by its items) while they fit in ``WIDTH``
 lanes; every lane left holding a binary inner node or a leaf of several items becomes a wide
 node of its own. A leaf of more than ``WIDTH`` items (all centroids equal) is split into
-``WIDTH`` runs. Every wide box is a binary node's box or the exact union of item boxes, so
-a search that skips lanes only by conservative slab tests finds what the binary tree finds.
+``WIDTH`` runs. Every wide box is a binary node's box or the exact union of item boxes
+(rounded outward), so a search that skips lanes only by conservative slab tests finds what
+the binary tree finds. :class:`geom.TriangleMesh` collapses a tree with leaves of up to
+``WIDTH`` faces built for the purpose (see ``TriangleMesh._first_hit_arrays``).
 """
 
 import numpy as np
