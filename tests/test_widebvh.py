@@ -170,7 +170,10 @@ def _items_below(child, count, node):
         n = stack.pop()
         for lane in range(count[n]):
             c = child[n, lane]
-            (items.append(-1 - c) if c < 0 else stack.append(c))
+            if c < 0:
+                items.append(-1 - c)
+            else:
+                stack.append(c)
     return items
 
 

@@ -2,9 +2,9 @@
 
 :func:`slab_entry` tests one box with scalars; :func:`slab_entries` tests the ``WIDTH``
 boxes of one node of a wide tree (:mod:`geom._kernels.widebvh`) at once, as LLVM vector
-operations, with the same arithmetic lane by lane (bit-identical results). Both return
-entry parameters that are never larger than the exact ones and never miss a box the
-segment touches (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2)).
+operations (on regular segments with the same arithmetic lane by lane: bit-identical
+results). Both return entry parameters that are never larger than the exact ones and never
+miss a box the segment touches (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2)).
 """
 
 import numpy as np

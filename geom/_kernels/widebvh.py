@@ -13,8 +13,7 @@ Layout (``k`` wide nodes, root is node 0; ``WIDTH`` = :data:`geom._kernels.slab.
   tree order, so the lane's box is ``sorted_lower[j], sorted_upper[j]``);
 - ``wide_count (k,)`` intp: lanes in use, 1 to ``WIDTH``.
 
-A segment search pops a node and tests all its lanes at once: about half the pops of the
-binary tree with a four-wide step, and the box tests are vector operations. Collapsing
+A segment search visits a node and tests all its lanes at once, as vector operations. Collapsing
 (Wald et al. 2008, "Getting rid of packets: efficient SIMD single-ray traversal using
 multi-branching BVHs"): starting from a node's two children, the child of largest surface
 area is replaced by its own children (a leaf by its items) while they fit in ``WIDTH``
@@ -102,11 +101,7 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
     # pending wide nodes: (kind, a, n, node, depth); kind 0: binary node a, kind 1: the run
     # of n items from tree position a
     work = np.empty((node_left.shape[0] + n_items // 7 + 2, 5), np.intp)
-    work[0, 0] = 0
-    work[0, 1] = 0
-    work[0, 2] = 0
-    work[0, 3] = 0
-    work[0, 4] = 0
+    work[0] = 0  # the root: binary node 0, wide node 0, depth 0
     top = 1
     n_wide = 1
     depth_max = 0
@@ -141,12 +136,12 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
                     lane_a[best] = node_left[x]
                     lane_kind[lanes], lane_a[lanes] = 0, node_right[x]
                     lanes += 1
-                else:
-                    for j in range(node_start[x], node_start[x] + node_count[x]):
-                        k = best if j == node_start[x] else lanes
-                        lane_kind[k], lane_a[k] = 2, j
-                        if k == lanes:
-                            lanes += 1
+                else:  # a leaf: its first item takes the lane, the others are appended
+                    start = node_start[x]
+                    lane_kind[best], lane_a[best] = 2, start
+                    for j in range(start + 1, start + node_count[x]):
+                        lane_kind[lanes], lane_a[lanes] = 2, j
+                        lanes += 1
         else:
             if kind == 0:
                 a, n = node_start[a], node_count[a]
