@@ -415,26 +415,34 @@ class TriangleMesh(Shape):
 
     def _first_hit_arrays(self):
         """The arguments of the segment kernel ``geom._kernels.mesh.first_hits`` after the
-        segments: the mesh, face normals, root box, and the eight-wide face tree
-        (:mod:`geom._kernels.widebvh`) with its face order. The wide tree is made on first
-        use and kept as plain attributes ``wide_order``, ``wide_boxes``, ``wide_child``,
-        ``wide_depth``: collapsed from a binary tree over the face boxes with leaves of up
-        to eight faces (not the closest-point tree's four: its wide nodes come out fuller,
-        5.3 -> 6.1-6.4 lanes, and 1M segments ran 3-16% faster on 20k-328k faces)."""
-        if not hasattr(self, "wide_boxes"):
-            from ._kernels.widebvh import WIDTH, collapse
+        segments: the faces' corners in tree order, face normals, root box, and the
+        eight-wide face tree (:mod:`geom._kernels.widebvh`) with its face order.
+
+        Made on first use and kept as plain attributes ``wide_order``, ``wide_corners``,
+        ``wide_nodes``, ``wide_children``, ``wide_depth``: the tree is collapsed from a
+        binary tree over the face boxes with leaves of up to eight faces (not the
+        closest-point tree's four: its wide nodes come out fuller, 5.3 -> 6.1-6.4 lanes, and
+        1M segments ran 3-16% faster on 20k-328k faces), then packed. ``wide_corners (m,
+        9)`` copies the three corners of every face in tree order (72 bytes a face), so the
+        search reads one row where it would look up the face and then its three vertices.
+        """
+        if not hasattr(self, "wide_nodes"):
+            from ._kernels.widebvh import WIDTH, collapse, pack
 
             lower = np.empty_like(self.tree_sorted_lower)
             upper = np.empty_like(self.tree_sorted_upper)
             lower[self.tree_order] = self.tree_sorted_lower  # face boxes, in face order
             upper[self.tree_order] = self.tree_sorted_upper
             tree = AABBTree(lower, upper, leaf_size=WIDTH)
-            self.wide_order = tree.order
-            self.wide_boxes, self.wide_child, _, self.wide_depth = collapse(
+            boxes, child, _, depth = collapse(
                 tree.node_lower, tree.node_upper, tree.node_left, tree.node_right,
                 tree.node_start, tree.node_count, tree.sorted_lower, tree.sorted_upper)
-        return (self.vertices, self.faces, self.fallback_normals, self.tree_node_lower[0],
-                self.tree_node_upper[0], self.wide_order, self.wide_boxes, self.wide_child,
+            self.wide_order = tree.order
+            self.wide_corners = self.vertices[self.faces[tree.order]].reshape(-1, 9)
+            self.wide_nodes, self.wide_children = pack(boxes, child)
+            self.wide_depth = depth
+        return (self.wide_corners, self.fallback_normals, self.tree_node_lower[0],
+                self.tree_node_upper[0], self.wide_order, self.wide_nodes, self.wide_children,
                 self.wide_depth)
 
     def _intersect_segments(self, starts, ends):

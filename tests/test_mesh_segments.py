@@ -13,6 +13,7 @@ import trimesh
 
 from geom._jit import njit
 from geom._kernels import mesh as mesh_kernels
+from geom._kernels.results import empty_segment_hits
 from geom._kernels.triangle import segment_triangle_hit
 from geom.mesh import TriangleMesh
 
@@ -58,7 +59,9 @@ def test_first_hits_equal_brute_force(parallel, subdivisions):
     mesh = TriangleMesh(sphere.vertices, sphere.faces)
     starts, ends = _segments(mesh, 3000, np.random.default_rng(subdivisions))
     kernel = mesh_kernels._FIRST_HITS[1 if parallel else 0]
-    hit, t, point, normal, face = kernel(starts, ends, *mesh._first_hit_arrays(), 7)
+    out = empty_segment_hits(len(starts))
+    kernel(starts, ends, *mesh._first_hit_arrays(), 7, *out)
+    hit, t, point, normal, face = out
     best_t, best_face = _brute_first_hits(starts, ends, mesh.vertices, mesh.faces)
     assert hit.sum() > 1000
     np.testing.assert_array_equal(hit, best_face >= 0)

@@ -615,6 +615,51 @@ def test_scalar_segment_kernel_equals_the_array_kernel(rng):
     assert 150 < hits < n
 
 
+def test_scalar_segment_kernel_equals_the_array_kernel_on_floats(rng):
+    # segment_triangle_t shares its filters' work (pivot s for the edges, the triangle's own
+    # edges for the sides); segment_triangle_hit runs one orient3d per sign: the same exact
+    # decisions and t on float triangles, segments through their vertices and edges, long
+    # segments through tiny triangles far from the origin, and tiny coordinates
+    from geom._kernels.triangle import segment_triangle_hit, segment_triangle_t
+
+    n = 3000
+    tris = rng.normal(size=(n, 3, 3))
+    starts, ends = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    weights = rng.integers(0, 3, (n, 3)).astype(float)
+    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1.0)
+    through = np.einsum("ni,nij->nj", weights, tris)  # vertices, edge points, centroids
+    k = n // 3
+    starts[:k], ends[:k] = through[:k] - (ends[:k] - starts[:k]), through[:k] + ends[:k]
+    tiny = 1e3 + 1e-6 * rng.normal(size=(k, 3, 3))
+    tris[k:2 * k] = tiny
+    starts[k:2 * k] = tiny.mean(axis=1) - rng.normal(size=(k, 3))
+    ends[k:2 * k] = 2 * tiny.mean(axis=1) - starts[k:2 * k]
+    tris[2 * k:2 * k + 100] *= 1e-160
+    starts[2 * k:2 * k + 100] *= 1e-160
+    ends[2 * k:2 * k + 100] *= 1e-160
+    # exactly coplanar points with large integer coordinates, whose float determinants are
+    # rounded (so only exact fallbacks get their zero signs right): s, e, a, b on the plane
+    # z = x + y (the segment's line meets the edge a-b), or s on the plane of the triangle
+    m = 2 * k + 100
+    xy = rng.integers(-2**25, 2**25, (n - m, 4, 2)).astype(float)
+    on_plane = np.concatenate([xy, xy.sum(axis=2, keepdims=True)], axis=2)
+    starts[m:], ends[m:] = on_plane[:, 0], on_plane[:, 1]
+    tris[m:, 0], tris[m:, 1] = on_plane[:, 2], on_plane[:, 3]
+    tris[m:, 2] = rng.integers(-2**25, 2**25, (n - m, 3))
+    half = m + (n - m) // 2
+    tris[half:, 2, 2] = tris[half:, 2, :2].sum(axis=1)  # now the triangle lies in the plane
+    ends[half:, 2] += rng.choice([-1.0, 1.0], n - half) * 2.0**20  # and e does not
+    hits = 0
+    for i in range(n):
+        s, e, (a, b, c) = starts[i], ends[i], tris[i]
+        hit, t = segment_triangle_hit(s, e, a, b, c)[:2]
+        hits += hit
+        t_scalar = segment_triangle_t(*s, *e, *a, *b, *c)
+        assert (t_scalar < np.inf) == hit, i
+        assert t_scalar == t or not hit, i
+    assert 800 < hits < n
+
+
 def test_crossing_t_of_long_segments_through_tiny_triangles(rng):
     # the case the volumes over the triangle's own edges are for: a segment 1e6 times longer
     # than the triangle (orient3d measured from the far ends cancels); t must stay within

@@ -6,7 +6,7 @@ never miss a box on any segment (checked against an exact Fraction slab test, al
 segments along box faces, through corners, axis-parallel, of zero length, or whose inverse
 direction overflows). The collapsed tree must hold every item exactly once, with every lane
 box the exact union of the items below it, and its float32 boxes must contain the float64
-ones.
+ones. Packed nodes must hold the same boxes and children, 64-byte aligned.
 """
 
 import numpy as np
@@ -16,8 +16,9 @@ from test_bvh import exact_entry
 
 from geom import AABBTree
 from geom._jit import njit
+from geom._kernels.prefetch import prefetch
 from geom._kernels.slab import WIDTH, lane_axis, segment_direction, slab_entries, slab_entry
-from geom._kernels.widebvh import collapse
+from geom._kernels.widebvh import NODE_ROWS, collapse, pack
 
 
 @njit
@@ -194,3 +195,49 @@ def test_collapse_of_big_leaves_and_tiny_trees(rng):
     _check_collapse(AABBTree(lower, upper))
     _check_collapse(AABBTree(np.zeros((1, 3)), np.ones((1, 3))))
     _check_collapse(AABBTree(lower[:7], upper[:7], leaf_size=8))
+
+
+def test_pack_puts_boxes_and_children_side_by_side(rng):
+    sphere = trimesh.creation.icosphere(3)
+    tree = AABBTree(*_face_boxes(sphere), leaf_size=WIDTH)
+    boxes, child, count, _ = collapse(tree.node_lower, tree.node_upper, tree.node_left,
+                                      tree.node_right, tree.node_start, tree.node_count,
+                                      tree.sorted_lower, tree.sorted_upper)
+    nodes, children = pack(boxes, child)
+    assert nodes.shape == (len(boxes), NODE_ROWS, WIDTH) and nodes.dtype == np.float32
+    assert nodes.flags.c_contiguous and nodes.ctypes.data % 64 == 0
+    assert np.shares_memory(nodes, children) and children.dtype == np.int32
+    assert np.array_equal(nodes[:, :6], boxes)
+    assert np.array_equal(children[:, 6], child) and (child < 0).any() and (child > 0).any()
+    assert not children[:, 7].any()
+    # the vector slab test reads a packed node as it reads the boxes alone
+    starts, ends = rng.uniform(-1.5, 1.5, (300, 3)), rng.uniform(-1.5, 1.5, (300, 3))
+    out_packed, mask_packed = _lanes(nodes, starts, ends, 1.0)
+    out, mask = _lanes(np.ascontiguousarray(boxes), starts, ends, 1.0)
+    assert np.array_equal(out_packed, out) and np.array_equal(mask_packed, mask)
+    assert (out < np.inf).sum() > 300
+    with pytest.raises(ValueError, match="wide_child"):
+        pack(boxes[:1], np.full((1, WIDTH), 2**31))
+
+
+def _face_boxes(mesh):
+    corners = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
+    return corners.min(axis=1), corners.max(axis=1)
+
+
+@njit
+def _prefetched_sum(values, nodes, rows):
+    total = 0.0
+    for i in range(rows.shape[0]):
+        prefetch(values, rows[i], 0)
+        prefetch(nodes, rows[i], 255)
+        total += values[rows[i]]
+    return total
+
+
+def test_prefetch_is_only_a_hint(rng):
+    values = rng.normal(size=1000)
+    nodes = np.zeros((1000, NODE_ROWS, WIDTH), np.float32)
+    for dtype in (np.int32, np.int64):
+        rows = rng.integers(0, 1000, 500).astype(dtype)
+        assert _prefetched_sum(values, nodes, rows) == pytest.approx(values[rows].sum())

@@ -18,7 +18,8 @@ from geom._kernels.bvh import (
     stack_size,
 )
 from geom._kernels.predicates import orient2d, orient3d_xyz
-from geom._kernels.results import segment_hit_arrays, store_segment_hit
+from geom._kernels.prefetch import prefetch
+from geom._kernels.results import empty_segment_hits, store_segment_hit
 from geom._kernels.slab import WIDTH, lane_axis, segment_direction, slab_entries, slab_entry
 from geom._kernels.triangle import (  # noqa: F401  (point_on_*: re-exported)
     closest_point_triangle_xyz,
@@ -331,19 +332,37 @@ _T_SLACK = 2.0**-36
 
 
 @njit(inline="always")
-def first_hit_one(s0, s1, s2, e0, e1, e2, vertices, faces, order, root_lower, root_upper,
-                  wide_boxes, wide_child, stack_nodes, stack_keys, lane_t):
+def _prefetch_lanes(nodes, children, corners, node, mask):
+    # ask for the memory of every lane entered (bit k of mask) before the search reads it:
+    # the cache misses of the nodes and faces a segment goes on to visit overlap instead of
+    # coming one after another (1M segments on 328k faces: about 480 -> 310 ns a segment)
+    while mask != 0:
+        k = trailing_zeros(mask)
+        mask &= mask - 1
+        c = children[node, 6, k]
+        if c >= 0:
+            for line in range(4):  # a packed node is four cache lines
+                prefetch(nodes, c, 64 * line)
+        else:  # the first and the last byte of the face's nine coordinates
+            prefetch(corners, -1 - c, 0)
+            prefetch(corners, -1 - c, 71)
+
+
+@njit(inline="always")
+def first_hit_one(s0, s1, s2, e0, e1, e2, corners, order, root_lower, root_upper, nodes,
+                  children, stack_nodes, stack_keys, lane_t):
     """First face the segment ``s -> e`` meets: ``(t, face)``, ``(inf, -1)`` on a miss.
 
-    Front-to-back search of the wide tree (:mod:`geom._kernels.widebvh`): each step tests
-    the lanes of one node together (:func:`geom._kernels.slab.slab_entries`, conservative
-    entry parameters, the inverse direction computed once per segment); a lane holding a
-    face whose box is entered goes straight to
-    :func:`geom._kernels.triangle.segment_triangle_t` (the exact decision and t of
-    ``segment_triangle_hit``, scalars only), the nearest node entered is visited next and the
-    others are pushed with their entry parameters (checked against the best hit when
-    popped). Boxes entered after ``best_t + _T_SLACK`` are pruned. Ties go to the smaller
-    face index. ``lane_t (WIDTH,) float64`` is scratch.
+    Front-to-back search of the wide tree (:mod:`geom._kernels.widebvh`, packed): each step
+    tests the lanes of one node together (:func:`geom._kernels.slab.slab_entries`,
+    conservative entry parameters, the inverse direction computed once per segment) and
+    prefetches what the entered lanes hold; a lane holding a face whose box is entered goes
+    straight to :func:`geom._kernels.triangle.segment_triangle_t` (the exact decision and t
+    of ``segment_triangle_hit``, scalars only) on the face's corners ``corners[j]`` (copied
+    in tree order: no lookups of the face and its vertices), the nearest node entered is
+    visited next and the others are pushed with their entry parameters (checked against the
+    best hit when popped). Boxes entered after ``best_t + _T_SLACK`` are pruned. Ties go to
+    the smaller face index. ``lane_t (WIDTH,) float64`` is scratch.
     """
     d0, d1, d2, i0, i1, i2, regular = segment_direction(s0, s1, s2, e0, e1, e2)
     best_t = np.inf
@@ -358,7 +377,8 @@ def first_hit_one(s0, s1, s2, e0, e1, e2, vertices, faces, order, root_lower, ro
     top = 0
     node = 0
     while node >= 0:
-        mask = slab_entries(wide_boxes, node, s0, s1, s2, axis0, axis1, axis2, t_prune, lane_t)
+        mask = slab_entries(nodes, node, s0, s1, s2, axis0, axis1, axis2, t_prune, lane_t)
+        _prefetch_lanes(nodes, children, corners, node, mask)
         next_node = -1
         next_t = np.inf
         while mask != 0:
@@ -367,20 +387,19 @@ def first_hit_one(s0, s1, s2, e0, e1, e2, vertices, faces, order, root_lower, ro
             t = lane_t[k]
             if t > t_prune:  # a face of an earlier lane was hit before this box
                 continue
-            c = wide_child[node, k]
+            c = children[node, 6, k]
             if c < 0:
-                f = order[-1 - c]
-                fa = faces[f, 0]
-                fb = faces[f, 1]
-                fc = faces[f, 2]
-                t = segment_triangle_t(s0, s1, s2, e0, e1, e2,
-                                       vertices[fa, 0], vertices[fa, 1], vertices[fa, 2],
-                                       vertices[fb, 0], vertices[fb, 1], vertices[fb, 2],
-                                       vertices[fc, 0], vertices[fc, 1], vertices[fc, 2])
-                if t < best_t or (t == best_t and t < np.inf and f < best_face):
-                    best_t = t
-                    t_prune = t + _T_SLACK
-                    best_face = f
+                j = -1 - c
+                t = segment_triangle_t(s0, s1, s2, e0, e1, e2, corners[j, 0], corners[j, 1],
+                                       corners[j, 2], corners[j, 3], corners[j, 4],
+                                       corners[j, 5], corners[j, 6], corners[j, 7],
+                                       corners[j, 8])
+                if t <= best_t and t < np.inf:
+                    f = order[j]
+                    if t < best_t or f < best_face:
+                        best_t = t
+                        t_prune = t + _T_SLACK
+                        best_face = f
             elif t < next_t:  # the nearest node so far is visited next, the former one waits
                 if next_node >= 0:
                     stack_nodes[top] = next_node
@@ -400,36 +419,34 @@ def first_hit_one(s0, s1, s2, e0, e1, e2, vertices, faces, order, root_lower, ro
     return best_t, best_face
 
 
-def _first_hits(starts, ends, vertices, faces, face_normals, root_lower, root_upper, order,
-                wide_boxes, wide_child, wide_depth, n_chunks):
-    """First face each segment meets (see :func:`first_hit_one`), as result arrays.
+def _first_hits(starts, ends, corners, face_normals, root_lower, root_upper, order, nodes,
+                children, wide_depth, n_chunks, hit, t_out, point, normal, face):
+    """First face each segment meets (see :func:`first_hit_one`), written to result arrays.
 
     Parameters
     ----------
     starts, ends : (n, 3) float64
+    corners : (m, 9) float64
+        The corners a, b, c of the face of each item of the wide tree, in tree order.
     face_normals : (m, 3) float64
         The unit normal reported for a hit on each face.
     root_lower, root_upper : (3,) float64
         The box of all faces.
     order : (m,) intp
         Faces in the order of the wide tree's items.
-    wide_boxes, wide_child, wide_depth
-        The wide face tree (:func:`geom._kernels.widebvh.collapse`).
+    nodes, children, wide_depth
+        The wide face tree (:func:`geom._kernels.widebvh.collapse`, then
+        :func:`geom._kernels.widebvh.pack`).
+    hit, t_out, point, normal, face
+        The result arrays, filled here (:func:`geom._kernels.results.empty_segment_hits`):
 
-    Returns
-    -------
-    hit : (n,) bool
-    t : (n,) float64
-        Smallest segment parameter of a hit (inf on a miss).
-    point : (n, 3) float64
-        ``start + t (end - start)`` (NaN on a miss).
-    normal : (n, 3) float64
-        ``face_normals`` of the face hit (NaN on a miss).
-    face : (n,) intp
-        The face hit there (smallest index among ties; -1 on a miss).
+        - ``hit (n,) bool``;
+        - ``t_out (n,) float64``: smallest segment parameter of a hit (inf on a miss);
+        - ``point (n, 3) float64``: ``start + t (end - start)`` (NaN on a miss);
+        - ``normal (n, 3) float64``: ``face_normals`` of the face hit (NaN on a miss);
+        - ``face (n,) intp``: the face hit there (smallest index among ties; -1 on a miss).
     """
     n = starts.shape[0]
-    hit, t_out, point, normal, face = segment_hit_arrays(n)
     bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
         # a step pushes at most WIDTH - 1 nodes and takes one: the stack never holds more
@@ -441,8 +458,8 @@ def _first_hits(starts, ends, vertices, faces, face_normals, root_lower, root_up
         for i in range(bounds[c], bounds[c + 1]):
             t_out[i], face[i] = first_hit_one(
                 starts[i, 0], starts[i, 1], starts[i, 2], ends[i, 0], ends[i, 1], ends[i, 2],
-                vertices, faces, order, root_lower, root_upper, wide_boxes, wide_child,
-                stack_nodes, stack_keys, lane_t)
+                corners, order, root_lower, root_upper, nodes, children, stack_nodes,
+                stack_keys, lane_t)
         # the other results in a second pass: written in the search loop they cost registers
         # there, 20-30 ns a segment (measured)
         for i in range(bounds[c], bounds[c + 1]):
@@ -451,7 +468,6 @@ def _first_hits(starts, ends, vertices, faces, face_normals, root_lower, root_up
             store_segment_hit(i, i, starts, ends, t_out[i], f, face_normals[g, 0],
                               face_normals[g, 1], face_normals[g, 2], hit, t_out, point, normal,
                               face)
-    return hit, t_out, point, normal, face
 
 
 # -----------------------------------------------------------------------------------------
@@ -740,6 +756,10 @@ def contains_closed(points, *args):
 
 
 def first_hits(starts, ends, *args):
-    """:func:`_first_hits` (same arguments), serial below ``PARALLEL_MIN_ROWS`` segments."""
+    """:func:`_first_hits` (the same arguments but the result arrays, which it allocates
+    and returns: ``hit, t, point, normal, face``), serial below ``PARALLEL_MIN_ROWS``
+    segments."""
     serial, parallel = _FIRST_HITS
-    return (serial if starts.shape[0] < PARALLEL_MIN_ROWS else parallel)(starts, ends, *args)
+    out = empty_segment_hits(starts.shape[0])
+    (serial if starts.shape[0] < PARALLEL_MIN_ROWS else parallel)(starts, ends, *args, *out)
+    return out

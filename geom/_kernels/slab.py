@@ -109,8 +109,10 @@ def _lanes_codegen(width):
                 v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), k))
             return v
 
-        data = context.make_array(signature.args[0])(context, builder, boxes).data
-        base = builder.mul(node, ir.Constant(index, 6 * width))
+        array = context.make_array(signature.args[0])(context, builder, boxes)
+        data = array.data
+        rows = cgutils.unpack_tuple(builder, array.shape, 3)[1]  # 6, or more rows per node
+        base = builder.mul(node, builder.mul(rows, ir.Constant(index, width)))
         single = signature.args[0].dtype == types.float32
         stored = ir.VectorType(ir.FloatType() if single else ir.DoubleType(), width)
 

@@ -373,16 +373,14 @@ def _plane_volume(nx, ny, nz, px, py, pz, ax, ay, az, qx, qy, qz):
 
 
 @njit(inline="always")
-def _crossing_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
-    """``t = Vs / (Vs - Ve)`` in [0, 1] for a segment whose ends lie strictly on opposite
-    sides of the plane of ``abc`` (signed volumes of s and e over the triangle).
+def _plane_volumes(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
+    """``(vs, bound_s, ve, bound_e)``: the signed volumes ``((b - a) x (c - a)) . (q - a)`` of
+    ``q = s`` and ``q = e`` over the triangle and their error bounds (:func:`_plane_volume`).
 
-    Each volume is ``((b - a) x (c - a)) . (q - a)``: measured from the triangle's own small
-    edges, it stays accurate when the segment is long against the triangle (where
-    ``orient3d(a, b, c, q)``, measured from q, loses its digits to cancellation). Where its
-    error bound is above 2**-40 of its value (q nearly in the plane), the exact
-    ``orient3d_accurate`` takes over, so either way each volume has a relative error of
-    about 2**-40 or better and t is within about 2**-39 of the exact crossing.
+    Measured from the triangle's own small edges, they stay accurate when the segment is
+    long against the triangle (where ``orient3d(a, b, c, q)``, measured from q, loses its
+    digits to cancellation). A volume larger than its bound has the sign of
+    ``-orient3d(a, b, c, q)``.
     """
     bax = b0 - a0
     bay = b1 - a1
@@ -398,6 +396,19 @@ def _crossing_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
     pz = abs(bax * cay) + abs(bay * cax)
     vs, bound_s = _plane_volume(nx, ny, nz, px, py, pz, a0, a1, a2, s0, s1, s2)
     ve, bound_e = _plane_volume(nx, ny, nz, px, py, pz, a0, a1, a2, e0, e1, e2)
+    return vs, bound_s, ve, bound_e
+
+
+@njit(inline="always")
+def _ratio_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2, vs, bound_s, ve,
+             bound_e):
+    """``t = Vs / (Vs - Ve)`` in [0, 1] from the volumes of :func:`_plane_volumes`, for a
+    segment whose ends lie strictly on opposite sides of the plane of ``abc``.
+
+    Where a volume's error bound is above 2**-40 of its value (q nearly in the plane), the
+    exact ``orient3d_accurate`` takes over, so either way each volume has a relative error of
+    about 2**-40 or better and t is within about 2**-39 of the exact crossing.
+    """
     # n . (q - a) = det[b - a, c - a, q - a] = -orient3d(a, b, c, q); t needs only the ratio
     if not bound_s <= _ACCURATE * abs(vs):
         vs = -orient3d_accurate_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
@@ -408,34 +419,119 @@ def _crossing_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
     return min(max(t, 0.0), 1.0)
 
 
-@njit
+@njit(inline="always")
+def _crossing_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
+    """``t = Vs / (Vs - Ve)`` in [0, 1] for a segment whose ends lie strictly on opposite
+    sides of the plane of ``abc`` (:func:`_plane_volumes`, :func:`_ratio_t`)."""
+    vs, bound_s, ve, bound_e = _plane_volumes(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2,
+                                              c0, c1, c2)
+    return _ratio_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2, vs, bound_s,
+                    ve, bound_e)
+
+
+@njit(inline="always")
+def _volume_sign(volume, bound, a0, a1, a2, b0, b1, b2, c0, c1, c2, q0, q1, q2):
+    # the exact sign of -orient3d(a, b, c, q) from its volume over the triangle (filter)
+    if volume > bound:
+        return 1
+    if -volume > bound:
+        return -1
+    return -orient3d_xyz(a0, a1, a2, b0, b1, b2, c0, c1, c2, q0, q1, q2)
+
+
+@njit(inline="always")
+def _edge_sign(det, permanent, slack, s0, s1, s2, e0, e1, e2, x0, x1, x2, y0, y1, y2):
+    # the exact sign of orient3d(s, e, x, y) = -det[x - s, y - s, e - s] from the determinant
+    # evaluated as in Shewchuk's orient3d (pivot s), with its bound (Shewchuk 1997, 4.3)
+    bound = _O3D_ERRBOUND_A * permanent + slack
+    if det > bound:
+        return -1
+    if -det > bound:
+        return 1
+    return orient3d_xyz(s0, s1, s2, e0, e1, e2, x0, x1, x2, y0, y1, y2)
+
+
+@njit(inline="always")
 def segment_triangle_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2):
     """Segment parameter where ``s -> e`` meets the closed triangle ``abc``; ``inf`` if not.
 
     The decision and the ``t`` of :func:`segment_triangle_hit`, bit for bit (the same exact
     orient3d signs, the same :func:`_crossing_t`), without its barycentric coordinates, for
-    first-hit searches over many triangles: scalars only, the floating-point filter of each
-    orient3d inlined (its adaptive and exact stages run only when the filter is unsure).
-    Cheap rejections come first: the plane test, then the edges one by one.
+    first-hit searches over many triangles: scalars only, and the floating-point filters
+    share their work (the adaptive and exact stages run only when a filter is unsure):
+
+    - the sides of s and e come from the volumes over the triangle's edges that t is made
+      of (:func:`_plane_volumes`), so a hit reuses them;
+    - the three edge signs ``orient3d(s, e, x, y)`` are evaluated as Shewchuk's orient3d
+      with s as the pivot: the differences ``a - s``, ``b - s``, ``c - s``, ``e - s`` and
+      the six 2x2 minors of their x and y components are computed once for all three.
     """
-    side_s = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
-    side_e = _orient3d_sign(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
+    vs, bound_s, ve, bound_e = _plane_volumes(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2,
+                                              c0, c1, c2)
+    side_s = _volume_sign(vs, bound_s, a0, a1, a2, b0, b1, b2, c0, c1, c2, s0, s1, s2)
+    side_e = _volume_sign(ve, bound_e, a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2)
     if side_s == side_e:  # same side, or both in the plane
         if side_s == 0 and s0 == e0 and s1 == e1 and s2 == e2:
             return _point_hit(s0, s1, s2, a0, a1, a2, b0, b1, b2, c0, c1, c2)
         return math.inf
-    sab = _orient3d_sign(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
-    sbc = _orient3d_sign(s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
+    ax = a0 - s0
+    ay = a1 - s1
+    az = a2 - s2
+    bx = b0 - s0
+    by = b1 - s1
+    bz = b2 - s2
+    cx = c0 - s0
+    cy = c1 - s1
+    cz = c2 - s2
+    dx = e0 - s0
+    dy = e1 - s1
+    dz = e2 - s2
+    # minors m(P, Q) = Px Qy - Qx Py and the sums of their absolute products
+    axdy = ax * dy
+    dxay = dx * ay
+    bxdy = bx * dy
+    dxby = dx * by
+    cxdy = cx * dy
+    dxcy = dx * cy
+    axby = ax * by
+    bxay = bx * ay
+    bxcy = bx * cy
+    cxby = cx * by
+    cxay = cx * ay
+    axcy = ax * cy
+    m_ad = axdy - dxay
+    m_bd = bxdy - dxby
+    m_cd = cxdy - dxcy
+    p_ad = abs(axdy) + abs(dxay)
+    p_bd = abs(bxdy) + abs(dxby)
+    p_cd = abs(cxdy) + abs(dxcy)
+    abs_az = abs(az)
+    abs_bz = abs(bz)
+    abs_cz = abs(cz)
+    abs_dz = abs(dz)
+    # det[a - s, b - s, e - s] = az m(b, d) + bz m(d, a) + dz m(a, b), and cyclically
+    sab = _edge_sign(az * m_bd - bz * m_ad + dz * (axby - bxay),
+                     abs_az * p_bd + abs_bz * p_ad + abs_dz * (abs(axby) + abs(bxay)),
+                     _UNDERFLOW_SLACK * (1.0 + abs_az + abs_bz + abs_dz),
+                     s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
+    sbc = _edge_sign(bz * m_cd - cz * m_bd + dz * (bxcy - cxby),
+                     abs_bz * p_cd + abs_cz * p_bd + abs_dz * (abs(bxcy) + abs(cxby)),
+                     _UNDERFLOW_SLACK * (1.0 + abs_bz + abs_cz + abs_dz),
+                     s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
     if sab * sbc < 0:
         return math.inf
-    sca = _orient3d_sign(s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
+    sca = _edge_sign(cz * m_ad - az * m_cd + dz * (cxay - axcy),
+                     abs_cz * p_ad + abs_az * p_cd + abs_dz * (abs(cxay) + abs(axcy)),
+                     _UNDERFLOW_SLACK * (1.0 + abs_cz + abs_az + abs_dz),
+                     s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
     if sab * sca < 0 or sbc * sca < 0:
         return math.inf
     if side_s == 0:
         return 0.0
     if side_e == 0:
         return 1.0
-    return _crossing_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2)
+    return _ratio_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c2, vs, bound_s,
+                    ve, bound_e)
 
 
 @njit

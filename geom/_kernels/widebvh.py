@@ -13,6 +13,9 @@ Layout (``k`` wide nodes, root is node 0; ``WIDTH`` = :data:`geom._kernels.slab.
   tree order, so the lane's box is ``sorted_lower[j], sorted_upper[j]``);
 - ``wide_count (k,)`` intp: lanes in use, 1 to ``WIDTH``.
 
+:func:`pack` puts the boxes and children of each node side by side for the search: one
+node is 256 bytes, four whole cache lines (Embree lays out its nodes the same way).
+
 A segment search visits a node and tests all its lanes at once, as vector operations. Collapsing
 (Wald et al. 2008, "Getting rid of packets: efficient SIMD single-ray traversal using
 multi-branching BVHs"): starting from a node's two children, the child of largest surface
@@ -30,7 +33,10 @@ import numpy as np
 from geom._jit import njit
 from geom._kernels.slab import WIDTH
 
-__all__ = ["WIDTH", "collapse"]
+__all__ = ["WIDTH", "NODE_ROWS", "collapse", "pack"]
+
+# rows of a packed node: lower x, y, z, upper x, y, z, children (int32), unused
+NODE_ROWS = 8
 
 
 @njit(inline="always")
@@ -184,3 +190,34 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
         count[w] = lanes
     return boxes[:n_wide].copy(), child[:n_wide].copy(), count[:n_wide].copy(), depth_max
 
+
+
+def pack(wide_boxes, wide_child):
+    """The nodes of a wide tree as one array, each node four whole cache lines.
+
+    Parameters
+    ----------
+    wide_boxes : (k, 6, WIDTH) float32
+    wide_child : (k, WIDTH) intp
+        As returned by :func:`collapse`.
+
+    Returns
+    -------
+    nodes : (k, NODE_ROWS, WIDTH) float32
+        Rows 0-5 are ``wide_boxes``, row 6 holds ``wide_child`` as int32 bit patterns, row 7
+        is zero; the array starts on a 64-byte boundary, so node ``i`` is the four cache
+        lines from byte ``256 i``.
+    children : (k, NODE_ROWS, WIDTH) int32
+        The same memory viewed as int32: ``children[i, 6, lane]`` is ``wide_child[i, lane]``.
+    """
+    if wide_child.size and not (-2**31 <= wide_child.min() and wide_child.max() < 2**31):
+        raise ValueError("wide_child: the tree is too large for int32 child indices")
+    k = wide_boxes.shape[0]
+    size = k * NODE_ROWS * WIDTH
+    memory = np.zeros(size + 16, np.float32)  # 16 more floats: room to align to 64 bytes
+    first = (-memory.ctypes.data % 64) // 4
+    nodes = memory[first:first + size].reshape(k, NODE_ROWS, WIDTH)
+    nodes[:, :6] = wide_boxes
+    children = nodes.view(np.int32)
+    children[:, 6] = wide_child
+    return nodes, children
