@@ -20,8 +20,9 @@ def empty_segment_hits(n):
     """Uninitialised ``(hit (n,) bool, t (n,), point (n, 3), normal (n, 3), index (n,) intp)``
     allocated by NumPy, for a kernel to fill with :func:`store_segment_hit`.
 
-    NumPy asks the system for transparent huge pages for large arrays; filling 1M rows of
-    them took 7.8 ms against 12-14 ms for arrays allocated inside a numba kernel (measured).
+    Filling 1M rows of them in parallel took 7.8 ms, against 12-14 ms for the same arrays
+    allocated inside the numba kernel (measured; not from huge pages, which this machine
+    does not give).
     """
     return (np.empty(n, np.bool_), np.empty(n), np.empty((n, 3)), np.empty((n, 3)),
             np.empty(n, np.intp))
