@@ -74,6 +74,25 @@ def test_first_hits_equal_brute_force(parallel, subdivisions):
     assert np.isnan(point[~hit]).all() and np.isnan(normal[~hit]).all()
 
 
+@pytest.mark.parametrize("n_chunks", [1, 2, 5, 40, 64])
+def test_first_hits_do_not_depend_on_which_segments_share_a_thread(n_chunks):
+    # a thread searches two segments at a time (a node step of each in turn) and refills a
+    # slot as its search ends: runs of segments that miss the whole mesh, chunks of one
+    # segment and more chunks than segments must all give the brute-force answers
+    sphere = trimesh.creation.icosphere(2)
+    mesh = TriangleMesh(sphere.vertices, sphere.faces)
+    starts, ends = _segments(mesh, 40, np.random.default_rng(n_chunks))
+    starts[[0, 1, 2, 17, 18, 39]] += 10.0  # far from the mesh: the root box is missed
+    ends[[0, 1, 2, 17, 18, 39]] += 10.0
+    best_t, best_face = _brute_first_hits(starts, ends, mesh.vertices, mesh.faces)
+    assert 5 < (best_face >= 0).sum() < 34
+    for kernel in mesh_kernels._FIRST_HITS:
+        out = empty_segment_hits(len(starts))
+        kernel(starts, ends, *mesh._first_hit_arrays(), n_chunks, *out)
+        np.testing.assert_array_equal(out[4], best_face)
+        np.testing.assert_array_equal(out[1], best_t)
+
+
 def test_intersect_segments_uses_the_same_faces():
     sphere = trimesh.creation.icosphere(2)
     mesh = TriangleMesh(sphere.vertices, sphere.faces)

@@ -348,80 +348,92 @@ def _prefetch_lanes(nodes, children, corners, node, mask):
             prefetch(corners, -1 - c, 71)
 
 
-@njit(inline="always")
-def first_hit_one(s0, s1, s2, e0, e1, e2, corners, order, root_lower, root_upper, nodes,
-                  children, stack_nodes, stack_keys, lane_t):
-    """First face the segment ``s -> e`` meets: ``(t, face)``, ``(inf, -1)`` on a miss.
+# segments one thread searches together, a node step of each in turn, so that the memory
+# latency of one (its next node, its faces) overlaps the work of the other (1M segments on
+# 328k faces: 214 -> 176 ns a segment, on 20k: 122 -> 119; three or four were no faster)
+_INTERLEAVED = 2
 
-    Front-to-back search of the wide tree (:mod:`geom._kernels.widebvh`, packed): each step
-    tests the lanes of one node together (:func:`geom._kernels.slab.slab_entries`,
-    conservative entry parameters, the inverse direction computed once per segment) and
-    prefetches what the entered lanes hold; a lane holding a face whose box is entered goes
-    straight to :func:`geom._kernels.triangle.segment_triangle_t` (the exact decision and t
-    of ``segment_triangle_hit``, scalars only) on the face's corners ``corners[j]`` (copied
-    in tree order: no lookups of the face and its vertices), the nearest node entered is
-    visited next and the others are pushed with their entry parameters (checked against the
-    best hit when popped). Boxes entered after ``best_t + _T_SLACK`` are pruned. Ties go to
-    the smaller face index. ``lane_t (WIDTH,) float64`` is scratch.
+
+@njit(inline="always")
+def _search_step(node, top, best_t, t_prune, best_face, s0, s1, s2, e0, e1, e2, axis0, axis1,
+                 axis2, corners, order, nodes, children, slot, stack_nodes, stack_keys, lane_t):
+    """One step of the front-to-back search of a wide face tree for the first face the
+    segment ``s -> e`` meets: node ``node`` is visited; returns ``(node, top, best_t,
+    t_prune, best_face)`` for the next step, the node ``-1`` when the search is over.
+
+    The node's lanes are tested together (:func:`geom._kernels.slab.slab_entries`,
+    conservative entry parameters; ``axis0, axis1, axis2`` from
+    :func:`geom._kernels.slab.lane_axis`) and what the entered lanes hold is prefetched. A
+    lane holding a face whose box is entered goes straight to
+    :func:`geom._kernels.triangle.segment_triangle_t` (the exact decision and t of
+    ``segment_triangle_hit``, scalars only) on the face's corners ``corners[j]`` (copied in
+    tree order: no lookups of the face and its vertices); the nearest node entered is
+    visited next and the others are pushed on row ``slot`` of the stack with their entry
+    parameters (checked against the best hit when popped). Boxes entered after ``t_prune =
+    best_t + _T_SLACK`` are pruned. Ties go to the smaller face index (``best_face``, -1
+    before a hit). ``lane_t (WIDTH,) float64`` is scratch.
     """
+    mask = slab_entries(nodes, node, s0, s1, s2, axis0, axis1, axis2, t_prune, lane_t)
+    _prefetch_lanes(nodes, children, corners, node, mask)
+    next_node = -1
+    next_t = np.inf
+    while mask != 0:
+        k = trailing_zeros(mask)
+        mask &= mask - 1
+        t = lane_t[k]
+        if t > t_prune:  # a face of an earlier lane was hit before this box
+            continue
+        c = children[node, 6, k]
+        if c < 0:
+            j = -1 - c
+            t = segment_triangle_t(s0, s1, s2, e0, e1, e2, corners[j, 0], corners[j, 1],
+                                   corners[j, 2], corners[j, 3], corners[j, 4], corners[j, 5],
+                                   corners[j, 6], corners[j, 7], corners[j, 8])
+            if t <= best_t and t < np.inf:
+                f = order[j]
+                if t < best_t or f < best_face:
+                    best_t = t
+                    t_prune = t + _T_SLACK
+                    best_face = f
+        elif t < next_t:  # the nearest node so far is visited next, the former one waits
+            if next_node >= 0:
+                stack_nodes[slot, top] = next_node
+                stack_keys[slot, top] = next_t
+                top += 1
+            next_node = c
+            next_t = t
+        else:
+            stack_nodes[slot, top] = c
+            stack_keys[slot, top] = t
+            top += 1
+    while next_node < 0 and top > 0:
+        top -= 1
+        if stack_keys[slot, top] <= t_prune:
+            next_node = stack_nodes[slot, top]
+    return next_node, top, best_t, t_prune, best_face
+
+
+@njit(inline="always")
+def _start_search(starts, ends, i, root_lower, root_upper, slot, near_row, axis):
+    """Whether segment ``i`` enters the box of all faces; if so, its :func:`lane_axis`
+    values are written to row ``slot`` of ``near_row (K, 3) intp`` and ``axis (K, 3, 3)``."""
+    s0, s1, s2 = starts[i, 0], starts[i, 1], starts[i, 2]
+    e0, e1, e2 = ends[i, 0], ends[i, 1], ends[i, 2]
     d0, d1, d2, i0, i1, i2, regular = segment_direction(s0, s1, s2, e0, e1, e2)
-    best_t = np.inf
-    best_face = -1
-    t_prune = np.inf  # best_t + _T_SLACK: boxes entered after it cannot hold a better hit
     if slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, root_lower[0], root_lower[1],
                   root_lower[2], root_upper[0], root_upper[1], root_upper[2], 1.0) == np.inf:
-        return best_t, best_face
-    axis0 = lane_axis(s0, e0, d0, i0)
-    axis1 = lane_axis(s1, e1, d1, i1)
-    axis2 = lane_axis(s2, e2, d2, i2)
-    top = 0
-    node = 0
-    while node >= 0:
-        mask = slab_entries(nodes, node, s0, s1, s2, axis0, axis1, axis2, t_prune, lane_t)
-        _prefetch_lanes(nodes, children, corners, node, mask)
-        next_node = -1
-        next_t = np.inf
-        while mask != 0:
-            k = trailing_zeros(mask)
-            mask &= mask - 1
-            t = lane_t[k]
-            if t > t_prune:  # a face of an earlier lane was hit before this box
-                continue
-            c = children[node, 6, k]
-            if c < 0:
-                j = -1 - c
-                t = segment_triangle_t(s0, s1, s2, e0, e1, e2, corners[j, 0], corners[j, 1],
-                                       corners[j, 2], corners[j, 3], corners[j, 4],
-                                       corners[j, 5], corners[j, 6], corners[j, 7],
-                                       corners[j, 8])
-                if t <= best_t and t < np.inf:
-                    f = order[j]
-                    if t < best_t or f < best_face:
-                        best_t = t
-                        t_prune = t + _T_SLACK
-                        best_face = f
-            elif t < next_t:  # the nearest node so far is visited next, the former one waits
-                if next_node >= 0:
-                    stack_nodes[top] = next_node
-                    stack_keys[top] = next_t
-                    top += 1
-                next_node = c
-                next_t = t
-            else:
-                stack_nodes[top] = c
-                stack_keys[top] = t
-                top += 1
-        while next_node < 0 and top > 0:
-            top -= 1
-            if stack_keys[top] <= t_prune:
-                next_node = stack_nodes[top]
-        node = next_node
-    return best_t, best_face
+        return False
+    for k, (s, e, d, inv) in enumerate(((s0, e0, d0, i0), (s1, e1, d1, i1), (s2, e2, d2, i2))):
+        near_row[slot, k], axis[slot, k, 0], axis[slot, k, 1], axis[slot, k, 2] = lane_axis(
+            s, e, d, inv)
+    return True
 
 
 def _first_hits(starts, ends, corners, face_normals, root_lower, root_upper, order, nodes,
                 children, wide_depth, n_chunks, hit, t_out, point, normal, face):
-    """First face each segment meets (see :func:`first_hit_one`), written to result arrays.
+    """First face each segment meets (see :func:`_search_step`), written to result arrays.
+
+    Each thread searches ``_INTERLEAVED`` segments at a time, a node step of each in turn.
 
     Parameters
     ----------
@@ -452,14 +464,57 @@ def _first_hits(starts, ends, corners, face_normals, root_lower, root_upper, ord
         # a step pushes at most WIDTH - 1 nodes and takes one: the stack never holds more
         # than (WIDTH - 1) per level
         size = (WIDTH - 1) * (wide_depth + 1) + 1
-        stack_nodes = np.empty(size, np.intp)
-        stack_keys = np.empty(size)
+        stack_nodes = np.empty((_INTERLEAVED, size), np.intp)
+        stack_keys = np.empty((_INTERLEAVED, size))
         lane_t = np.empty(WIDTH)
-        for i in range(bounds[c], bounds[c + 1]):
-            t_out[i], face[i] = first_hit_one(
-                starts[i, 0], starts[i, 1], starts[i, 2], ends[i, 0], ends[i, 1], ends[i, 2],
-                corners, order, root_lower, root_upper, nodes, children, stack_nodes,
-                stack_keys, lane_t)
+        # the search of each slot: its segment (-1: none), next node (-1: done), stack top,
+        # best hit so far, and its segment's lane_axis values (near rows apart)
+        segment = np.full(_INTERLEAVED, -1, np.intp)
+        node = np.full(_INTERLEAVED, -1, np.intp)
+        top = np.zeros(_INTERLEAVED, np.intp)
+        best_face = np.full(_INTERLEAVED, -1, np.intp)
+        best_t = np.full(_INTERLEAVED, np.inf)
+        t_prune = np.full(_INTERLEAVED, np.inf)  # best_t + _T_SLACK
+        near_row = np.zeros((_INTERLEAVED, 3), np.intp)
+        axis = np.zeros((_INTERLEAVED, 3, 3))  # s_near, s_far, inv of each axis
+        i = bounds[c]
+        busy = True
+        while busy:
+            busy = False
+            for slot in range(_INTERLEAVED):
+                if node[slot] < 0:  # write its answer, start the next segment
+                    if segment[slot] >= 0:
+                        t_out[segment[slot]] = best_t[slot]
+                        face[segment[slot]] = best_face[slot]
+                        segment[slot] = -1
+                    while i < bounds[c + 1] and segment[slot] < 0:
+                        if _start_search(starts, ends, i, root_lower, root_upper, slot,
+                                         near_row, axis):
+                            segment[slot] = i
+                            node[slot] = 0
+                            top[slot] = 0
+                            best_t[slot] = t_prune[slot] = np.inf
+                            best_face[slot] = -1
+                        else:
+                            t_out[i] = np.inf
+                            face[i] = -1
+                        i += 1
+                    if segment[slot] < 0:
+                        continue
+                busy = True
+                j = segment[slot]
+                node[slot], top[slot], best_t[slot], t_prune[slot], best_face[slot] = (
+                    _search_step(node[slot], top[slot], best_t[slot], t_prune[slot],
+                                 best_face[slot], starts[j, 0], starts[j, 1], starts[j, 2],
+                                 ends[j, 0], ends[j, 1], ends[j, 2],
+                                 (near_row[slot, 0], axis[slot, 0, 0], axis[slot, 0, 1],
+                                  axis[slot, 0, 2]),
+                                 (near_row[slot, 1], axis[slot, 1, 0], axis[slot, 1, 1],
+                                  axis[slot, 1, 2]),
+                                 (near_row[slot, 2], axis[slot, 2, 0], axis[slot, 2, 1],
+                                  axis[slot, 2, 2]),
+                                 corners, order, nodes, children, slot, stack_nodes,
+                                 stack_keys, lane_t))
         # the other results in a second pass: written in the search loop they cost registers
         # there, 20-30 ns a segment (measured)
         for i in range(bounds[c], bounds[c + 1]):
