@@ -141,7 +141,9 @@ class TriangleMesh(Shape):
     *Segments.* ``intersect_segments`` reports the smallest ``t`` over the faces the segment
     meets (closed triangles: edges and vertices count; a segment lying in a face's plane does
     not hit that face; a zero-length segment hits, at t = 0, where its point lies on a
-    face), with the outward face normal of the face hit.
+    face), with the outward face normal of the face hit. The first segment query builds the
+    search's own eight-wide tree and a copy of the faces' corners in its order (about 120
+    bytes a face, 0.15 s for 328k faces), kept for the next ones.
 
     *Loading.* :meth:`load` and :meth:`from_trimesh` merge coincident vertices (STL stores
     every triangle separately; without merging no STL would be closed): bit-identical ones,
