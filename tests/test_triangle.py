@@ -591,11 +591,25 @@ def test_kernels_python_twins_agree(rng):
         )
 
 
+def _scalar_kernel_agrees(starts, ends, tris):
+    """Assert segment_triangle_t gives segment_triangle_hit's decision and t on every row;
+    returns the number of hits."""
+    from geom._kernels.triangle import segment_triangle_hit, segment_triangle_t
+
+    hits = 0
+    for i in range(len(starts)):
+        s, e, (a, b, c) = starts[i], ends[i], tris[i]
+        hit, t = segment_triangle_hit(s, e, a, b, c)[:2]
+        hits += hit
+        t_scalar = segment_triangle_t(*s, *e, *a, *b, *c)
+        assert (t_scalar < np.inf) == hit, i
+        assert t_scalar == t or not hit, i
+    return hits
+
+
 def test_scalar_segment_kernel_equals_the_array_kernel(rng):
     # segment_triangle_t (scalars, inlined filters, for the mesh and heightfield searches)
     # must give the decision and the t of segment_triangle_hit bit for bit
-    from geom._kernels.triangle import segment_triangle_hit, segment_triangle_t
-
     n = 4000
     tris = rng.integers(-4, 5, (n, 3, 3)).astype(float)
     starts = rng.integers(-4, 5, (n, 3)).astype(float) / 2
@@ -604,15 +618,7 @@ def test_scalar_segment_kernel_equals_the_array_kernel(rng):
     tris[1::7, 2] = 2 * tris[1::7, 1] - tris[1::7, 0]  # zero area
     slivers = rng.standard_normal((n // 4, 3))
     tris[2::4, 2] = tris[2::4, 0] + 1e-13 * slivers[: len(tris[2::4])]  # near-degenerate
-    hits = 0
-    for i in range(n):
-        s, e, (a, b, c) = starts[i], ends[i], tris[i]
-        hit, t = segment_triangle_hit(s, e, a, b, c)[:2]
-        hits += hit
-        t_scalar = segment_triangle_t(*s, *e, *a, *b, *c)
-        assert (t_scalar < np.inf) == hit, i
-        assert t_scalar == t or not hit, i
-    assert 150 < hits < n
+    assert 150 < _scalar_kernel_agrees(starts, ends, tris) < n
 
 
 def test_scalar_segment_kernel_equals_the_array_kernel_on_floats(rng):
@@ -620,8 +626,6 @@ def test_scalar_segment_kernel_equals_the_array_kernel_on_floats(rng):
     # edges for the sides); segment_triangle_hit runs one orient3d per sign: the same exact
     # decisions and t on float triangles, segments through their vertices and edges, long
     # segments through tiny triangles far from the origin, and tiny coordinates
-    from geom._kernels.triangle import segment_triangle_hit, segment_triangle_t
-
     n = 3000
     tris = rng.normal(size=(n, 3, 3))
     starts, ends = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
@@ -649,15 +653,7 @@ def test_scalar_segment_kernel_equals_the_array_kernel_on_floats(rng):
     half = m + (n - m) // 2
     tris[half:, 2, 2] = tris[half:, 2, :2].sum(axis=1)  # now the triangle lies in the plane
     ends[half:, 2] += rng.choice([-1.0, 1.0], n - half) * 2.0**20  # and e does not
-    hits = 0
-    for i in range(n):
-        s, e, (a, b, c) = starts[i], ends[i], tris[i]
-        hit, t = segment_triangle_hit(s, e, a, b, c)[:2]
-        hits += hit
-        t_scalar = segment_triangle_t(*s, *e, *a, *b, *c)
-        assert (t_scalar < np.inf) == hit, i
-        assert t_scalar == t or not hit, i
-    assert 800 < hits < n
+    assert 800 < _scalar_kernel_agrees(starts, ends, tris) < n
 
 
 def test_crossing_t_of_long_segments_through_tiny_triangles(rng):

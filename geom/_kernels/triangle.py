@@ -440,10 +440,15 @@ def _volume_sign(volume, bound, a0, a1, a2, b0, b1, b2, c0, c1, c2, q0, q1, q2):
 
 
 @njit(inline="always")
-def _edge_sign(det, permanent, slack, s0, s1, s2, e0, e1, e2, x0, x1, x2, y0, y1, y2):
-    # the exact sign of orient3d(s, e, x, y) = -det[x - s, y - s, e - s] from the determinant
-    # evaluated as in Shewchuk's orient3d (pivot s), with its bound (Shewchuk 1997, 4.3)
-    bound = _O3D_ERRBOUND_A * permanent + slack
+def _edge_sign(pz, qz, dz, m_qd, m_pd, p_qd, p_pd, pxqy, qxpy, s0, s1, s2, e0, e1, e2, x0, x1,
+               x2, y0, y1, y2):
+    # the exact sign of orient3d(s, e, x, y) = -det[P, Q, D] (P = x - s, Q = y - s, D = e -
+    # s), evaluated as Shewchuk's orient3d with pivot s, Pz m(Q, D) + Qz m(D, P) + Dz m(P, Q)
+    # from the minors m and the sums p of their absolute products, with its bound (Shewchuk
+    # 1997, 4.3); the exact orient3d where the bound does not decide
+    det = pz * m_qd - qz * m_pd + dz * (pxqy - qxpy)
+    permanent = abs(pz) * p_qd + abs(qz) * p_pd + abs(dz) * (abs(pxqy) + abs(qxpy))
+    bound = _O3D_ERRBOUND_A * permanent + _UNDERFLOW_SLACK * (1.0 + abs(pz) + abs(qz) + abs(dz))
     if det > bound:
         return -1
     if -det > bound:
@@ -493,36 +498,19 @@ def segment_triangle_t(s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2, c0, c1, c
     dxby = dx * by
     cxdy = cx * dy
     dxcy = dx * cy
-    axby = ax * by
-    bxay = bx * ay
-    bxcy = bx * cy
-    cxby = cx * by
-    cxay = cx * ay
-    axcy = ax * cy
     m_ad = axdy - dxay
     m_bd = bxdy - dxby
     m_cd = cxdy - dxcy
     p_ad = abs(axdy) + abs(dxay)
     p_bd = abs(bxdy) + abs(dxby)
     p_cd = abs(cxdy) + abs(dxcy)
-    abs_az = abs(az)
-    abs_bz = abs(bz)
-    abs_cz = abs(cz)
-    abs_dz = abs(dz)
-    # det[a - s, b - s, e - s] = az m(b, d) + bz m(d, a) + dz m(a, b), and cyclically
-    sab = _edge_sign(az * m_bd - bz * m_ad + dz * (axby - bxay),
-                     abs_az * p_bd + abs_bz * p_ad + abs_dz * (abs(axby) + abs(bxay)),
-                     _UNDERFLOW_SLACK * (1.0 + abs_az + abs_bz + abs_dz),
+    sab = _edge_sign(az, bz, dz, m_bd, m_ad, p_bd, p_ad, ax * by, bx * ay,
                      s0, s1, s2, e0, e1, e2, a0, a1, a2, b0, b1, b2)
-    sbc = _edge_sign(bz * m_cd - cz * m_bd + dz * (bxcy - cxby),
-                     abs_bz * p_cd + abs_cz * p_bd + abs_dz * (abs(bxcy) + abs(cxby)),
-                     _UNDERFLOW_SLACK * (1.0 + abs_bz + abs_cz + abs_dz),
+    sbc = _edge_sign(bz, cz, dz, m_cd, m_bd, p_cd, p_bd, bx * cy, cx * by,
                      s0, s1, s2, e0, e1, e2, b0, b1, b2, c0, c1, c2)
     if sab * sbc < 0:
         return math.inf
-    sca = _edge_sign(cz * m_ad - az * m_cd + dz * (cxay - axcy),
-                     abs_cz * p_ad + abs_az * p_cd + abs_dz * (abs(cxay) + abs(axcy)),
-                     _UNDERFLOW_SLACK * (1.0 + abs_cz + abs_az + abs_dz),
+    sca = _edge_sign(cz, az, dz, m_ad, m_cd, p_ad, p_cd, cx * ay, ax * cy,
                      s0, s1, s2, e0, e1, e2, c0, c1, c2, a0, a1, a2)
     if sab * sca < 0 or sbc * sca < 0:
         return math.inf
