@@ -335,7 +335,7 @@ _T_SLACK = 2.0**-36
 def _prefetch_lanes(nodes, children, corners, node, mask):
     # ask for the memory of every lane entered (bit k of mask) before the search reads it:
     # the cache misses of the nodes and faces a segment goes on to visit overlap instead of
-    # coming one after another (1M segments on 328k faces: about 480 -> 310 ns a segment)
+    # coming one after another (1M segments on 328k faces, 2 threads: 466 -> 333 ns a segment)
     while mask != 0:
         k = trailing_zeros(mask)
         mask &= mask - 1

@@ -2,8 +2,8 @@
 
 A search that knows which nodes or items it will visit next (the lanes a segment entered)
 can ask for their memory before it needs it, so that the cache misses of several of them
-overlap instead of coming one after another (on the 328k-face icosphere this took the
-segment search from about 480 to about 310 ns a segment).
+overlap instead of coming one after another (1M segments on the 328k-face icosphere, 2
+threads: 466 -> 333 ns a segment).
 """
 
 from llvmlite import ir
