@@ -6,7 +6,7 @@ import numpy as np
 
 from ._array import as_array, as_finite_scalar, as_points, as_positive, as_vector, unbatch
 from ._kernels import heightfield as kernels
-from ._kernels.results import unpermute_segment_hits
+from ._kernels.results import empty_segment_hits, unpermute_segment_hits
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
@@ -306,11 +306,14 @@ class Heightfield(Shape):
 
     def _intersect_segments(self, starts, ends):
         if starts.shape[0] < _COHERENT_BATCH:
-            return SegmentHits(*kernels.first_hits(*self._tree(), starts, ends))
+            out = empty_segment_hits(starts.shape[0])
+            kernels.first_hits(*self._tree(), starts, ends, *out)
+            return SegmentHits(*out)
         # in tile order (sequential reads and writes), then back in the callers' order
         low, high = self.level_bounds[self.level_offset[-2]]  # the root block's heights
         rows = kernels.segment_order(self.xs, self.zs, low, high, starts, ends)
-        in_order = kernels.first_hits(*self._tree(), starts[rows], ends[rows])
+        in_order = empty_segment_hits(starts.shape[0])
+        kernels.first_hits(*self._tree(), starts[rows], ends[rows], *in_order)
         return SegmentHits(*unpermute_segment_hits(rows, *in_order))
 
     def __repr__(self):

@@ -62,7 +62,7 @@ from geom._kernels.bvh import box_distance2_scalar
 from geom._kernels.kdtree import spatial_order
 from geom._kernels.mesh import _T_SLACK
 from geom._kernels.predicates import orient2d, orient3d
-from geom._kernels.results import segment_hit_arrays, store_segment_hit
+from geom._kernels.results import store_segment_hit
 from geom._kernels.slab import segment_direction, slab_entry
 from geom._kernels.triangle import closest_point_triangle_xyz, segment_triangle_t
 
@@ -766,15 +766,15 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
 
 
 @pjit
-def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends):
-    """First crossings of the segments ``starts (n, 3) -> ends (n, 3)``.
-
-    Returns the arrays of :class:`geom.results.SegmentHits`: ``hit (n,)`` bool, ``t (n,)``
+def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends, hit, t_out,
+               point, normal, index_out):
+    """First crossings of the segments ``starts (n, 3) -> ends (n, 3)``, written to the
+    arrays of :class:`geom.results.SegmentHits`
+    (:func:`geom._kernels.results.empty_segment_hits`): ``hit (n,)`` bool, ``t_out (n,)``
     float64 (inf on a miss), ``point (n, 3)``, ``normal (n, 3)`` (the triangle's upward
-    unit normal; NaN on a miss) and ``index (n,)`` intp (-1 on a miss).
+    unit normal; NaN on a miss) and ``index_out (n,)`` intp (-1 on a miss).
     """
     n = starts.shape[0]
-    hit, t_out, point, normal, index_out = segment_hit_arrays(n)
     cells_z = zs.shape[0] - 1
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
@@ -790,7 +790,6 @@ def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends)
                 nx, ny, nz = _unit_normal(tri)
             store_segment_hit(j, j, starts, ends, t, index, nx, ny, nz, hit, t_out, point,
                               normal, index_out)
-    return hit, t_out, point, normal, index_out
 
 
 # ----------------------------------------------------------------------------------------

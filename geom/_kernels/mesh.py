@@ -28,6 +28,7 @@ from geom._kernels.triangle import (  # noqa: F401  (point_on_*: re-exported)
     segment_triangle_crossing,
     segment_triangle_t,
 )
+from geom._kernels.widebvh import CHILD_ROW, NODE_ROWS
 
 __all__ = [
     "point_on_segment",
@@ -331,6 +332,10 @@ def _contains_closed(points, vertices, faces, skip, node_lower, node_upper, node
 _T_SLACK = 2.0**-36
 
 
+# cache lines of a packed node (float32 rows of WIDTH values)
+_NODE_LINES = NODE_ROWS * WIDTH * 4 // 64
+
+
 @njit(inline="always")
 def _prefetch_lanes(nodes, children, corners, node, mask):
     # ask for the memory of every lane entered (bit k of mask) before the search reads it:
@@ -339,9 +344,9 @@ def _prefetch_lanes(nodes, children, corners, node, mask):
     while mask != 0:
         k = trailing_zeros(mask)
         mask &= mask - 1
-        c = children[node, 6, k]
+        c = children[node, CHILD_ROW, k]
         if c >= 0:
-            for line in range(4):  # a packed node is four cache lines
+            for line in range(_NODE_LINES):
                 prefetch(nodes, c, 64 * line)
         else:  # the first and the last byte of the face's nine coordinates
             prefetch(corners, -1 - c, 0)
@@ -383,7 +388,7 @@ def _search_step(node, top, best_t, t_prune, best_face, s0, s1, s2, e0, e1, e2, 
         t = lane_t[k]
         if t > t_prune:  # a face of an earlier lane was hit before this box
             continue
-        c = children[node, 6, k]
+        c = children[node, CHILD_ROW, k]
         if c < 0:
             j = -1 - c
             t = segment_triangle_t(s0, s1, s2, e0, e1, e2, corners[j, 0], corners[j, 1],

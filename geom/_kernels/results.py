@@ -10,7 +10,6 @@ from geom._jit import njit, pjit, prange
 
 __all__ = [
     "empty_segment_hits",
-    "segment_hit_arrays",
     "store_segment_hit",
     "unpermute_segment_hits",
 ]
@@ -24,14 +23,6 @@ def empty_segment_hits(n):
     allocated inside the numba kernel (measured; not from huge pages, which this machine
     does not give).
     """
-    return (np.empty(n, np.bool_), np.empty(n), np.empty((n, 3)), np.empty((n, 3)),
-            np.empty(n, np.intp))
-
-
-@njit
-def segment_hit_arrays(n):
-    """Uninitialised ``(hit (n,) bool, t (n,), point (n, 3), normal (n, 3), index (n,) intp)``:
-    every row must be written by :func:`store_segment_hit`."""
     return (np.empty(n, np.bool_), np.empty(n), np.empty((n, 3)), np.empty((n, 3)),
             np.empty(n, np.intp))
 
@@ -64,18 +55,21 @@ def store_segment_hit(i, j, starts, ends, t, index, nx, ny, nz, hit, t_out, poin
     normal[i, 2] = nz
 
 
-@pjit
 def unpermute_segment_hits(rows, hit, t, point, normal, index):
     """The result arrays of segments answered in the order ``rows (n,)`` (row ``r`` of each
     array answers segment ``rows[r]``), put back in the segments' own order (new arrays)."""
-    n = rows.shape[0]
-    out = segment_hit_arrays(n)
-    for r in prange(n):
-        j = rows[r]
-        out[0][j] = hit[r]
-        out[1][j] = t[r]
-        out[4][j] = index[r]
-        for k in range(3):
-            out[2][j, k] = point[r, k]
-            out[3][j, k] = normal[r, k]
+    out = empty_segment_hits(rows.shape[0])
+    _unpermute(rows, (hit, t, point, normal, index), out)
     return out
+
+
+@pjit
+def _unpermute(rows, answered, out):
+    for r in prange(rows.shape[0]):
+        j = rows[r]
+        out[0][j] = answered[0][r]
+        out[1][j] = answered[1][r]
+        out[4][j] = answered[4][r]
+        for k in range(3):
+            out[2][j, k] = answered[2][r, k]
+            out[3][j, k] = answered[3][r, k]

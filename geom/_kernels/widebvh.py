@@ -33,10 +33,11 @@ import numpy as np
 from geom._jit import njit
 from geom._kernels.slab import WIDTH
 
-__all__ = ["WIDTH", "NODE_ROWS", "collapse", "pack"]
+__all__ = ["WIDTH", "NODE_ROWS", "CHILD_ROW", "collapse", "pack"]
 
 # rows of a packed node: lower x, y, z, upper x, y, z, children (int32), unused
 NODE_ROWS = 8
+CHILD_ROW = 6
 
 
 @njit(inline="always")
@@ -204,11 +205,12 @@ def pack(wide_boxes, wide_child):
     Returns
     -------
     nodes : (k, NODE_ROWS, WIDTH) float32
-        Rows 0-5 are ``wide_boxes``, row 6 holds ``wide_child`` as int32 bit patterns, row 7
-        is zero; the array starts on a 64-byte boundary, so node ``i`` is the four cache
-        lines from byte ``256 i``.
+        Rows 0-5 are ``wide_boxes``, row ``CHILD_ROW`` (6) holds ``wide_child`` as int32
+        bit patterns, row 7 is zero; the array starts on a 64-byte boundary, so node ``i``
+        is the four cache lines from byte ``256 i``.
     children : (k, NODE_ROWS, WIDTH) int32
-        The same memory viewed as int32: ``children[i, 6, lane]`` is ``wide_child[i, lane]``.
+        The same memory viewed as int32: ``children[i, CHILD_ROW, lane]`` is
+        ``wide_child[i, lane]``.
     """
     if wide_child.size and not (-2**31 <= wide_child.min() and wide_child.max() < 2**31):
         raise ValueError("wide_child: the tree is too large for int32 child indices")
@@ -219,5 +221,5 @@ def pack(wide_boxes, wide_child):
     nodes = memory[first:first + size].reshape(k, NODE_ROWS, WIDTH)
     nodes[:, :6] = wide_boxes
     children = nodes.view(np.int32)
-    children[:, 6] = wide_child
+    children[:, CHILD_ROW] = wide_child
     return nodes, children
