@@ -9,6 +9,7 @@ Names are imported on first use, so ``import geom`` is quick and optional parts
 """
 
 import importlib
+from importlib import metadata as _metadata
 
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
@@ -32,7 +33,14 @@ _NAMES = {
 }
 _SUBMODULES = ("predicates", "triangle", "dask")
 
-__all__ = ["Shape", "ClosestPoints", "SegmentHits", *_NAMES, *_SUBMODULES]
+try:
+    __version__ = _metadata.version("geomsim")
+except _metadata.PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "0+unknown"
+
+# geom.dask stays reachable as an attribute but is not in __all__: `from geom import *`
+# must work without the optional dask extra.
+__all__ = ["Shape", "ClosestPoints", "SegmentHits", *_NAMES, "predicates", "triangle"]
 
 
 def __getattr__(name):
@@ -49,4 +57,4 @@ def __getattr__(name):
 
 
 def __dir__():
-    return sorted(__all__)
+    return sorted({*__all__, *_SUBMODULES, "__version__"})

@@ -1,11 +1,20 @@
-"""Command line: ``python -m geom sample MESH... --points N --out DIR``."""
+"""Command line of geom.
+
+``python -m geom warmup [--all]`` compiles and caches the kernels ahead of first use;
+``python -m geom sample MESH... --points N --out DIR`` writes signed-distance samples.
+"""
 
 import argparse
+import os
 import sys
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m geom", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m geom",
+        description="geom's command line: compile the kernels ahead of first use (warmup), "
+        "or write signed-distance samples of mesh files (sample).",
+    )
     commands = parser.add_subparsers(dest="command", required=True)
     sample = commands.add_parser(
         "sample",
@@ -19,9 +28,23 @@ def main(argv=None):
         "--scheduler", default=None,
         help="address of a running Dask scheduler (default: start a LocalCluster)",
     )
+    warmup = commands.add_parser(
+        "warmup", help="compile and cache every kernel (for container images and CI)"
+    )
+    warmup.add_argument("--all", action="store_true",
+                        help="also the trees, predicates, level sets and the simulator")
+    warmup.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    if args.command == "warmup":
+        from ._warmup import warmup as run_warmup
+
+        count = run_warmup(full=args.all, progress=not args.quiet)
+        print(f"{count} cases compiled and cached")
+        return 0
     if args.points < 1:
         parser.error(f"--points must be >= 1, got {args.points}")
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        parser.error(f"--out {args.out!r} is a file; give a folder (created if missing)")
 
     from .dask import sample_signed_distance
 
@@ -43,7 +66,7 @@ def main(argv=None):
     )
     for path, reason in report["failed"]:
         print(f"  failed: {path}: {reason}", file=sys.stderr)
-    return 1 if report["failed"] and not report["done"] and not report["skipped"] else 0
+    return 1 if report["failed"] else 0
 
 
 if __name__ == "__main__":

@@ -13,8 +13,13 @@ import types
 
 import numba
 import numpy as np
+from numba.core import event as _event
 
-__all__ = ["njit", "pjit", "prange", "serial_and_parallel", "n_chunks", "chunk_bounds"]
+from . import _notice
+
+__all__ = [
+    "njit", "pjit", "prange", "serial_and_parallel", "n_chunks", "chunk_bounds",
+]
 
 prange = numba.prange
 
@@ -69,3 +74,22 @@ def chunk_bounds(n, n_chunks):
     for c in range(n_chunks + 1):
         bounds[c] = (n * c) // n_chunks
     return bounds
+
+
+# ---- the first-use notice ---------------------------------------------------------------
+#
+# numba fires its "numba:compile" event only on a cache miss (a load from the on-disk cache
+# fires none), so listening to it tells a user exactly when a first call is compiling and
+# would otherwise look hung. geom._notice says what is running and prints the notice.
+
+
+class _CompileListener(_event.Listener):
+    def on_start(self, event):
+        function = getattr(event.data["dispatcher"], "py_func", None)
+        _notice.compiling(getattr(function, "__module__", "") or "")
+
+    def on_end(self, event):
+        pass
+
+
+_event.register("numba:compile", _CompileListener())

@@ -14,8 +14,9 @@ as plain arrays (vertices, faces, flat tree nodes), so nothing is rebuilt on a
 worker; numba's on-disk cache spares recompiling the kernels there.
 """
 
+import hashlib
 import os
-import tempfile
+import uuid
 import zlib
 from pathlib import Path
 
@@ -211,11 +212,25 @@ def sample_mesh(mesh, n_points, seed, noise=(0.005, 0.05), uniform_fraction=0.2,
     return points, mesh.signed_distance(points)
 
 
-def _sample_file(path, out_dir, n_points, seed, options):
-    """Sample one mesh file into ``out_dir/<stem>.npz``; returns (path, status, detail)."""
+def _output_names(paths):
+    """The ``.npz`` name of each input: its stem, plus a short hash of its resolved path
+    where two inputs share a stem (``a.stl`` and ``b/a.ply``), so no output overwrites
+    another and a rerun with the same inputs finds the same names."""
+    stems = [Path(p).stem for p in paths]
+    names = []
+    for path, stem in zip(paths, stems):
+        if stems.count(stem) > 1:
+            digest = hashlib.sha1(str(Path(path).resolve()).encode()).hexdigest()[:8]
+            stem = f"{stem}-{digest}"
+        names.append(stem + ".npz")
+    return names
+
+
+def _sample_file(path, target, n_points, seed, options):
+    """Sample one mesh file into ``target`` (a ``.npz`` path); returns (path, status, detail)."""
     from .mesh import TriangleMesh
 
-    target = Path(out_dir) / (Path(path).stem + ".npz")
+    target = Path(target)
     if target.exists():
         return str(path), "skipped", str(target)
     try:
@@ -224,10 +239,11 @@ def _sample_file(path, out_dir, n_points, seed, options):
     except Exception as error:  # a bad file is reported, never stops the run
         return str(path), "failed", f"{type(error).__name__}: {error}"
     # Write under a temporary name in the same folder, then rename: an interrupted
-    # run leaves no half-written .npz behind, and os.replace is atomic.
-    handle, temporary = tempfile.mkstemp(dir=out_dir, prefix=f".{target.stem}.", suffix=".tmp")
+    # run leaves no half-written .npz behind, and os.replace is atomic. open(..., "xb")
+    # rather than tempfile.mkstemp, whose files are 0600: outputs get the user's umask.
+    temporary = target.with_name(f".{target.stem}.{uuid.uuid4().hex}.tmp")
     try:
-        with os.fdopen(handle, "wb") as stream:
+        with open(temporary, "xb") as stream:
             np.savez(stream, points=points, sdf=sdf, is_closed=np.bool_(mesh.is_closed))
         os.replace(temporary, target)
     finally:
@@ -253,7 +269,9 @@ def sample_signed_distance(
     n_points : int
         Samples per mesh (>= 1).
     out_dir : str or Path
-        Output folder (created if missing). Finished meshes are skipped on a rerun.
+        Output folder (created if missing). Each mesh is written to ``<stem>.npz``, or
+        ``<stem>-<hash>.npz`` where several inputs share a stem (the hash is of the
+        input's resolved path). Finished meshes are skipped on a rerun.
     client : distributed.Client, optional
         Where to run; without one a ``LocalCluster`` is started for the call.
     seed : int
@@ -278,7 +296,10 @@ def sample_signed_distance(
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
         raise ValueError(f"n_points must be an integer >= 1, got {n_points!r}")
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"out_dir {str(out_dir)!r} exists and is not a folder")
     out_dir.mkdir(parents=True, exist_ok=True)
+    targets = [str(out_dir / name) for name in _output_names(paths)]
     own_cluster = client is None
     if own_cluster:
         cluster = LocalCluster(processes=True, threads_per_worker=1, dashboard_address=None)
@@ -286,8 +307,8 @@ def sample_signed_distance(
     report = {"done": [], "skipped": [], "failed": []}
     try:
         futures = [
-            client.submit(_sample_file, p, str(out_dir), int(n_points), seed, options, pure=False)
-            for p in paths
+            client.submit(_sample_file, p, target, int(n_points), seed, options, pure=False)
+            for p, target in zip(paths, targets)
         ]
         with tqdm(total=len(futures), desc="sampling meshes", disable=not progress) as bar:
             for future in as_completed(futures):

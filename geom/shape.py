@@ -14,6 +14,7 @@ cheaply and exactly: built trees travel with them and nothing is rebuilt.
 import numpy as np
 
 from ._array import as_points, as_segments, unbatch
+from ._notice import compile_notice
 from .results import ClosestPoints, SegmentHits
 
 __all__ = ["Shape"]
@@ -48,7 +49,8 @@ class Shape:
         p, single = as_points(points)
         if p.shape[0] == 0:
             return np.zeros(0, dtype=bool)
-        return unbatch(np.asarray(self._contains(p), dtype=bool), single)
+        with compile_notice(f"{type(self).__name__}.contains"):
+            return unbatch(np.asarray(self._contains(p), dtype=bool), single)
 
     def signed_distance(self, points):
         """Euclidean distance to the surface, negative inside.
@@ -64,7 +66,8 @@ class Shape:
         p, single = as_points(points)
         if p.shape[0] == 0:
             return np.zeros(0)
-        return unbatch(np.asarray(self._signed_distance(p), dtype=np.float64), single)
+        with compile_notice(f"{type(self).__name__}.signed_distance"):
+            return unbatch(np.asarray(self._signed_distance(p), dtype=np.float64), single)
 
     def closest_point(self, points):
         """Closest point on the surface.
@@ -82,7 +85,8 @@ class Shape:
         p, single = as_points(points)
         if p.shape[0] == 0:
             return ClosestPoints(np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.intp))
-        return unbatch(self._closest_point(p), single)
+        with compile_notice(f"{type(self).__name__}.closest_point"):
+            return unbatch(self._closest_point(p), single)
 
     def normal(self, points):
         """Unit outward normal: the gradient of the signed distance.
@@ -102,7 +106,8 @@ class Shape:
         p, single = as_points(points)
         if p.shape[0] == 0:
             return np.zeros((0, 3))
-        return unbatch(np.asarray(self._normal(p), dtype=np.float64), single)
+        with compile_notice(f"{type(self).__name__}.normal"):
+            return unbatch(np.asarray(self._normal(p), dtype=np.float64), single)
 
     def intersect_segments(self, starts, ends):
         """First crossing of the surface going from each start to its end.
@@ -127,7 +132,8 @@ class Shape:
         s, e, single = as_segments(starts, ends)
         if s.shape[0] == 0:
             return SegmentHits.misses(0)
-        return unbatch(self._intersect_segments(s, e), single)
+        with compile_notice(f"{type(self).__name__}.intersect_segments"):
+            return unbatch(self._intersect_segments(s, e), single)
 
     def bounds(self):
         """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""

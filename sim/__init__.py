@@ -13,10 +13,17 @@ system is advanced by :func:`step` with one of four methods, and
         state = sim.step(system, state, 0.01, colliders=[floor])
 """
 
+from importlib import metadata as _metadata
+
 from .collide import Collider, avoid
 from .forces import Drag, Gravity, ParticleContacts, Repulsion, Springs
 from .integrators import METHODS, step
 from .state import FirstOrder, SecondOrder, State
+
+try:
+    __version__ = _metadata.version("geomsim")
+except _metadata.PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "State",

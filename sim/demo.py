@@ -3,7 +3,7 @@
 - ``stability``: a stiff, tensioned spring chain stepped by all four methods at
   the same dt; energy against time (log scale) and the final shapes (PNG).
 - ``terrain``: particles raining onto a heightfield made from
-  ``fixtures/terrain.png``, bouncing off a sphere and the fandisk mesh: an
+  ``sim/data/terrain.png``, bouncing off a sphere and the fandisk mesh: an
   animated GIF and a final-frame PNG (an orthographic view; particles hidden
   behind objects are found with ``intersect_segments`` towards the camera).
 - ``stream``: a first-order swirl streaming particles around obstacles with
@@ -24,9 +24,11 @@ from .forces import Drag, Gravity, Springs
 from .integrators import METHODS, step
 from .state import FirstOrder, SecondOrder, State
 
-__all__ = ["DEMOS", "run", "stability", "terrain", "stream", "FIXTURES"]
+__all__ = ["DEMOS", "run", "stability", "terrain", "stream", "DATA"]
 
-FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
+# The demos' inputs ship inside the package (copies of fixtures/terrain.png and
+# fixtures/fandisk.obj; sources in fixtures/SOURCES.md), so an installed package runs them.
+DATA = Path(__file__).resolve().parent / "data"
 SEED = 20261214
 
 
@@ -261,8 +263,8 @@ def terrain(out, quick=False, quiet=False):
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    image_path = FIXTURES / "terrain.png"
-    mesh_path = FIXTURES / "fandisk.obj"
+    image_path = DATA / "terrain.png"
+    mesh_path = DATA / "fandisk.obj"
     for path in (image_path, mesh_path):
         if not path.exists():
             raise FileNotFoundError(f"the terrain demo needs {path}")
