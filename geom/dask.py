@@ -66,6 +66,11 @@ def _as_row_chunked(points, name, chunk_rows):
     return array.astype(np.float64)
 
 
+def _is_single(points):
+    """Whether ``points`` is one point of shape (3,) rather than a batch."""
+    return np.ndim(points) == 1 and np.shape(points) == (3,)
+
+
 def _packed_points(block, shape, method):
     result = getattr(shape, method)(block)
     if method == "closest_point":
@@ -84,6 +89,9 @@ def _packed_segments(starts, ends, shape):
 
 def query(shape, method, points, ends=None, chunk_rows=DEFAULT_CHUNK_ROWS):
     """Run one query of ``shape`` over a dask array of points.
+
+    A single point (or segment) of shape ``(3,)`` is accepted as the shapes' own
+    queries accept it, and gives results without the batch axis.
 
     Parameters
     ----------
@@ -116,6 +124,12 @@ def query(shape, method, points, ends=None, chunk_rows=DEFAULT_CHUNK_ROWS):
         raise ValueError(f"method must be one of {known}, got {method!r}")
     if not isinstance(chunk_rows, (int, np.integer)) or chunk_rows < 1:
         raise ValueError(f"chunk_rows must be a positive integer, got {chunk_rows!r}")
+    if _is_single(points) and (ends is None or _is_single(ends)):
+        ends = None if ends is None else np.reshape(ends, (1, 3))
+        batch = query(shape, method, np.reshape(points, (1, 3)), ends, chunk_rows)
+        if isinstance(batch, tuple):
+            return type(batch)(*(field[0] for field in batch))
+        return batch[0]
     shape_in_graph = dask.delayed(shape, pure=True)
     starts = _as_row_chunked(points, "points", chunk_rows)
     if method in _SEGMENT_METHODS:
@@ -218,7 +232,7 @@ def _output_names(paths):
     another and a rerun with the same inputs finds the same names."""
     stems = [Path(p).stem for p in paths]
     names = []
-    for path, stem in zip(paths, stems):
+    for path, stem in zip(paths, stems, strict=True):
         if stems.count(stem) > 1:
             digest = hashlib.sha1(str(Path(path).resolve()).encode()).hexdigest()[:8]
             stem = f"{stem}-{digest}"
@@ -308,7 +322,7 @@ def sample_signed_distance(
     try:
         futures = [
             client.submit(_sample_file, p, target, int(n_points), seed, options, pure=False)
-            for p, target in zip(paths, targets)
+            for p, target in zip(paths, targets, strict=True)
         ]
         with tqdm(total=len(futures), desc="sampling meshes", disable=not progress) as bar:
             for future in as_completed(futures):
