@@ -18,7 +18,7 @@ __all__ = ["compile_notice", "compiling", "logger"]
 
 logger = logging.getLogger("geom")
 _context = threading.local()
-_announced = set()
+_announced: set[str] = set()
 _lock = threading.Lock()
 
 

@@ -14,7 +14,7 @@ class Primitive(Shape):
     of arrays and numbers the kernels take after the query rows.
     """
 
-    kind = None
+    kind: str | None = None
 
     def _parameters(self):
         raise NotImplementedError

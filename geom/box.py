@@ -57,6 +57,18 @@ class Box(Primitive):
       where it meets a face it is not parallel to, a zero-length segment hits exactly
       when its point is on the surface. The normal at the hit is the normalised sum of
       the faces touched there (one face except at edges and corners).
+
+    Examples
+    --------
+    >>> import geom
+    >>> box = geom.Box(center=[0, 0, 0], half_extents=[1, 2, 3])
+    >>> box.contains([[0.5, 1.5, 2.5], [1.5, 0, 0]])
+    array([ True, False])
+    >>> box.signed_distance([0, 0, 0])
+    np.float64(-1.0)
+    >>> box.bounds()
+    array([[-1., -2., -3.],
+           [ 1.,  2.,  3.]])
     """
 
     def __init__(self, center, half_extents, rotation=None):

@@ -93,6 +93,16 @@ class AABBTree:
 
     Other kernels traverse the tree through its arrays: see :mod:`geom._kernels.bvh` for the
     layout, the leaf-iterator API (nearest primitive, segments, boxes) and a kernel template.
+
+    Examples
+    --------
+    >>> import geom
+    >>> lower = [[0, 0, 0], [2, 0, 0]]
+    >>> upper = [[1, 1, 1], [3, 1, 1]]
+    >>> tree = geom.AABBTree(lower, upper)
+    >>> tree.query([[0.5, 0.5, 0.5]], [[2.5, 0.6, 0.6]])  # (query, item) pairs
+    array([[0, 0],
+           [0, 1]])
     """
 
     def __init__(self, lower, upper, leaf_size=4):

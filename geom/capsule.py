@@ -48,6 +48,16 @@ class Capsule(Primitive):
     three intervals. The surface has no flat parts, so a segment starting on it hits at
     ``t = 0``; a zero-length segment hits exactly when its point is on the surface. The
     normal at the hit is the capsule's normal at the hit point.
+
+    Examples
+    --------
+    >>> import geom
+    >>> pill = geom.Capsule(start=[0, 0, 0], end=[0, 0, 2], radius=0.5)
+    >>> pill.signed_distance([[0, 0, 3], [1, 0, 1]])
+    array([0.5, 0.5])
+    >>> hits = pill.intersect_segments([0, 0, 5], [0, 0, 0])
+    >>> bool(hits.hit), float(hits.t)
+    (True, 0.5)
     """
 
     def __init__(self, start, end, radius):

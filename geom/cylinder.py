@@ -88,6 +88,15 @@ class Cylinder(Primitive):
     then it hits where it leaves the cylinder (at the rim), if within the segment. A
     zero-length segment hits exactly when its point is on the surface. The normal at
     a hit on the rim is the normalised sum of the side's and the cap's normals.
+
+    Examples
+    --------
+    >>> import geom
+    >>> can = geom.Cylinder(start=[0, 0, 0], end=[0, 0, 2], radius=0.5)
+    >>> can.signed_distance([[0, 0, 1], [2, 0, 1], [0, 0, 3]])
+    array([-0.5,  1.5,  1. ])
+    >>> can.normal([0, 0, 2.5])
+    array([0., 0., 1.])
     """
 
     def __init__(self, start, end, radius):

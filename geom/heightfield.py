@@ -62,7 +62,7 @@ class Heightfield(Shape):
     so ``closest_point(...).index`` and ``intersect_segments(...).index`` are face indices of
     that mesh. Cell ``(i, k)`` of a triangle index ``f`` is ``divmod(f // 2, nz - 1)``.
 
-    Policy (DESIGN.md): ``contains`` is False off the footprint; ``signed_distance`` is the
+    Policy (docs/contracts.md): ``contains`` is False off the footprint; ``signed_distance`` is the
     Euclidean distance to the triangulated patch (not the vertical distance), negative where
     ``contains`` is True; ``intersect_segments`` reports crossings of the patch only, never of
     the vertical sides of the footprint; :meth:`height` is NaN off the footprint.

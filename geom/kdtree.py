@@ -81,6 +81,16 @@ class KDTree:
     (``p = 2``) and computed as ``sqrt(sum((x - y)**2))`` like scipy, so results agree to the
     last bits apart from ties, which may pick a different (equally near) index.
     Pickles as its arrays; nothing is rebuilt on unpickling.
+
+    Examples
+    --------
+    >>> import numpy as np, geom
+    >>> tree = geom.KDTree(np.array([[0.0, 0, 0], [1, 0, 0], [0, 2, 0]]))
+    >>> distance, index = tree.query([[0.9, 0, 0], [0, 1.5, 0]])
+    >>> distance, index
+    (array([0.1, 0.5]), array([1, 2]))
+    >>> tree.query_pairs(1.5)
+    array([[0, 1]])
     """
 
     def __init__(self, data, leafsize=16):

@@ -36,10 +36,21 @@ class Plane(Primitive):
 
     ``intersect_segments``: a segment starting on the plane hits at ``t = 0``; one
     lying in the plane (both ends at distance 0, nonzero length) does not hit
-    (DESIGN.md, "What counts as a hit"); a zero-length segment hits (``t = 0``)
+    (the documentation's Contracts page, "Hits"); a zero-length segment hits (``t = 0``)
     exactly when its point is on the plane. Otherwise ``t = d0 / (d0 - d1)`` from the
     end points' signed distances, so a segment whose ends are on different sides
     always hits.
+
+    Examples
+    --------
+    >>> import geom
+    >>> floor = geom.Plane(point=[0, 0, 0], normal=[0, 2, 0])
+    >>> floor.contains([[0, -1, 0], [0, 1, 0]])
+    array([ True, False])
+    >>> floor.signed_distance([3.0, 0.5, 7.0])
+    np.float64(0.5)
+    >>> float(floor.intersect_segments([0, 1, 0], [0, -1, 0]).t)
+    0.5
     """
 
     def __init__(self, point, normal):

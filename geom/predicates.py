@@ -73,6 +73,15 @@ def orient2d(a, b, c):
     -------
     (n,) int8, or an int8 scalar when every argument is a single point
         1 when a, b, c turn counter-clockwise, -1 clockwise, 0 when collinear.
+
+    Examples
+    --------
+    >>> from geom.predicates import orient2d
+    >>> orient2d([0, 0], [1, 0], [0, 1]), orient2d([0, 0], [1, 0], [2, 0])
+    (np.int8(1), np.int8(0))
+    >>> # Exact where floating point is not: the three points are collinear.
+    >>> orient2d([0.1, 0.1], [0.3, 0.3], [1e-17 + 0.2, 0.2])
+    np.int8(0)
     """
     (a, b, c), n, single = _broadcast_rows((a, b, c), ("a", "b", "c"), 2)
     out = np.empty(n, dtype=np.int8)
@@ -94,6 +103,13 @@ def orient3d(a, b, c, d):
     (n,) int8, or an int8 scalar when every argument is a single point
         1 when d lies below the plane of a, b, c (which appear counter-clockwise seen from
         above), -1 above, 0 when the four points are coplanar (Shewchuk's convention).
+
+    Examples
+    --------
+    >>> from geom.predicates import orient3d
+    >>> a, b, c = [0, 0, 0], [1, 0, 0], [0, 1, 0]
+    >>> orient3d(a, b, c, [[0, 0, -1], [0, 0, 1], [5, 5, 0]])
+    array([ 1, -1,  0], dtype=int8)
     """
     (a, b, c, d), n, single = _broadcast_rows((a, b, c, d), ("a", "b", "c", "d"), 3)
     out = np.empty(n, dtype=np.int8)
@@ -116,6 +132,12 @@ def orient3d_sos(a, b, c, d, indices):
     -------
     (n,) int8 in {-1, 1}, or an int8 scalar for single-point input
         Equal to :func:`orient3d` wherever that is nonzero.
+
+    Examples
+    --------
+    >>> from geom.predicates import orient3d_sos
+    >>> int(orient3d_sos([0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 0], [0, 1, 2, 3])) in (-1, 1)
+    True
     """
     (a, b, c, d), n, single = _broadcast_rows((a, b, c, d), ("a", "b", "c", "d"), 3)
     idx = as_array(indices, "indices", dtype=np.int64)

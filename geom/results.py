@@ -23,7 +23,7 @@ class ClosestPoints(NamedTuple):
 
     point: np.ndarray
     distance: np.ndarray
-    index: np.ndarray
+    index: np.ndarray  # type: ignore[assignment]  # shadows tuple.index on purpose
 
 
 class SegmentHits(NamedTuple):
@@ -47,7 +47,7 @@ class SegmentHits(NamedTuple):
     t: np.ndarray
     point: np.ndarray
     normal: np.ndarray
-    index: np.ndarray
+    index: np.ndarray  # type: ignore[assignment]  # shadows tuple.index on purpose
 
     @classmethod
     def misses(cls, n):

@@ -39,6 +39,17 @@ class Sphere(Primitive):
     hits at ``t = 0``, one starting inside hits where it leaves, and one whose ends
     differ in being inside always hits. A tangent touch is decided by rounding. A
     zero-length segment hits (``t = 0``) exactly when its point is on the sphere.
+
+    Examples
+    --------
+    >>> import geom
+    >>> ball = geom.Sphere(center=[0, 0, 0], radius=1.0)
+    >>> ball.signed_distance([[0, 0, 0], [3, 0, 4]])
+    array([-1.,  4.])
+    >>> ball.closest_point([0, 0, 2]).point
+    array([0., 0., 1.])
+    >>> ball.normal([0, 0, 0])  # the centre has a fixed normal, never NaN
+    array([1., 0., 0.])
     """
 
     def __init__(self, center, radius):

@@ -148,6 +148,17 @@ def closest_points(points, triangles):
     TriangleClosestPoints
         ``point (n, 3)``, ``distance (n,)``, ``barycentric (n, 3)``; unbatched when both
         arguments are single.
+
+    Examples
+    --------
+    >>> from geom.triangle import closest_points
+    >>> triangle = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+    >>> result = closest_points([[2, 2, 0], [0.25, 0.25, 1]], [triangle, triangle])
+    >>> result.point
+    array([[0.5 , 0.5 , 0.  ],
+           [0.25, 0.25, 0.  ]])
+    >>> result.distance
+    array([2.12132034, 1.        ])
     """
     p, single_p = as_points(points)
     tri, single_t = _as_triangles(triangles)
@@ -173,6 +184,14 @@ def intersect_segments(starts, ends, triangles):
     TriangleHits
         ``hit (n,)``, ``t (n,)``, ``point (n, 3)``, ``barycentric (n, 3)``. A segment in the
         triangle's plane does not hit; an end point on the triangle does (t = 0 or 1).
+
+    Examples
+    --------
+    >>> from geom.triangle import intersect_segments
+    >>> triangle = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+    >>> hits = intersect_segments([0, 0, 1], [0, 0, -1], triangle)  # through a vertex
+    >>> bool(hits.hit), float(hits.t)
+    (True, 0.5)
     """
     s, single_s = as_points(starts, "starts")
     e, single_e = as_points(ends, "ends")
@@ -206,6 +225,14 @@ def segment_crossings(starts, ends, triangles, indices):
         +1 when the segment crosses from the side the normal ``(b-a) x (c-a)`` points to,
         to the other side, -1 the other way, 0 for no crossing. Summed over a closed mesh,
         each crossing (through a face, an edge or a vertex) is counted exactly once.
+
+    Examples
+    --------
+    >>> from geom.triangle import segment_crossings
+    >>> triangle = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+    >>> segment_crossings([[0.2, 0.2, 1], [0.2, 0.2, -1]], [[0.2, 0.2, -1], [0.2, 0.2, 1]],
+    ...                   triangle, [0, 1, 2])
+    array([ 1, -1], dtype=int8)
     """
     s, single_s = as_points(starts, "starts")
     e, single_e = as_points(ends, "ends")

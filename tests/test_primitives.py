@@ -1,6 +1,6 @@
 """Analytic primitives: Plane, Sphere, Box, Cylinder, Capsule.
 
-Closed forms derived by hand for every query, then hypothesis properties from DESIGN.md
+Closed forms derived by hand for every query, then hypothesis properties from docs/contracts.md
 (|signed_distance| = closest distance, contains = signed_distance < 0, closest point on
 the surface, normal = finite-difference gradient, rigid-motion equivariance, first-crossing
 properties of intersect_segments checked against dense sampling of contains).
@@ -459,7 +459,7 @@ def test_tiny_axes_do_not_underflow():
     assert np.all(np.isfinite(capsule.normal([0, 0, 0])))
 
 # ---------------------------------------------------------------------------------------
-# Properties shared by every primitive (DESIGN.md, "Correctness")
+# Properties shared by every primitive (docs/contracts.md and the oracles in CONTRIBUTING.md)
 # ---------------------------------------------------------------------------------------
 
 

@@ -165,8 +165,8 @@ def first_hit(start_distance, end_distance, entry, leave, slides):
         The line interval of the solid.
     slides : bool
         The segment has nonzero length, starts on the surface and lies in the plane of
-        every flat face its start touches: it does not hit at ``t = 0`` (DESIGN.md, "What
-        counts as a hit") but where it leaves the solid, if within the segment.
+        every flat face its start touches: it does not hit at ``t = 0`` (docs/contracts.md,
+        "Hits") but where it leaves the solid, if within the segment.
 
     Returns
     -------

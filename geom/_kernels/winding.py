@@ -648,16 +648,6 @@ def _pack_far_field(normal_sums, centroids, radii, areas, first_moments, second_
 
 
 @njit
-def _outside_box(px, py, pz, node_lower, node_upper, node):
-    """Whether p lies outside the closed box of ``node`` (exact comparisons)."""
-    return (
-        px < node_lower[node, 0] or px > node_upper[node, 0]
-        or py < node_lower[node, 1] or py > node_upper[node, 1]
-        or pz < node_lower[node, 2] or pz > node_upper[node, 2]
-    )
-
-
-@njit
 def _far_field(row, yx, yy, yz, d2, distance, expansion):
     """4 pi times the far-field terms of one cluster (``row`` of the packed table)."""
     # Barill et al. 2018, eq. (7)-(9): Taylor expansion about the centroid c of
