@@ -18,7 +18,9 @@ import hashlib
 import os
 import uuid
 import zlib
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -87,7 +89,13 @@ def _packed_segments(starts, ends, shape):
     ).astype(np.float64)
 
 
-def query(shape, method, points, ends=None, chunk_rows=DEFAULT_CHUNK_ROWS):
+def query(
+    shape: Shape,
+    method: str,
+    points: Any,
+    ends: Any = None,
+    chunk_rows: int = DEFAULT_CHUNK_ROWS,
+) -> Any:
     """Run one query of ``shape`` over a dask array of points.
 
     A single point (or segment) of shape ``(3,)`` is accepted as the shapes' own
@@ -174,7 +182,14 @@ def _mesh_seed(path, seed):
     return [int(seed), zlib.crc32(Path(path).name.encode("utf-8"))]
 
 
-def sample_mesh(mesh, n_points, seed, noise=(0.005, 0.05), uniform_fraction=0.2, padding=0.1):
+def sample_mesh(
+    mesh: Any,
+    n_points: int,
+    seed: Any,
+    noise: tuple[float, float] = (0.005, 0.05),
+    uniform_fraction: float = 0.2,
+    padding: float = 0.1,
+) -> tuple[np.ndarray, np.ndarray]:
     """Signed-distance samples of one mesh (DeepSDF-style).
 
     Parameters
@@ -267,8 +282,14 @@ def _sample_file(path, target, n_points, seed, options):
 
 
 def sample_signed_distance(
-    paths, n_points, out_dir, client=None, seed=0, progress=True, **options
-):
+    paths: "str | os.PathLike[str] | Sequence[str | os.PathLike[str]]",
+    n_points: int,
+    out_dir: "str | os.PathLike[str]",
+    client: Any = None,
+    seed: int = 0,
+    progress: bool = True,
+    **options: Any,
+) -> dict[str, list]:
     """Sample signed distances of many mesh files on a Dask cluster, one ``.npz`` each.
 
     For each mesh: points on the surface offset by Gaussian noise at two scales,
@@ -318,7 +339,7 @@ def sample_signed_distance(
     if own_cluster:
         cluster = LocalCluster(processes=True, threads_per_worker=1, dashboard_address=None)
         client = Client(cluster)
-    report = {"done": [], "skipped": [], "failed": []}
+    report: dict[str, list] = {"done": [], "skipped": [], "failed": []}
     try:
         futures = [
             client.submit(_sample_file, p, target, int(n_points), seed, options, pure=False)

@@ -10,7 +10,10 @@ The scalar kernels for use inside other numba kernels live in
 :mod:`geom._kernels.predicates`.
 """
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from geom._array import as_array, as_points
 from geom._jit import pjit, prange
@@ -61,7 +64,7 @@ def _broadcast_rows(arrays, names, dim):
     return rows, n, all(singles)
 
 
-def orient2d(a, b, c):
+def orient2d(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> Any:
     """Exact sign of ``(a-c) x (b-c)`` for each row.
 
     Parameters
@@ -90,7 +93,7 @@ def orient2d(a, b, c):
     return out[0] if single else out
 
 
-def orient3d(a, b, c, d):
+def orient3d(a: ArrayLike, b: ArrayLike, c: ArrayLike, d: ArrayLike) -> Any:
     """Exact sign of ``det[a-d, b-d, c-d]`` for each row.
 
     Parameters
@@ -118,7 +121,9 @@ def orient3d(a, b, c, d):
     return out[0] if single else out
 
 
-def orient3d_sos(a, b, c, d, indices):
+def orient3d_sos(
+    a: ArrayLike, b: ArrayLike, c: ArrayLike, d: ArrayLike, indices: ArrayLike
+) -> Any:
     """:func:`orient3d` with ties broken by Simulation of Simplicity.
 
     Parameters

@@ -5,9 +5,10 @@ Each function pairs row i of its point or segment arguments with row i of ``tria
 use inside other kernels are in :mod:`geom._kernels.triangle`, which documents the methods.
 """
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from geom._array import as_array, as_indices, as_points
 from geom._jit import pjit, prange
@@ -134,7 +135,7 @@ def _unbatch(result, single):
     return type(result)(*(field[0] for field in result)) if single else result
 
 
-def closest_points(points, triangles):
+def closest_points(points: ArrayLike, triangles: ArrayLike) -> TriangleClosestPoints:
     """Closest point of each triangle to the point in the same row.
 
     Parameters
@@ -171,7 +172,7 @@ def closest_points(points, triangles):
     return _unbatch(TriangleClosestPoints(point, distance, bary), single)
 
 
-def intersect_segments(starts, ends, triangles):
+def intersect_segments(starts: ArrayLike, ends: ArrayLike, triangles: ArrayLike) -> TriangleHits:
     """Where each segment meets the closed triangle in the same row.
 
     Parameters
@@ -208,7 +209,9 @@ def intersect_segments(starts, ends, triangles):
     return _unbatch(TriangleHits(hit, t, point, bary), single)
 
 
-def segment_crossings(starts, ends, triangles, indices):
+def segment_crossings(
+    starts: ArrayLike, ends: ArrayLike, triangles: ArrayLike, indices: ArrayLike
+) -> Any:
     """Symbolic crossing count of each segment with the triangle in the same row.
 
     Parameters

@@ -59,7 +59,7 @@ So no kernel here takes a function. Instead each traversal is a small *leaf iter
 caller owns the stack arrays and the loop over the items of each leaf, and calls
 ``*_next_leaf`` to get the next leaf worth looking at. Everything is a plain global njit
 function, so a caller's kernel module caches cleanly and only depends on this module by name
-(remember to clear caches when this module changes: see /work/notes/common.md).
+(clear numba's cache when this module changes: see CONTRIBUTING.md, "numba's cache caveat").
 
 Nearest primitive to a point ``p (3,)`` (ordered depth-first: the nearer child is visited first,
 nodes whose box is farther than the best distance found so far are pruned)::
@@ -174,10 +174,6 @@ _TINY = 1e-300
 # number of bins of the binned SAH build (Wald 2007, "On fast construction of SAH-based
 # bounding volume hierarchies": 8 to 32 bins give nearly full SAH quality)
 _BINS = 16
-# nodes with more items than this are binned along the widest centroid axis only; measured on
-# 1M random boxes: binning only the widest axis everywhere (0) builds 1.5x faster than all
-# three axes, with a 2% higher SAH cost and the same query times
-_ALL_AXES_UP_TO = 0
 
 
 @njit
@@ -452,7 +448,7 @@ def _build_range(root, root_depth, root_cbox, lower, upper, centroid, order, nod
         size_scale = 0.0
         for a in range(3):
             size_scale += node_upper[node, a] - node_lower[node, a]
-        # bin the centroids along every axis with a positive centroid extent
+        # bin the centroids along the widest centroid axis
         # (Wald 2007, "On fast construction of SAH-based bounding volume hierarchies")
         widest = 0
         for a in range(3):
@@ -461,7 +457,9 @@ def _build_range(root, root_depth, root_cbox, lower, upper, centroid, order, nod
         for a in range(3):
             extent = cbox[3 + a] - cbox[a]
             scales[a] = _BINS / extent if extent > 0.0 else 0.0
-            if count > _ALL_AXES_UP_TO and a != widest:
+            if a != widest:
+                # Binning only the widest centroid axis builds faster than all three,
+                # at nearly the same SAH cost (benchmarks/README.md, trees).
                 scales[a] = 0.0
             for b in range(_BINS):
                 bin_count[a, b] = 0

@@ -10,9 +10,8 @@ Scalar kernels callable from other kernels:
   coordinates as scalars.
 - ``orient3d_sos(a, ia, b, ib, c, ic, d, id) -> int`` in {-1, 1}: orient3d with ties broken
   by Simulation of Simplicity (Edelsbrunner & Muecke 1990) on distinct integer indices.
-- ``orient3d_value(a, b, c, d) -> float``: the plain floating-point determinant, and
-  ``orient3d_accurate(a, b, c, d) -> float``: the determinant to a relative error of about
-  2**-40 (the exact expansion, rounded, where the filter is not that sure); both for
+- ``orient3d_accurate(a, b, c, d) -> float``: the determinant to a relative error of about
+  2**-40 (the exact expansion, rounded, where the filter is not that sure), for
   interpolation weights, never for decisions.
 
 Method (Shewchuk, "Adaptive Precision Floating-Point Arithmetic and Fast Robust Geometric
@@ -59,7 +58,6 @@ __all__ = [
     "orient3d",
     "orient3d_xyz",
     "orient3d_sos",
-    "orient3d_value",
     "orient3d_accurate",
     "orient3d_accurate_xyz",
     "SOS_TERMS",
@@ -640,14 +638,6 @@ def orient3d_accurate_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
     if errbound <= _ACCURATE * abs(det):
         return det
     return _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[1]
-
-
-@njit
-def orient3d_value(a, b, c, d):
-    """The floating-point value of ``det[a-d, b-d, c-d]`` (not exact; for weights only)."""
-    return _orient3d_filter(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2])[
-        0
-    ]
 
 
 # ---- Simulation of Simplicity -----------------------------------------------------------

@@ -23,7 +23,6 @@ from geom._kernels.predicates import (
     _ACCURATE,
     _O3D_ERRBOUND_A,
     _UNDERFLOW_SLACK,
-    _orient3d_filter,
     orient2d,
     orient3d,
     orient3d_accurate,
@@ -339,18 +338,6 @@ def point_on_triangle(p, a, b, c):
         o3 = orient2d(c[i], c[j], a[i], a[j], p[i], p[j])
         return o3 != -o
     return point_on_segment(p, a, b) or point_on_segment(p, b, c) or point_on_segment(p, c, a)
-
-
-@njit(inline="always")
-def _orient3d_sign(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
-    """The exact orient3d sign with its floating-point filter inlined (the adaptive and exact
-    stages run, in a call, only when the filter is unsure)."""
-    det, errbound, _ = _orient3d_filter(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
-    if det > errbound:
-        return 1
-    if -det > errbound:
-        return -1
-    return orient3d_xyz(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)
 
 
 @njit(inline="always")
