@@ -17,14 +17,16 @@ simplified_backward_euler
     order, with F and its Jacobians evaluated at (x0, v0).
 """
 
+import warnings
+
 import numpy as np
 import scipy.sparse as sparse
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import MatrixRankWarning, spsolve
 
 from geom._array import as_positive
 
 from .collide import Collider, resolve_collisions
-from .state import FirstOrder, SecondOrder, State
+from .state import FirstOrder, SecondOrder, State, nonfinite_particles, particle_list
 
 __all__ = ["step", "METHODS"]
 
@@ -46,11 +48,17 @@ def _solve(matrix, rhs, free):
     if index.size != rhs.size:
         matrix = matrix[index][:, index]
     b = rhs[index]
+    if not (np.isfinite(matrix.data).all() and np.isfinite(b).all()):
+        result[index] = np.nan  # an overflowed system (e.g. dt**2 = inf): step reports it
+        return result
     rows = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))
     if np.all(matrix.indices == rows):  # diagonal
         y = b / matrix.diagonal()
     else:
-        y = spsolve(sparse.csc_matrix(matrix), b)
+        with warnings.catch_warnings():
+            # a singular matrix gives NaN, which step reports with the particles
+            warnings.simplefilter("ignore", MatrixRankWarning)
+            y = spsolve(sparse.csc_matrix(matrix), b)
     result[index] = y
     return result
 
@@ -77,8 +85,8 @@ def _first_order(system, state, dt, method, tolerance, max_iterations):
     for _ in range(max_iterations):
         matrix = identity - dt * system.velocity_jacobian(x1, t1)
         x1 = x1 + _solve(matrix, -residual, dofs).reshape(x0.shape)
-        if method == "simplified_backward_euler":
-            return x1, 0, []
+        if method == "simplified_backward_euler" or not np.isfinite(x1).all():
+            return x1, 0, []  # an overflowed iterate is reported by step
         residual = (x1 - x0 - dt * system.evaluate(x1, t1)).ravel()
         residuals.append(float(np.max(np.abs(residual[dofs]), initial=0.0)))
         if residuals[-1] <= tolerance * scale:
@@ -110,8 +118,9 @@ def _second_order(system, state, dt, method, tolerance, max_iterations):
         rhs = rhs + dt * dt * (stiffness @ v0.ravel())
     v1 = v0 + _solve(matrix, rhs, dofs).reshape(v0.shape)
     x1 = x0 + dt * v1
-    if method == "simplified_backward_euler":
-        return x1, v1, 0, []
+    if method == "simplified_backward_euler" or not (np.isfinite(x1).all()
+                                                     and np.isfinite(v1).all()):
+        return x1, v1, 0, []  # an overflowed iterate is reported by step
     # Newton on r(v1) = M (v1 - v0) - dt F(x0 + dt v1, v1, t1), Jacobian
     # M - dt dF/dv - dt^2 dF/dx at the current iterate.
     iterations, residuals = 1, []
@@ -134,7 +143,48 @@ def _second_order(system, state, dt, method, tolerance, max_iterations):
         v1 = v1 + _solve(matrix, rhs, dofs).reshape(v0.shape)
         x1 = x0 + dt * v1
         iterations += 1
+        if not (np.isfinite(x1).all() and np.isfinite(v1).all()):
+            break  # overflowed: reported by step (forces are not evaluated at inf)
     return x1, v1, iterations, residuals
+
+
+def _contributions(system, state, dt):
+    """``"Gravity 9.8e+300, Springs 3.1"``: for each force (or the velocity field) the
+    largest ``|dt * a|`` it adds at the start of the step (a = F/m; velocity units for
+    second-order systems, position units for first-order ones)."""
+    x, v, t = state.x, state.v, state.t
+    free = ~state.pinned
+    with np.errstate(over="ignore", invalid="ignore"):
+        if isinstance(system, FirstOrder):
+            terms = [("velocity", dt * system.evaluate(x, t))]
+        else:
+            terms = []
+            for f in system.forces:
+                one = SecondOrder([f]).acceleration(x, v, t, state.mass)
+                terms.append((type(f).__name__, dt * one))
+        return ", ".join(f"{name} {float(np.max(np.abs(term[free]), initial=0.0)):.3g}"
+                         for name, term in terms)
+
+
+def _check_finite(system, state, dt, x1, v1, stage):
+    """Raise ``ValueError`` when ``x1`` or ``v1 (n, d)`` hold NaN or inf.
+
+    Forces, velocity fields and Jacobians are checked as they are evaluated (their
+    errors name them); what is left here is a step whose terms are finite but whose
+    sums or products are not: an overflowing ``dt``, or a diverging Newton iteration.
+    The message names the particles and each force's share of the step.
+    """
+    bad = np.union1d(nonfinite_particles(x1), nonfinite_particles(v1)) if x1.size else ()
+    if len(bad) == 0:
+        return
+    raise ValueError(
+        f"sim.step {stage} non-finite positions or velocities for particles "
+        f"{particle_list(bad)} (dt={dt:g}, t={state.t:g}); every force and velocity value "
+        f"was finite, so the step overflowed (dt is too large for these values), Newton "
+        f"diverged, or its linear system was singular. Largest |dt * F/m| per force at "
+        f"the start of the step: "
+        f"{_contributions(system, state, dt)}. The input state is unchanged."
+    )
 
 
 def step(system, state, dt, method="symplectic_euler", colliders=(), *, tolerance=1e-12,
@@ -197,26 +247,34 @@ def step(system, state, dt, method="symplectic_euler", colliders=(), *, toleranc
             raise ValueError(f"colliders must be sim.Collider objects, got {c!r}")
     if colliders and state.dim != 3:
         raise ValueError(f"colliders need 3-D particles, got state.x of shape {state.x.shape}")
+    if not np.isfinite(state.t + dt):
+        raise ValueError(f"dt={dt:g} overflows the time: t + dt = {state.t + dt} "
+                         f"(t={state.t:g})")
     tolerance = as_positive(tolerance, "tolerance")
     if int(max_iterations) < 1:
         raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
 
     free = ~state.pinned
     pinned = not free.all()
-    if isinstance(system, FirstOrder):
-        x1, iterations, residuals = _first_order(
-            system, state, dt, method, tolerance, int(max_iterations))
-        if pinned:
-            x1 = np.where(free[:, None], x1, state.x)
-        v1 = (x1 - state.x) / dt
-    else:
-        x1, v1, iterations, residuals = _second_order(
-            system, state, dt, method, tolerance, int(max_iterations))
-        if pinned:
-            x1 = np.where(free[:, None], x1, state.x)
-            v1 = np.where(free[:, None], v1, 0.0)
+    # overflow is reported by _check_finite below, with the particles it hit
+    with np.errstate(over="ignore", invalid="ignore"):
+        if isinstance(system, FirstOrder):
+            x1, iterations, residuals = _first_order(
+                system, state, dt, method, tolerance, int(max_iterations))
+            if pinned:
+                x1 = np.where(free[:, None], x1, state.x)
+            v1 = (x1 - state.x) / dt
+        else:
+            x1, v1, iterations, residuals = _second_order(
+                system, state, dt, method, tolerance, int(max_iterations))
+            if pinned:
+                x1 = np.where(free[:, None], x1, state.x)
+                v1 = np.where(free[:, None], v1, 0.0)
+    x1, v1 = np.ascontiguousarray(x1), np.ascontiguousarray(v1)
+    _check_finite(system, state, dt, x1, v1, "produced")
     if colliders:
         known_clear = all(any(c is k for k in state._clear_of) for c in colliders)
         x1, v1 = resolve_collisions(colliders, state.x, x1, v1, free, known_clear)
+        _check_finite(system, state, dt, x1, v1, "produced (after the collision response)")
     return State._make(np.ascontiguousarray(x1), np.ascontiguousarray(v1), state.mass,
                        state.t + dt, iterations, residuals, colliders)

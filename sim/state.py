@@ -29,6 +29,12 @@ def _as_mass(mass, n):
     return np.ascontiguousarray(array)
 
 
+def _frozen(array):
+    """``array`` made read-only (NumPy raises ``ValueError`` on any write into it)."""
+    array.flags.writeable = False
+    return array
+
+
 class State:
     """Positions, velocities, masses and time of ``n`` particles in ``d`` dimensions.
 
@@ -47,7 +53,9 @@ class State:
     Attributes
     ----------
     x, v : (n, d) float64
+        Read-only (``flags.writeable`` is False): the state's own copies.
     mass : (n,) float64
+        Read-only.
     t : float
     iterations : int
         Newton iterations taken by the ``backward_euler`` step that produced
@@ -59,10 +67,14 @@ class State:
 
     Notes
     -----
-    :func:`sim.step` never mutates a state; it returns a new one. A state made
-    by ``step`` remembers which colliders it was checked against, so the next
-    step can skip the "starts inside" test; do not edit ``x`` in place between
-    steps with colliders (make a new ``State`` instead).
+    :func:`sim.step` never mutates a state; it returns a new one. A state
+    is immutable: the constructor copies ``x``, ``v`` and ``mass`` (later
+    changes to the caller's arrays do not reach it) and every state's arrays
+    are read-only, so writing into them raises NumPy's ``ValueError``. A state
+    made by ``step`` remembers which colliders it was checked against, so the
+    next step can skip the "starts inside" test; the read-only arrays keep that
+    record true. To move particles by hand, make a new ``State`` (e.g.
+    ``State(state.x + offset, state.v, state.mass, state.t)``).
     """
 
     def __init__(self, x, v=None, mass=1.0, t=0.0):
@@ -73,9 +85,11 @@ class State:
             v = as_array(v, "v", ndim=2)
             if v.shape != x.shape:
                 raise ValueError(f"v must have the shape of x {x.shape}, got {v.shape}")
-        self.x = x
-        self.v = v
-        self.mass = _as_mass(mass, x.shape[0])
+        # as_array returns the caller's own array when it is already float64 and
+        # contiguous: copy, so that the caller cannot change the state later
+        self.x = _frozen(np.array(x, copy=True))
+        self.v = _frozen(np.array(v, copy=True))
+        self.mass = _frozen(np.array(_as_mass(mass, x.shape[0]), copy=True))
         self.t = as_finite_scalar(t, "t")
         self.iterations = 0
         self.residuals = np.zeros(0)
@@ -83,11 +97,12 @@ class State:
 
     @classmethod
     def _make(cls, x, v, mass, t, iterations=0, residuals=None, clear_of=()):
-        """A state from already validated arrays (used by the stepper)."""
+        """A state from already validated arrays that nothing else holds (used by the
+        stepper); they are made read-only."""
         state = cls.__new__(cls)
-        state.x = x
-        state.v = v
-        state.mass = mass
+        state.x = _frozen(x)
+        state.v = _frozen(v)
+        state.mass = _frozen(mass)
         state.t = float(t)
         state.iterations = int(iterations)
         state.residuals = np.zeros(0) if residuals is None else np.asarray(residuals, float)
@@ -120,7 +135,7 @@ class State:
         return 0.5 * float(np.sum(self.mass[free] * np.sum(self.v[free] ** 2, axis=1)))
 
     def copy(self):
-        """A deep copy."""
+        """A copy with its own (read-only) arrays."""
         return State._make(
             self.x.copy(), self.v.copy(), self.mass.copy(), self.t, self.iterations,
             self.residuals.copy(), self._clear_of,
@@ -130,11 +145,37 @@ class State:
         return f"State(n={self.n}, d={self.dim}, t={self.t:g})"
 
 
+def particle_list(rows, limit=10):
+    """``"[3, 7, 12]"`` (at most ``limit`` indices, then ``", ... (n in all)"``)."""
+    rows = np.asarray(rows).tolist()
+    shown = ", ".join(str(r) for r in rows[:limit])
+    if len(rows) > limit:
+        shown += f", ... ({len(rows)} in all)"
+    return f"[{shown}]"
+
+
+def nonfinite_particles(array):
+    """Indices ``(k,) intp`` of the rows of ``array (n, d)`` holding NaN or inf."""
+    return np.flatnonzero(~np.all(np.isfinite(array.reshape(array.shape[0], -1)), axis=1))
+
+
 def _check_output(value, shape, what):
-    """A user function's output as float64 of the expected shape, else ValueError."""
-    array = np.asarray(value, dtype=np.float64)
+    """A user function's output as float64 of the expected shape, else ValueError.
+
+    Non-finite values are rejected here, where they appear, so that the error
+    names the function that made them (``what``) and the particles.
+    """
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{what} returned something that is not a float array: {error}") \
+            from None
     if array.shape != shape:
         raise ValueError(f"{what} returned shape {array.shape}, expected {shape}")
+    bad = nonfinite_particles(array) if array.size else ()
+    if len(bad):
+        raise ValueError(f"{what} returned non-finite values (NaN or inf) for particles "
+                         f"{particle_list(bad)}")
     return array
 
 
@@ -153,17 +194,25 @@ def as_jacobian(value, n, d, name="jacobian"):
         if value.shape != (size, size):
             raise ValueError(f"{name} returned a sparse matrix of shape {value.shape}, "
                              f"expected ({size}, {size})")
-        return sparse.csr_matrix(value, dtype=np.float64)
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape == (n, d, d):
-        blocks = np.ascontiguousarray(array)
-        return sparse.bsr_matrix(
-            (blocks, np.arange(n), np.arange(n + 1)), shape=(size, size)
-        ).tocsr()
-    if array.shape == (size, size):
-        return sparse.csr_matrix(array)
-    raise ValueError(f"{name} returned shape {array.shape}, expected ({n}, {d}, {d}) blocks "
-                     f"or an ({size}, {size}) matrix")
+        matrix = sparse.csr_matrix(value, dtype=np.float64)
+    else:
+        array = np.asarray(value, dtype=np.float64)
+        if array.shape == (n, d, d):
+            blocks = np.ascontiguousarray(array)
+            matrix = sparse.bsr_matrix(
+                (blocks, np.arange(n), np.arange(n + 1)), shape=(size, size)
+            ).tocsr()
+        elif array.shape == (size, size):
+            matrix = sparse.csr_matrix(array)
+        else:
+            raise ValueError(f"{name} returned shape {array.shape}, expected ({n}, {d}, {d}) "
+                             f"blocks or an ({size}, {size}) matrix")
+    finite = np.isfinite(matrix.data)
+    if not finite.all():
+        rows = np.repeat(np.arange(size), np.diff(matrix.indptr))[~finite]
+        raise ValueError(f"{name} returned non-finite entries (NaN or inf) in the rows of "
+                         f"particles {particle_list(np.unique(rows // d))}")
+    return matrix
 
 
 class FirstOrder:
@@ -202,7 +251,7 @@ class FirstOrder:
 
     def evaluate(self, x, t):
         """The velocity field at ``x (n, d)``, checked: ``(n, d)`` float64."""
-        return _check_output(self.velocity(x, t), x.shape, "velocity")
+        return _check_output(self.velocity(x, t), x.shape, f"velocity (at t={t:g})")
 
     def velocity_jacobian(self, x, t):
         """dv/dx at ``x`` as an ``(n*d, n*d)`` CSR matrix (analytic or finite differences)."""
@@ -255,7 +304,8 @@ class SecondOrder:
         """Sums of the per-unit-mass fields and of the other forces, ``(n, d)`` or None."""
         fields = forces = None
         for f in self.forces:
-            value = _check_output(f.force(x, v, t), x.shape, f"{type(f).__name__}.force")
+            value = _check_output(f.force(x, v, t), x.shape,
+                                  f"force {type(f).__name__} (at t={t:g})")
             if getattr(f, "per_unit_mass", False):
                 fields = value if fields is None else fields + value
             else:
@@ -296,10 +346,10 @@ class SecondOrder:
                 continue  # a uniform field per unit mass: zero Jacobians
             dfdx, dfdv = f.jacobians(x, v, t)
             if dfdx is not None:
-                dfdx = as_jacobian(dfdx, n, d, f"{type(f).__name__}.jacobians")
+                dfdx = as_jacobian(dfdx, n, d, f"{type(f).__name__}.jacobians (dF/dx)")
                 stiffness = dfdx if stiffness is None else stiffness + dfdx
             if dfdv is not None:
-                dfdv = as_jacobian(dfdv, n, d, f"{type(f).__name__}.jacobians")
+                dfdv = as_jacobian(dfdv, n, d, f"{type(f).__name__}.jacobians (dF/dv)")
                 damping = dfdv if damping is None else damping + dfdv
         return stiffness, damping
 
