@@ -1,5 +1,6 @@
 """The base of the analytic primitives: every query is one closed-form numba kernel."""
 
+from . import _hessian
 from ._kernels.primitives import point_query, segment_query
 from .shape import Shape
 
@@ -15,6 +16,7 @@ class Primitive(Shape):
     """
 
     kind = None
+    has_distance_hessian = True
 
     def _parameters(self):
         raise NotImplementedError
@@ -30,3 +32,7 @@ class Primitive(Shape):
 
     def _intersect_segments(self, starts, ends):
         return segment_query(f"{self.kind}_segments", starts, ends, self._parameters())
+
+    def _signed_distance_hessian(self, points):
+        # closed forms in geom/_hessian.py, one per kernel kind (a sphere is a capsule)
+        return getattr(_hessian, f"{self.kind}_hessian")(points, *self._parameters())

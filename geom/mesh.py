@@ -138,6 +138,14 @@ class TriangleMesh(Shape):
     faces, opposite faces cancelling) the face's vertex pseudonormals are averaged, and as a
     last resort ``(0, 0, 1)`` is returned: never NaN.
 
+    *Hessian.* ``signed_distance_hessian`` (:func:`geom._hessian.mesh_hessian`) is 0 where
+    the closest point is inside a face, ``sign (I - u u^T - e e^T) / d`` where it is on an
+    edge ``e`` and ``sign (I - u u^T) / d`` at a vertex (``u`` the unit direction from the
+    closest point, ``d`` the distance), decided by the same exact barycentric zeros as the
+    normals (a point straight above a face, on its normal, counts as in the face, as it
+    must where the faces around an edge are coplanar); 0 on the surface itself
+    (``d = 0``), where it does not exist.
+
     *Segments.* ``intersect_segments`` reports the smallest ``t`` over the faces the segment
     meets (closed triangles: edges and vertices count; a segment lying in a face's plane does
     not hit that face; a zero-length segment hits, at t = 0, where its point lies on a
@@ -414,6 +422,16 @@ class TriangleMesh(Shape):
             surface[missing] = self.fallback_normals[f[missing]]
             n[near] = surface
         return n
+
+    has_distance_hessian = True
+
+    def _signed_distance_hessian(self, points):
+        from ._hessian import mesh_hessian
+
+        q, _, face, bary = self._closest(points)
+        sign = np.where(self._contains(points), -1.0, 1.0)
+        return mesh_hessian(points, q, bary, face, self.vertices, self.faces,
+                            self.face_normals, sign)
 
     def _first_hit_arrays(self):
         """The arguments of the segment kernel ``geom._kernels.mesh.first_hits`` after the

@@ -28,9 +28,13 @@ class Shape:
         True when ``signed_distance`` is the exact Euclidean distance to the
         surface (to rounding). Where it is False the class documents what the
         value bounds; the sign stays exact wherever it can.
+    has_distance_hessian : bool
+        True when :meth:`signed_distance_hessian` is available (a closed form or,
+        for level sets, differences of the grid).
     """
 
     distance_is_exact = True
+    has_distance_hessian = False
 
     # ---- public API -----------------------------------------------------------------
 
@@ -129,6 +133,32 @@ class Shape:
             return SegmentHits.misses(0)
         return unbatch(self._intersect_segments(s, e), single)
 
+    def signed_distance_hessian(self, points):
+        """Hessian of the signed distance: the derivative of :meth:`normal`.
+
+        Only for shapes with ``has_distance_hessian`` (the primitives, triangle
+        meshes, level sets); the others raise ``NotImplementedError``.
+
+        Parameters
+        ----------
+        points : array_like, (n, 3) or (3,) float64
+
+        Returns
+        -------
+        (n, 3, 3) float64 (a (3, 3) array for one point)
+            Symmetric; ``H u = 0`` along the normal ``u`` where the distance is
+            exact. Where the Hessian does not exist (on a feature the distance
+            is measured to, such as a sphere's centre or a mesh edge, and on the
+            kinks between feature regions) the class's documented value, never NaN.
+        """
+        if not self.has_distance_hessian:
+            raise NotImplementedError(
+                f"{type(self).__name__} has no Hessian of its signed distance")
+        p, single = as_points(points)
+        if p.shape[0] == 0:
+            return np.zeros((0, 3, 3))
+        return unbatch(np.asarray(self._signed_distance_hessian(p), dtype=np.float64), single)
+
     def bounds(self):
         """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""
         raise NotImplementedError
@@ -150,6 +180,9 @@ class Shape:
         raise NotImplementedError
 
     def _intersect_segments(self, starts, ends):
+        raise NotImplementedError
+
+    def _signed_distance_hessian(self, points):
         raise NotImplementedError
 
     def __repr__(self):

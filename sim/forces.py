@@ -241,10 +241,18 @@ class Repulsion:
     so the force grows linearly as the particle sinks below the layer (and keeps
     growing inside the shape); the damping only acts while the particle moves
     towards the surface (``v . n < 0``), so it never holds a particle back as it
-    leaves. Jacobians (an approximation, documented): ``dF/dx ~ -k n n^T``,
-    dropping the curvature term ``k (h - s) dn/dx`` (exact for planes, and
-    small while the penetration is small against the radius of curvature), and
-    ``dF/dv = -c n n^T`` on the approaching particles in the layer.
+    leaves. Jacobians: with H the Hessian of the signed distance (``dn/dx``,
+    :meth:`geom.Shape.signed_distance_hessian`),
+
+    ``dF/dx = -k n n^T + k (h - s) H - c [n (H v)^T + (v . n) H]`` (the last term
+    only while approaching) and ``dF/dv = -c n n^T`` on the approaching particles
+    in the layer. For shapes without a Hessian (``has_distance_hessian`` False:
+    implicit functions and their CSG, heightfields) the terms with H are
+    dropped (the documented approximation ``dF/dx ~ -k n n^T``): exact for
+    planes and small while the penetration is small against the radius of
+    curvature, but Newton's method then converges only linearly near curved
+    surfaces. Across the kinks of the distance (medial surfaces, region
+    boundaries of edges and corners) neither is a derivative.
     """
 
     def __init__(self, shape, stiffness, thickness, damping=0.0):
@@ -274,13 +282,26 @@ class Repulsion:
 
     def jacobians(self, x, v, t):
         n = x.shape[0]
-        _, active, normal, approach = self._layer(x, v)
+        distance, active, normal, approach = self._layer(x, v)
         nn = normal[:, :, None] * normal[:, None, :]
+        approaching = (approach < 0)[:, None, None]
+        blocks = -self.stiffness * nn
+        if self.shape.has_distance_hessian and active.any():
+            hessian = self.shape.signed_distance_hessian(x[active])
+            # d/dx of k (h - s) n and of -c (v . n) n: the normal turns by H dx
+            curvature = (self.stiffness * (self.thickness - distance[active]))[:, None, None] \
+                * hessian
+            if self.damping > 0:
+                along = np.sum(v[active] * normal[active], axis=1)
+                turned = np.einsum("nij,nj->ni", hessian, v[active])
+                viscous = normal[active][:, :, None] * turned[:, None, :] \
+                    + along[:, None, None] * hessian
+                curvature -= np.where(approaching[active], self.damping * viscous, 0.0)
+            blocks[active] += curvature
         index = np.arange(n)
-        dfdx = _block_matrix(index, index, -self.stiffness * nn, n, 3)
+        dfdx = _block_matrix(index, index, blocks, n, 3)
         dfdv = None
         if self.damping > 0:
-            approaching = (approach < 0)[:, None, None]
             dfdv = _block_matrix(index, index, np.where(approaching, -self.damping * nn, 0.0),
                                  n, 3)
         return dfdx, dfdv

@@ -110,29 +110,36 @@ def test_repulsion_plane_exact_jacobian():
     np.testing.assert_allclose(dfdv.toarray(), fv, atol=1e-6)
 
 
-def test_repulsion_sphere_jacobian_drops_only_the_curvature_term():
-    # dF/dx = -k n n^T + k (h - s) (I - n n^T) / |x - c| for a sphere; the class keeps
-    # the first term (documented approximation): the difference is exactly the second.
+class _SphereWithoutHessian(geom.Sphere):
+    has_distance_hessian = False
+
+
+def test_repulsion_sphere_jacobian_curvature_term():
+    # dF/dx = -k n n^T + k (h - s) (I - n n^T) / |x - c| for a sphere: exact with the
+    # sphere's Hessian (issue 16 item 9); a shape without one keeps only the first term
+    # (the documented approximation): the difference is exactly the second.
     center, radius = np.array([0.1, -0.2, 0.3]), 1.0
-    sphere = geom.Sphere(center, radius)
     k, h = 20.0, 0.3
-    repulsion = sim.Repulsion(sphere, k, h)
     rng = np.random.default_rng(13)
     direction = rng.normal(size=(6, 3))
     direction /= np.linalg.norm(direction, axis=1)[:, None]
     x = center + direction * rng.uniform(0.8, 1.25, (6, 1))
     v = np.zeros_like(x)
-    dfdx, dfdv = repulsion.jacobians(x, v, 0.0)
-    assert dfdv is None
-    fx, _ = numeric_jacobians(repulsion.force, x, v)
     distance = np.linalg.norm(x - center, axis=1)
-    curvature = np.zeros_like(fx)
+    curvature = np.zeros((18, 18))
     for i in range(6):
         if distance[i] - radius < h:
             n = direction[i]
             block = k * (h - (distance[i] - radius)) * (np.eye(3) - np.outer(n, n)) / distance[i]
             curvature[3 * i:3 * i + 3, 3 * i:3 * i + 3] = block
-    np.testing.assert_allclose(dfdx.toarray() + curvature, fx, atol=1e-6)
+    assert np.abs(curvature).max() > 1.0
+    for shape, dropped in ((geom.Sphere(center, radius), 0.0),
+                           (_SphereWithoutHessian(center, radius), 1.0)):
+        repulsion = sim.Repulsion(shape, k, h)
+        dfdx, dfdv = repulsion.jacobians(x, v, 0.0)
+        assert dfdv is None
+        fx, _ = numeric_jacobians(repulsion.force, x, v)
+        np.testing.assert_allclose(dfdx.toarray() + dropped * curvature, fx, atol=1e-6)
 
 
 def test_particle_contacts_against_brute_force():
