@@ -25,20 +25,31 @@ Particles that start a step inside a shape are first pushed out along the
 normal (to the margin), and their step's displacement and velocity get the
 collision response there.
 
+Particles that end up inside a collider some other way (they started inside,
+or were put outside one collider but inside an overlapping one) are pushed out
+of the union of the colliders: out of the collider they penetrate least, along
+its normal to the margin, repeated until they are outside every collider
+(:func:`push_out_of_union`). Each round leaves the collider it pushes out of;
+for convex colliders a particle is then pushed out of one of them after the
+other. The number of rounds is bounded (:data:`MAX_PUSH_ROUNDS` plus two per
+collider); a particle still inside then (the union has no outside reachable
+this way, e.g. two half-spaces that cover all space) raises ``ValueError``
+naming the particles and the colliders.
+
 Guarantee: after ``sim.step`` no free particle is inside any collider
-(``contains`` is False). It rests on the shapes' contract that a segment
-entering a solid always hits its surface (exact for meshes, heightfields and
-the primitives, whose documented rule is that a segment whose ends differ in
-being inside always hits), and ``Collider(verify=True)`` (the default for
-shapes without exact distances: implicits, level sets) adds a final
-``contains`` pass that projects any particle found inside back out. Limits, stated honestly:
-overlapping colliders (pushing a particle out of one can push it into another;
-the final pass retries once), and pinned particles, which are never moved even
-if they sit inside a shape.
+(``contains`` is False), also where colliders overlap. It rests on the shapes'
+contract that a segment entering a solid always hits its surface (exact for
+meshes, heightfields and the primitives, whose documented rule is that a
+segment whose ends differ in being inside always hits), and
+``Collider(verify=True)`` (the default for shapes without exact distances:
+implicits, level sets) adds a final ``contains`` pass over every particle.
+Pinned particles are never moved, even if they sit inside a shape.
 
 Cost: one batched ``intersect_segments`` per collider over all particles,
 then queries over the particles that hit only (their placement check, their
-remaining paths), plus one ``contains`` per collider with ``verify``. A state
+remaining paths, and with two or more colliders a ``contains`` of every
+collider for them), plus, when some collider has ``verify``, one ``contains``
+per collider over all particles. A state
 made by ``step`` remembers it was checked against its colliders, so the
 "starts inside" test runs only for states made by hand.
 
@@ -54,10 +65,16 @@ import numpy as np
 from geom._array import as_finite_scalar, as_nonnegative
 from geom.shape import Shape
 
-__all__ = ["Collider", "resolve_collisions", "avoid", "MAX_BOUNCES"]
+from .state import particle_list
+
+__all__ = ["Collider", "resolve_collisions", "push_out_of_union", "avoid", "MAX_BOUNCES",
+           "MAX_PUSH_ROUNDS"]
 
 MAX_BOUNCES = 4
 """Crossings resolved per particle and step before it is stopped at its last contact."""
+
+MAX_PUSH_ROUNDS = 8
+"""Push-out rounds (plus two per collider) before a particle inside the union is an error."""
 
 _NUDGE_ULPS = 4.0
 _NUDGE_GROWTH = 16.0
@@ -208,6 +225,148 @@ def _nearest_hits(colliders, begins, ends):
     return rows, t, point, normal, which
 
 
+_AXES = np.vstack([np.eye(3), -np.eye(3)])
+
+
+def _march_length(colliders, points):
+    """A segment length that reaches past every collider's finite bounds from ``points``."""
+    corners = [points.min(axis=0), points.max(axis=0)]
+    for c in colliders:
+        bounds = c.shape.bounds()
+        corners.extend(np.where(np.isfinite(bounds), bounds, 0.0))
+    corners = np.array(corners)
+    return 4.0 * float(np.max(corners.max(axis=0) - corners.min(axis=0))) + 1.0
+
+
+def _respond_rows(rows, normals, c, velocities, displacements):
+    velocities[rows] = _respond(velocities[rows], normals, c.restitution, c.friction)
+    if displacements is not None:
+        displacements[rows] = _respond(displacements[rows], normals, c.restitution, c.friction)
+
+
+def push_out_of_union(colliders, points, velocities, rows, displacements=None):
+    """Move ``points[rows]`` out of every collider; update the arrays in place.
+
+    A point inside some colliders is first pushed out of the one it penetrates
+    least (smallest ``-signed_distance``), along its normal ``d`` to its margin
+    (:func:`_push_out`). If that lands it inside others, it goes on along the same
+    direction ``d``: to the farthest exit, along the ray, of the colliders that
+    contain it (their ``intersect_segments`` from the point), placed outside there
+    by the margin; repeated until no collider contains it. Along a ray a convex
+    collider is left once and never entered again, so this ends after at most one
+    exit per collider (more rounds are allowed for non-convex ones). Where the ray
+    has no exit (e.g. a half-space it runs into), the axis directions ``+x, +y, +z,
+    -x, -y, -z`` are tried in turn. Each push gives the velocity (and the step's
+    rest, ``displacements``) the collision response of the collider left there.
+
+    Parameters
+    ----------
+    colliders : tuple of Collider
+    points, velocities : (n, 3) float64
+        Modified in place.
+    rows : (k,) intp
+        The particles to check (free ones).
+    displacements : (n, 3) float64, optional
+        The rest of each particle's step, given the same response (modified in place).
+
+    Returns
+    -------
+    (n,) bool
+        The particles that were moved.
+
+    Raises
+    ------
+    ValueError
+        When no direction leads out within ``MAX_PUSH_ROUNDS + 2 * len(colliders)``
+        rounds each (the union has no reachable outside, e.g. two half-spaces covering
+        all space); the message names the particles and the colliders holding them.
+    """
+    moved = np.zeros(points.shape[0], dtype=bool)
+    rows = np.asarray(rows, dtype=np.intp)
+    m = len(colliders)
+    rounds = MAX_PUSH_ROUNDS + 2 * m
+    length = None
+    direction = np.zeros((points.shape[0], 3))
+    tried = np.zeros(points.shape[0], dtype=np.intp)  # directions given up so far
+    used = np.zeros(points.shape[0], dtype=np.intp)  # rounds along the current direction
+    fresh = True
+    while True:
+        if rows.size == 0:
+            return moved
+        inside = np.zeros((m, rows.size), dtype=bool)
+        for ci, c in enumerate(colliders):
+            inside[ci] = c.shape.contains(points[rows])
+        stuck = inside.any(axis=0)
+        rows, inside = rows[stuck], inside[:, stuck]
+        if rows.size == 0:
+            return moved
+        moved[rows] = True
+        if fresh:
+            # first: out of the collider penetrated least, along its normal
+            depth = np.full((m, rows.size), np.inf)
+            for ci, c in enumerate(colliders):
+                if inside[ci].any():
+                    # >= 0 even where a shape's sign and contains disagree on the boundary
+                    depth[ci, inside[ci]] = np.maximum(
+                        -c.shape.signed_distance(points[rows[inside[ci]]]), 0.0)
+            which = np.argmin(depth, axis=0)
+            for ci, c in enumerate(colliders):
+                mine = rows[which == ci]
+                if mine.size:
+                    placed, normals = _push_out(c, points[mine])
+                    points[mine] = placed
+                    direction[mine] = normals
+                    _respond_rows(mine, normals, c, velocities, displacements)
+            fresh = False
+            continue
+        if length is None:
+            length = _march_length(colliders, points[rows])
+        # on along each row's direction to the farthest exit of the colliders holding it
+        exit_t = np.full(rows.size, -np.inf)
+        exit_point = np.zeros((rows.size, 3))
+        exit_normal = np.zeros((rows.size, 3))
+        exit_by = np.full(rows.size, -1)
+        blocked = np.zeros(rows.size, dtype=bool)
+        ends = points[rows] + length * direction[rows]
+        for ci, c in enumerate(colliders):
+            mine = np.flatnonzero(inside[ci])
+            if mine.size == 0:
+                continue
+            hits = c.shape.intersect_segments(points[rows[mine]], ends[mine])
+            blocked[mine[~hits.hit]] = True
+            farther = hits.hit & (hits.t > exit_t[mine])
+            take = mine[farther]
+            exit_t[take] = hits.t[farther]
+            exit_point[take] = hits.point[farther]
+            exit_normal[take] = _clean_normals(c.shape, hits.point[farther],
+                                               hits.normal[farther])
+            exit_by[take] = ci
+        used[rows] += 1
+        go = ~blocked
+        for ci, c in enumerate(colliders):
+            mine = np.flatnonzero(go & (exit_by == ci))
+            if mine.size:
+                placed = _place_outside(c.shape, exit_point[mine], exit_normal[mine], c.margin)
+                points[rows[mine]] = placed
+                _respond_rows(rows[mine], exit_normal[mine], c, velocities, displacements)
+        # rows without a way out along their direction (or too many rounds on it): next axis
+        switch = rows[blocked | (used[rows] >= rounds)]
+        if switch.size:
+            tried[switch] += 1
+            used[switch] = 0
+            out_of_options = switch[tried[switch] > _AXES.shape[0]]
+            if out_of_options.size:
+                holding = [ci for ci, c in enumerate(colliders)
+                           if c.shape.contains(points[out_of_options]).any()]
+                raise ValueError(
+                    f"particles {particle_list(out_of_options)} stay inside the union of "
+                    f"colliders {holding}: pushed out along the normal of the collider they "
+                    f"penetrated least and then along each axis direction, no way led "
+                    f"outside all of them within {rounds} rounds (the union has no "
+                    f"reachable outside, e.g. overlapping half-spaces that cover all space)")
+            direction[switch] = _AXES[tried[switch] - 1]
+
+
 def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
     """Resolve the paths ``x0 -> x1`` against ``colliders``; return new ``(x, v)``.
 
@@ -228,23 +387,28 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
     Returns
     -------
     x, v : (n, 3) float64
+
+    Raises
+    ------
+    ValueError
+        From :func:`push_out_of_union` when overlapping colliders leave no way out.
     """
     x, v = x1, v1
     starts = x0
-    # Particles that start inside: push them out, their step gets the response there.
+    touched = np.zeros(x.shape[0], dtype=bool)  # particles that may end inside a collider
+    # Particles that start inside: push them out of the union, their step gets the response.
     if not known_clear:
+        inside = np.zeros(x.shape[0], dtype=bool)
         for c in colliders:
-            inside = c.shape.contains(starts) & free
-            if inside.any():
-                index = np.flatnonzero(inside)
-                if starts is x0:
-                    starts = x0.copy()
-                placed, normals = _push_out(c, starts[index])
-                displacement = _respond(x[index] - starts[index], normals, c.restitution,
-                                        c.friction)
-                x[index] = placed + displacement
-                starts[index] = placed
-                v[index] = _respond(v[index], normals, c.restitution, c.friction)
+            inside |= c.shape.contains(starts)
+        inside &= free
+        if inside.any():
+            index = np.flatnonzero(inside)
+            starts = x0.copy()
+            displacement = x - starts
+            push_out_of_union(colliders, starts, v, index, displacement)
+            x[index] = starts[index] + displacement[index]
+            touched[index] = True
     # Follow each path through up to MAX_BOUNCES crossings. The first query runs over
     # every particle; later ones only over the particles that hit something.
     active = None  # all particles
@@ -256,11 +420,12 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
             rows, t, point, normal, which = rows[keep], t[keep], point[keep], normal[keep], \
                 which[keep]
             active = rows
+            touched[rows] = True
         else:
             x[active] = ends  # paths without a further hit end where they were going
             active = active[rows]
         if active.size == 0:
-            return _verify(colliders, x, v, free)
+            return _settle(colliders, x, v, free, touched)
         begins, ends = begins[rows], ends[rows]
         path = ends - begins
         for ci, c in enumerate(colliders):
@@ -281,25 +446,25 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
             ends[mine] = placed + rest
     # Particles still colliding after MAX_BOUNCES stop at their last contact (outside).
     x[active] = begins
-    return _verify(colliders, x, v, free)
+    return _settle(colliders, x, v, free, touched)
 
 
-def _verify(colliders, x, v, free):
-    """Project particles found inside a collider with ``verify`` back out (see Collider)."""
-    for _ in range(2):  # a second pass for neighbouring colliders
-        moved = False
-        for c in colliders:
-            if not c.verify:
-                continue
-            inside = c.shape.contains(x) & free
-            if inside.any():
-                index = np.flatnonzero(inside)
-                placed, normals = _push_out(c, x[index])
-                x[index] = placed
-                v[index] = _respond(v[index], normals, c.restitution, c.friction)
-                moved = True
-        if not moved or len(colliders) == 1:
-            break
+def _settle(colliders, x, v, free, touched):
+    """The final pass: particles found inside any collider are pushed out of the union.
+
+    With one collider that does not ``verify`` nothing is left to do: every
+    particle was placed outside it or its path never met it. With several,
+    placement outside one may be inside another, so the ``touched`` particles
+    (pushed at the start or hit something) are checked against all of them; with
+    a collider that ``verify``-s, every free particle is.
+    """
+    if any(c.verify for c in colliders):
+        rows = np.flatnonzero(free)
+    elif len(colliders) > 1:
+        rows = np.flatnonzero(touched & free)
+    else:
+        return x, v
+    push_out_of_union(colliders, x, v, rows)
     return x, v
 
 

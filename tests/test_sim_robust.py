@@ -191,3 +191,108 @@ def test_copy_is_read_only_and_independent():
     copy = state.copy()
     assert not copy.x.flags.writeable
     assert not np.shares_memory(copy.x, state.x)
+
+
+# ---- issue 16 item 8: overlapping colliders --------------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+SYSTEM = sim.SecondOrder([sim.Gravity((0, -G, 0))])
+
+
+def _inside_any(colliders, x):
+    return np.any([c.shape.contains(x) for c in colliders], axis=0)
+
+
+def test_particle_in_the_overlap_of_two_boxes_ends_outside_both():
+    # the issue's reproducer: pushed out of one box into the other, it used to stay there
+    a = sim.Collider(geom.Box((0, 0, 0), (1.0, 1.0, 1.0)))
+    b = sim.Collider(geom.Box((1.5, 0, 0), (1.0, 1.0, 1.0)))
+    x = np.array([[0.9, 0.0, 0.0], [0.6, 0.1, 0.2], [1.0, 0.95, -0.9]])
+    state = sim.State(x)
+    assert _inside_any((a, b), x).all()
+    new = sim.step(SYSTEM, state, 1e-3, colliders=[a, b])
+    assert not _inside_any((a, b), new.x).any()
+    # out of a (least penetrated, exit at x = 1) and on along +x out of b (x = 2.5)
+    assert new.x[0, 0] >= 2.5
+
+
+def test_placement_outside_one_collider_inside_another():
+    # an oblique path crosses the box's top at x = 0.2; the margin puts it at y = 1.05,
+    # inside a small block beside the path (x in [0.19, 0.3]) that the path never meets;
+    # friction stops it there
+    box = sim.Collider(geom.Box((0, 0, 0), (1.0, 1.0, 1.0)), margin=0.05, friction=10.0)
+    block = sim.Collider(geom.Box((0.245, 1.05, 0), (0.055, 0.03, 0.5)))
+    state = sim.State([[0.0, 1.2, 0.0]], v=[[4.0, -4.0, 0.0]])
+    assert not _inside_any((box, block), state.x).any()
+    new = sim.step(sim.SecondOrder([]), state, 0.1, colliders=[box, block])
+    assert not _inside_any((box, block), new.x).any()
+    assert new.x[0, 1] >= 1.05
+
+
+def test_union_without_a_reachable_outside_is_an_error():
+    below = sim.Collider(geom.Plane((0, 0, 0), (0, 1, 0)))
+    above = sim.Collider(geom.Plane((0, -1, 0), (0, -1, 0)))
+    state = sim.State([[0.0, -0.5, 0.0], [0.0, 5.0, 0.0]])
+    before = _snapshot(state)
+    with pytest.raises(ValueError, match=r"particles \[0\] stay inside.*colliders \["):
+        sim.step(SYSTEM, state, 1e-3, colliders=[below, above])
+    assert _unchanged(state, before)
+
+
+def test_pinned_particles_are_never_pushed():
+    a = sim.Collider(geom.Box((0, 0, 0), (1.0, 1.0, 1.0)))
+    b = sim.Collider(geom.Sphere((1.0, 0, 0), 0.8))
+    state = sim.State([[0.9, 0.0, 0.0], [0.8, 0.1, 0.0]], mass=[np.inf, 1.0])
+    new = sim.step(SYSTEM, state, 1e-3, colliders=[a, b])
+    assert np.array_equal(new.x[0], [0.9, 0.0, 0.0])
+    assert not _inside_any((a, b), new.x[1:]).any()
+
+
+_coordinate = st.floats(-1.5, 1.5, allow_nan=False)
+_size = st.floats(0.1, 1.0, allow_nan=False)
+
+
+@st.composite
+def _primitive(draw):
+    kind = draw(st.sampled_from(["box", "sphere", "capsule", "cylinder", "rotated box"]))
+    center = np.array([draw(_coordinate) for _ in range(3)])
+    if kind == "sphere":
+        return geom.Sphere(center, draw(_size))
+    if kind in ("box", "rotated box"):
+        rotation = None
+        if kind == "rotated box":
+            q, r = np.linalg.qr(np.array(draw(st.lists(_coordinate, min_size=9, max_size=9)))
+                                .reshape(3, 3) + np.eye(3) * 2)
+            q = q * np.sign(np.diag(r))
+            rotation = q if np.linalg.det(q) > 0 else -q
+        return geom.Box(center, [draw(_size) for _ in range(3)], rotation=rotation)
+    offset = np.array([draw(_coordinate) for _ in range(3)]) * 0.5
+    if not np.any(offset):
+        offset[0] = 0.3
+    cls = geom.Capsule if kind == "capsule" else geom.Cylinder
+    return cls(center - offset, center + offset, draw(_size))
+
+
+@settings(max_examples=60)
+@given(shapes=st.lists(_primitive(), min_size=2, max_size=5),
+       floor=st.one_of(st.none(), st.tuples(_coordinate, _coordinate, _coordinate)),
+       margin=st.sampled_from([0.0, 0.01]),
+       seed=st.integers(0, 2**32 - 1),
+       restitution=st.sampled_from([0.0, 0.5]))
+def test_random_overlapping_primitives_never_end_inside(shapes, floor, margin, seed,
+                                                        restitution):
+    if floor is not None and any(floor):  # one half-space too: the union stays escapable
+        shapes = [*shapes, geom.Plane((0.0, -1.0, 0.0), floor)]
+    colliders = [sim.Collider(s, restitution=restitution, friction=0.3, margin=margin)
+                 for s in shapes]
+    rng = np.random.default_rng(seed)
+    n = 200
+    # particles anywhere: many start inside one or several colliders
+    x = rng.uniform(-2.5, 2.5, size=(n, 3))
+    v = rng.normal(scale=3.0, size=(n, 3))
+    state = sim.State(x, v)
+    for _ in range(3):
+        state = sim.step(SYSTEM, state, 0.02, colliders=colliders)
+        assert not _inside_any(colliders, state.x).any()
