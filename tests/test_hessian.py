@@ -276,3 +276,15 @@ def test_newton_is_quadratic_near_a_sphere():
     assert exponents.min() > 1.6
     # the approximate Jacobian takes clearly more iterations (linear convergence)
     assert len(_newton_residuals(_WithoutHessian((0, 0, 0), 1.0))) > len(residuals) + 2
+
+
+def test_repulsion_without_curvature_keeps_the_approximation():
+    sphere = geom.Sphere((0, 0, 0), 1.0)
+    x = np.array([[0.0, 0.95, 0.1], [0.3, 0.2, 1.05]])
+    normal = sphere.normal(x)
+    force = sim.Repulsion(sphere, 100.0, 0.2, curvature=False)
+    expected = -100.0 * normal[:, :, None] * normal[:, None, :]
+    np.testing.assert_allclose(_blocks(force.jacobians(x, np.zeros_like(x), 0.0)[0], 2),
+                               expected, atol=1e-12)
+    with pytest.raises(ValueError, match="curvature"):
+        sim.Repulsion(sphere, 100.0, 0.2, curvature="yes")
