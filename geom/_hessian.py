@@ -31,6 +31,7 @@ __all__ = [
     "box_hessian",
     "cylinder_hessian",
     "mesh_hessian",
+    "node_hessians",
     "grid_hessian",
 ]
 
@@ -56,7 +57,8 @@ def _unit_and_length(vectors):
 
 def _over(matrices, length):
     """``matrices / length`` per row, 0 where ``length`` is 0 (the feature itself)."""
-    inverse = np.where(length > 0, 1.0 / np.where(length > 0, length, 1.0), 0.0)
+    with np.errstate(over="ignore"):
+        inverse = np.where(length > 0, 1.0 / np.where(length > 0, length, 1.0), 0.0)
     out = matrices * inverse[:, None, None]
     out[~np.isfinite(inverse)] = 0.0  # 1/length overflowed (a subnormal distance)
     return out
@@ -195,34 +197,49 @@ def mesh_hessian(points, closest, bary, faces_of, vertices, faces, face_normals,
     return _over(matrices, length) * sign[:, None, None]
 
 
-def node_hessians(values, spacing):
-    """Second differences of grid ``values (nx, ny, nz)`` with ``spacing (3,)``:
-    ``(nx, ny, nz, 3, 3) float64`` (``numpy.gradient`` twice: central differences inside,
-    one-sided at the border; the mixed terms symmetrised). Axes with fewer than 2
-    nodes get zero rows."""
-    shape = values.shape
-    first = []
-    for axis in range(3):
-        if shape[axis] < 2:
-            first.append(np.zeros(shape))
-        else:
-            first.append(np.gradient(values, spacing[axis], axis=axis))
-    out = np.zeros((*shape, 3, 3))
+def node_hessians(values, spacing, i, j, k):
+    """Second differences of grid ``values (nx, ny, nz)`` at nodes ``(i[m], j[m], k[m])``.
+
+    Returns ``(m, 3, 3) float64``: ``(phi[+1] - 2 phi[0] + phi[-1]) / h^2`` along each axis
+    (the compact central difference, taken at the neighbour inside on the border, 0 for
+    an axis of 2 nodes) and ``(phi[+1,+1] - phi[+1,-1] - phi[-1,+1] + phi[-1,-1]) / (4 h_a
+    h_b)`` for the mixed terms (one-sided on the border). Computed from the nodes around
+    each query only: no grid-sized arrays.
+    """
+    counts = values.shape
+    index = [i, j, k]
+    out = np.zeros((i.size, 3, 3))
+
+    def at(changes):
+        node = list(index)
+        for axis, value in changes.items():
+            node[axis] = value
+        return values[node[0], node[1], node[2]]
+
     for a in range(3):
-        for b in range(3):
-            if shape[b] >= 2:
-                out[..., a, b] = np.gradient(first[a], spacing[b], axis=b)
-    return 0.5 * (out + np.swapaxes(out, -1, -2))
+        if counts[a] >= 3:
+            centre = np.clip(index[a], 1, counts[a] - 2)
+            out[:, a, a] = (at({a: centre + 1}) - 2.0 * at({a: centre})
+                            + at({a: centre - 1})) / (spacing[a] * spacing[a])
+        for b in range(a + 1, 3):
+            a_up, a_down = np.minimum(index[a] + 1, counts[a] - 1), np.maximum(index[a] - 1, 0)
+            b_up, b_down = np.minimum(index[b] + 1, counts[b] - 1), np.maximum(index[b] - 1, 0)
+            mixed = (at({a: a_up, b: b_up}) - at({a: a_up, b: b_down})
+                     - at({a: a_down, b: b_up}) + at({a: a_down, b: b_down}))
+            mixed /= (a_up - a_down) * spacing[a] * (b_up - b_down) * spacing[b]
+            out[:, a, b] = out[:, b, a] = mixed
+    return out
 
 
-def grid_hessian(points, hessians, origin, spacing):
-    """Level set: the node Hessians interpolated trilinearly, like the values.
+def grid_hessian(points, values, origin, spacing):
+    """Level set: the node Hessians (:func:`node_hessians`) interpolated trilinearly, like
+    the values.
 
     Outside the grid box the value is ``phi(c) + |x - c|`` (c the nearest box point):
     the box distance's Hessian (as in :func:`box_hessian`) plus phi's Hessian at ``c``
     restricted to the axes along which ``c`` follows ``x`` (the unclamped ones).
     """
-    counts = np.array(hessians.shape[:3])
+    counts = np.array(values.shape)
     u = (points - origin) / spacing
     clamped = np.clip(u, 0.0, counts - 1.0)
     cell = np.minimum(np.floor(clamped).astype(np.intp), np.maximum(counts - 2, 0))
@@ -232,7 +249,8 @@ def grid_hessian(points, hessians, origin, spacing):
         bits = np.array([(corner >> 2) & 1, (corner >> 1) & 1, corner & 1])
         index = np.minimum(cell + bits, counts - 1)
         weight = np.prod(np.where(bits, fraction, 1.0 - fraction), axis=1)
-        result += weight[:, None, None] * hessians[index[:, 0], index[:, 1], index[:, 2]]
+        result += weight[:, None, None] * node_hessians(values, spacing, index[:, 0],
+                                                        index[:, 1], index[:, 2])
     beyond = u != clamped
     if beyond.any():
         free = (~beyond).astype(float)

@@ -88,17 +88,16 @@ class LevelSet(Shape):
     (``index`` -1), consistent with ``contains``.
 
     ``signed_distance_hessian`` interpolates node Hessians (second differences of
-    the values, :func:`geom._hessian.node_hessians`) trilinearly; outside the box
-    it adds the box distance's Hessian (:func:`geom._hessian.grid_hessian`). It
-    is a difference approximation (second order for a smooth distance), not the
-    derivative of ``normal`` (the interpolant's own second derivatives are not
-    continuous across cells). The node Hessians (9 floats a node) are computed on
-    the first call and kept, read-only.
+    the values, :func:`geom._hessian.node_hessians`, evaluated at the 8 nodes
+    around each point) trilinearly; outside the box it adds the box distance's
+    Hessian (:func:`geom._hessian.grid_hessian`). It is a difference
+    approximation (second order for a smooth distance), not the derivative of
+    ``normal`` (the interpolant's own second derivatives are not continuous
+    across cells).
     """
 
     distance_is_exact = False
     has_distance_hessian = True
-    _node_hessians = None
 
     def __init__(self, values, origin, spacing):
         values = as_array(values, "values", ndim=3)
@@ -200,13 +199,9 @@ class LevelSet(Shape):
         return result
 
     def _signed_distance_hessian(self, points):
-        from ._hessian import grid_hessian, node_hessians
+        from ._hessian import grid_hessian
 
-        if self._node_hessians is None:
-            hessians = node_hessians(self.values, self.spacing)
-            hessians.flags.writeable = False
-            self._node_hessians = hessians
-        return grid_hessian(points, self._node_hessians, self.origin, self.spacing)
+        return grid_hessian(points, self.values, self.origin, self.spacing)
 
     def _outside_lipschitz(self):
         """0 when every boundary node is positive (the extension outside the box is

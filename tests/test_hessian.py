@@ -171,7 +171,20 @@ def test_level_set_outside_the_grid_adds_the_box_distance():
     d = np.linalg.norm(offset)
     expected = (np.diag([0, 1, 1]) - np.outer(offset, offset) / d**2) / d
     np.testing.assert_allclose(grid.signed_distance_hessian(point), expected, atol=1e-12)
-    assert not grid._node_hessians.flags.writeable
+
+
+def test_level_set_node_hessians_of_a_quadratic_are_exact():
+    # phi = x^2 + 3 x y - z^2 / 2 + y z: second differences are exact for quadratics,
+    # also one-sided on the border and trilinearly interpolated in between
+    nodes = [np.linspace(-1, 1, 6), np.linspace(0, 2, 5), np.linspace(-0.5, 1.5, 7)]
+    x, y, z = np.meshgrid(*nodes, indexing="ij")
+    values = x * x + 3 * x * y - z * z / 2 + y * z
+    spacing = [n[1] - n[0] for n in nodes]
+    grid = geom.LevelSet(values, (-1, 0, -0.5), spacing)
+    expected = np.array([[2.0, 3.0, 0.0], [3.0, 0.0, 1.0], [0.0, 1.0, -1.0]])
+    points = np.random.default_rng(8).uniform((-1, 0, -0.5), (1, 2, 1.5), size=(200, 3))
+    np.testing.assert_allclose(grid.signed_distance_hessian(points),
+                               np.broadcast_to(expected, (200, 3, 3)), atol=1e-10)
 
 
 def test_shapes_without_hessian_and_batches():
