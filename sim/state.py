@@ -156,6 +156,10 @@ def particle_list(rows, limit=10):
 
 def nonfinite_particles(array):
     """Indices ``(k,) intp`` of the rows of ``array (n, d)`` holding NaN or inf."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        # fast path (one pass, no boolean arrays): a sum is finite only if every term is
+        if np.isfinite(np.sum(array)):
+            return np.zeros(0, dtype=np.intp)
     return np.flatnonzero(~np.all(np.isfinite(array.reshape(array.shape[0], -1)), axis=1))
 
 
