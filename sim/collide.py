@@ -96,9 +96,9 @@ class Collider:
         Distance >= 0 outside the surface at which colliding particles are put.
     verify : bool or None, keyword-only
         Also test every particle's final position with ``contains`` after the
-        step and project any found inside back out (along the normal from the
-        closest point); it costs one ``contains`` call over all particles per
-        step. The paths' crossings already guarantee the result for shapes
+        step and push any found inside back out (of every collider, see
+        :func:`push_out_of_union`); it costs one ``contains`` call per collider
+        over all particles per step. The paths' crossings already guarantee the result for shapes
         whose ``intersect_segments`` honours the contract "a segment that
         enters the solid always hits" (meshes, heightfields, primitives, all
         property-tested here without it), so the default ``None`` means
