@@ -53,7 +53,8 @@ def _solve(matrix, rhs, free):
         return result
     rows = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))
     if np.all(matrix.indices == rows):  # diagonal
-        y = b / matrix.diagonal()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y = b / matrix.diagonal()  # a zero pivot (singular) gives inf/NaN: step reports it
     else:
         with warnings.catch_warnings():
             # a singular matrix gives NaN, which step reports with the particles

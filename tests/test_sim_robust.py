@@ -296,3 +296,21 @@ def test_random_overlapping_primitives_never_end_inside(shapes, floor, margin, s
     for _ in range(3):
         state = sim.step(SYSTEM, state, 0.02, colliders=colliders)
         assert not _inside_any(colliders, state.x).any()
+
+
+@pytest.mark.parametrize("coupled", [False, True])
+def test_singular_implicit_system_is_reported(coupled):
+    # dt = 0.5 and dv/dx = 2 I (or coupled): I - dt dv/dx is singular
+    def jacobian(x, t):
+        blocks = np.broadcast_to(2.0 * np.eye(2), (x.shape[0], 2, 2))
+        if not coupled:
+            return blocks.copy()
+        size = x.size  # I - dt J = all ones, rank 1 (sparse LU path)
+        return 2.0 * (np.eye(size) - np.ones((size, size)))
+
+    state = sim.State(np.ones((3, 2)))
+    before = _snapshot(state)
+    system = sim.FirstOrder(lambda x, t: 2.0 * x, jacobian)
+    with pytest.raises(ValueError, match=r"particles \[0, 1, 2\].*singular"):
+        sim.step(system, state, 0.5, "simplified_backward_euler")
+    assert _unchanged(state, before)
