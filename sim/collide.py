@@ -21,20 +21,25 @@ shape (the path points against the outward normal there) is
 The remaining paths are tested again (they may hit another part of the surface
 or another collider), a bounded number of times (:data:`MAX_BOUNCES`); a
 particle still colliding after that stays at its last contact point (outside).
-Particles that start a step inside a shape are first pushed out along the
-normal (to the margin), and their step's displacement and velocity get the
+Particles that start a step inside a shape are first pushed out of the union
+of the colliders (below), and their step's displacement and velocity get the
 collision response there.
 
-Particles that end up inside a collider some other way (they started inside,
-or were put outside one collider but inside an overlapping one) are pushed out
-of the union of the colliders: out of the collider they penetrate least, along
-its normal to the margin, repeated until they are outside every collider
-(:func:`push_out_of_union`). Each round leaves the collider it pushes out of;
-for convex colliders a particle is then pushed out of one of them after the
-other. The number of rounds is bounded (:data:`MAX_PUSH_ROUNDS` plus two per
-collider); a particle still inside then (the union has no outside reachable
-this way, e.g. two half-spaces that cover all space) raises ``ValueError``
-naming the particles and the colliders.
+Particles inside a collider (they started inside, or were put outside one
+collider but inside an overlapping one) are pushed out of the union of the
+colliders (:func:`push_out_of_union`): out of the collider they penetrate
+least, along its normal to the margin; if that lands them inside others, on
+along the same direction to the farthest exit of the colliders holding them,
+repeated until they are outside every collider. Along a ray a convex collider
+is left once and never re-entered, so for convex colliders this takes at most
+one exit per collider. (Pushing each time out of the least-penetrated collider
+along its own normal can cycle between two overlapping boxes; keeping the
+direction cannot.) Where the ray has no exit (it runs into a half-space) the
+six axis directions are tried; the number of rounds is bounded
+(:data:`MAX_PUSH_ROUNDS` plus two per collider, per direction) and a particle
+still inside then (the union has no reachable outside, e.g. two half-spaces
+that cover all space) raises ``ValueError`` naming the particles and the
+colliders.
 
 Guarantee: after ``sim.step`` no free particle is inside any collider
 (``contains`` is False), also where colliders overlap. It rests on the shapes'
@@ -74,7 +79,7 @@ MAX_BOUNCES = 4
 """Crossings resolved per particle and step before it is stopped at its last contact."""
 
 MAX_PUSH_ROUNDS = 8
-"""Push-out rounds (plus two per collider) before a particle inside the union is an error."""
+"""Push-out rounds along one direction (plus two per collider) before the next is tried."""
 
 _NUDGE_ULPS = 4.0
 _NUDGE_GROWTH = 16.0
