@@ -86,9 +86,18 @@ class LevelSet(Shape):
     outside the box are sphere traced (Hart 1996) with a Lipschitz bound of the
     extension, so crossings of the extension's zero set there are found too
     (``index`` -1), consistent with ``contains``.
+
+    ``signed_distance_hessian`` interpolates node Hessians (second differences of
+    the values, :func:`geom._hessian.node_hessians`, evaluated at the 8 nodes
+    around each point) trilinearly; outside the box it adds the box distance's
+    Hessian (:func:`geom._hessian.grid_hessian`). It is a difference
+    approximation (second order for a smooth distance), not the derivative of
+    ``normal`` (the interpolant's own second derivatives are not continuous
+    across cells).
     """
 
     distance_is_exact = False
+    has_distance_hessian = True
 
     def __init__(self, values, origin, spacing):
         values = as_array(values, "values", ndim=3)
@@ -188,6 +197,11 @@ class LevelSet(Shape):
         result.normal[hit] = normals[hit]
         result.index[hit] = cells[hit]
         return result
+
+    def _signed_distance_hessian(self, points):
+        from ._hessian import grid_hessian
+
+        return grid_hessian(points, self.values, self.origin, self.spacing)
 
     def _outside_lipschitz(self):
         """0 when every boundary node is positive (the extension outside the box is
