@@ -45,7 +45,7 @@ def terrain(size):
 
 def queries(field, n, rng):
     """Half vertical 'rain' segments, half oblique ones from above to below the surface."""
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()  # bounds() reaches y = -inf (the walls)
     half = n // 2
     rain = rng.uniform(lower, upper, size=(half, 3))
     rain_starts = rain.copy()

@@ -22,12 +22,27 @@ _COHERENT_BATCH = 4096
 
 
 class Heightfield(Shape):
-    """The solid under a triangulated height map.
+    """The solid under a triangulated height map, closed by vertical walls.
 
-    The surface is ``y = origin[1] + heights[i, k]`` at ``x = origin[0] + i * dx``,
+    The top is ``y = origin[1] + heights[i, k]`` at ``x = origin[0] + i * dx``,
     ``z = origin[2] + k * dz``; each grid cell is split along the diagonal from ``(i, k)``
-    to ``(i + 1, k + 1)`` into two triangles. The solid is what lies strictly below the
-    surface over the footprint ``[x_0, x_last] x [z_0, z_last]`` (closed edges).
+    to ``(i + 1, k + 1)`` into two triangles. The solid is the open region strictly below
+    the top over the open footprint ``(x_0, x_last) x (z_0, z_last)``. Its surface is the
+    top together with four vertical walls along the footprint's border, each reaching from
+    the rim (the top's piecewise-linear height along the border) down without end:
+
+    ========  ===============  ======================
+    wall      plane            outward normal, index
+    ========  ===============  ======================
+    0         ``x = xs[0]``    ``(-1, 0, 0)``, ``-2``
+    1         ``x = xs[-1]``   ``(+1, 0, 0)``, ``-3``
+    2         ``z = zs[0]``    ``(0, 0, -1)``, ``-4``
+    3         ``z = zs[-1]``   ``(0, 0, +1)``, ``-5``
+    ========  ===============  ======================
+
+    So the heightfield is a closed solid (unbounded below, ``bounds()[0, 1] = -inf``):
+    a point is inside, outside or on the surface from whichever side it comes, and a
+    segment that enters the solid always hits the surface, through the top or a wall.
 
     Parameters
     ----------
@@ -62,10 +77,23 @@ class Heightfield(Shape):
     so ``closest_point(...).index`` and ``intersect_segments(...).index`` are face indices of
     that mesh. Cell ``(i, k)`` of a triangle index ``f`` is ``divmod(f // 2, nz - 1)``.
 
-    Policy (DESIGN.md): ``contains`` is False off the footprint; ``signed_distance`` is the
-    Euclidean distance to the triangulated patch (not the vertical distance), negative where
-    ``contains`` is True; ``intersect_segments`` reports crossings of the patch only, never of
-    the vertical sides of the footprint; :meth:`height` is NaN off the footprint.
+    Policy (DESIGN.md, issue 16). Every query treats the walls as part of the surface.
+    ``contains`` is False on and off the footprint's border (a point on a wall or on the
+    rim is on the surface), True strictly below the top over the open footprint.
+    ``signed_distance`` is the Euclidean distance to the nearest point of the top or of a
+    wall, negative where ``contains`` is True; ``closest_point`` returns that point, with
+    the triangle's index or the wall's (table above; on a wall's corner line below a
+    footprint corner, the x wall's). ``intersect_segments`` reports the first crossing of
+    the top or of a wall. :meth:`height` is NaN off the footprint.
+
+    Features and tie rules (each point of the surface belongs to one feature). The rim and
+    the corner vertices belong to the top's triangles (their closed edges); a wall is the
+    part of its plane strictly below the rim over the closed border edge; the two walls
+    meeting at a corner line (below a footprint corner, strictly below its height) share
+    it, and it is reported as the x wall's (wall 0 or 1). ``closest_point``: the nearest
+    feature, exact ties to the triangle with the smallest index, then to the wall with the
+    smallest number. ``intersect_segments``: the smallest ``t``, the same order on ties;
+    a crossing is reported once, by the feature it lies on.
 
     Exactness. ``contains`` is exact: the triangle over ``(x, z)`` is found with exact
     comparisons against the grid lines and the exact sign of ``orient2d`` against the
@@ -77,18 +105,25 @@ class Heightfield(Shape):
     box a conservative slab test cannot rule out, so segments through grid vertices, along
     grid lines or diagonals, vertical segments and segments starting on the surface (t = 0)
     are never missed; a segment lying in a triangle's plane does not hit that triangle; a
-    zero-length segment hits (t = 0) where its point lies on the surface.
-    ``closest_point`` is the minimum over the triangles of the point-triangle distance
-    (computed in floating point); blocks are pruned by a lower bound, ties between equally
-    near triangles go to the smallest index. ``height`` interpolates barycentrically on the
-    triangle chosen exactly (the interpolation itself rounds).
+    zero-length segment hits (t = 0) where its point lies on the surface. Wall crossings are
+    decided exactly as well (``orient2d`` for the crossing's place along the border,
+    ``orient3d`` against the rim segment above it); their ``t`` is the crossing of the
+    wall's plane, ``(plane - s) / (e - s)`` in the wall's coordinate, rounded, and the
+    reported point has the plane's coordinate exactly (on a corner line both horizontal
+    coordinates). A segment lying in a wall's plane does not hit that wall.
+    ``closest_point`` is the minimum over the triangles and the walls of the distance
+    (computed in floating point); blocks are pruned by a lower bound. ``height``
+    interpolates barycentrically on the triangle chosen exactly (the interpolation itself
+    rounds).
 
-    Normals. Where the closest point lies inside a face, ``normal`` is that face's normal;
-    on an edge or vertex it is ``+-(p - q) / |p - q|`` (the gradient of the signed distance),
-    and within ``1e-12`` relative of the surface the angle-weighted pseudonormal of the
-    feature under the point (Baerentzen & Aanaes 2005). Hit normals of
-    ``intersect_segments`` are the normals of the triangle hit. All point up (y > 0) on the
-    surface; never NaN.
+    Normals. Where the closest point lies inside a face, ``normal`` is that face's normal
+    (for a wall, its horizontal outward normal); on an edge or vertex it is
+    ``+-(p - q) / |p - q|`` (the gradient of the signed distance), and within ``1e-12``
+    relative of the surface the angle-weighted pseudonormal of the feature under the point
+    (Baerentzen & Aanaes 2005) of the closed surface: on the rim the walls' normals join
+    the top's, on a corner line it is the unit mean of the two walls' normals. Hit normals
+    of ``intersect_segments`` are the normals of the triangle or wall hit (the unit mean of
+    both walls' on a corner line). Never NaN.
 
     Coordinates must be such that ``origin + i * spacing`` is strictly increasing in floats
     (a spacing below the resolution of the origin raises ``ValueError``).
@@ -262,7 +297,8 @@ class Heightfield(Shape):
         return vertices.reshape(-1, 3), faces.reshape(-1, 3)
 
     def to_mesh(self):
-        """The same triangulation as a :class:`geom.TriangleMesh` (open; same face order)."""
+        """The top's triangulation as a :class:`geom.TriangleMesh` (open, without the walls;
+        same face order)."""
         from .mesh import TriangleMesh
 
         return TriangleMesh(*self.mesh_arrays())
@@ -274,6 +310,14 @@ class Heightfield(Shape):
                 self.level_dims)
 
     def bounds(self):
+        """``(2, 3)`` float64: the footprint, and y from ``-inf`` (the walls reach down
+        without end) to the highest vertex."""
+        return np.array([[self.xs[0], -np.inf, self.zs[0]],
+                         [self.xs[-1], self.ys.max(), self.zs[-1]]])
+
+    def top_bounds(self):
+        """``(2, 3)`` float64: the box of the top alone (footprint, lowest and highest
+        vertex)."""
         return np.array([[self.xs[0], self.ys.min(), self.zs[0]],
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 

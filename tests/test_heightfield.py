@@ -14,6 +14,7 @@ import geom
 from geom._jit import njit
 from geom._kernels.triangle import closest_point_triangle, segment_triangle_hit
 from geom.heightfield import Heightfield
+from geom.predicates import orient3d
 
 try:  # the mesh helper's TriangleMesh; these cross-checks wait for it
     import geom._kernels.mesh  # noqa: F401
@@ -141,11 +142,73 @@ def exact_height(field, x, z):
 
 
 def exact_contains(field, points):
+    """Strictly below the top over the open footprint (its border is on the walls)."""
+    xs, zs = field.xs, field.zs
     out = []
     for x, y, z in points:
         h = exact_height(field, x, z)
-        out.append(h is not None and Fraction(y) < h)
+        over = xs[0] < x < xs[-1] and zs[0] < z < zs[-1]
+        out.append(over and Fraction(y) < h)
     return np.array(out, dtype=bool)
+
+
+def closed_arrays(field, bottom):
+    """The closed solid as a triangle mesh cut off at y = ``bottom``: the top's faces (same
+    indices), then the walls (two triangles per border edge, from the rim to the bottom),
+    then a fan closing the bottom. Below the field's points the walls are the same surface.
+    """
+    vertices, faces = field.mesh_arrays()
+    nx, nz = field.shape
+    ring = []  # boundary vertex ids, counter-clockwise seen from above
+    ring += [i * nz for i in range(nx)]                       # k = 0, x increasing
+    ring += [(nx - 1) * nz + k for k in range(1, nz)]         # i = nx-1, z increasing
+    ring += [i * nz + nz - 1 for i in range(nx - 2, -1, -1)]  # k = nz-1, x decreasing
+    ring += [k for k in range(nz - 2, 0, -1)]                 # i = 0, z decreasing
+    ring = np.array(ring)
+    base = vertices[ring].copy()
+    base[:, 1] = bottom
+    below = len(vertices) + np.arange(len(ring))
+    all_vertices = np.vstack([vertices, base])
+    sides = []
+    for a in range(len(ring)):
+        b = (a + 1) % len(ring)
+        sides += [[ring[a], ring[b], below[a]], [ring[b], below[b], below[a]]]
+    centre = len(all_vertices)
+    all_vertices = np.vstack([all_vertices, base.mean(axis=0)])
+    bottom_faces = [[below[a], below[(a + 1) % len(ring)], centre] for a in range(len(ring))]
+    return all_vertices, np.vstack([faces, sides, bottom_faces]).astype(np.intp)
+
+
+def check_against_closed_brute_force(field, starts, ends, hits, t=None, index=None):
+    """First crossings ``hits`` of the field against a brute force (or the given ``t,
+    index``) over the triangles of :func:`closed_arrays`.
+
+    Where the top is hit first: the same t and triangle. Where a wall face is: the same t
+    to rounding (ours may be the wall or, at the rim, the top). The one allowed difference:
+    a segment lying in a top triangle's plane that only touches the rim (the rim is the
+    top's and a segment in a triangle's plane does not hit it; the mesh's wall faces report
+    the touch), where we report the next crossing or none.
+    """
+    low = min(field.ys.min(), starts[:, 1].min(), ends[:, 1].min())
+    vertices, faces = closed_arrays(field, bottom=low - 50.0)
+    top = 2 * (field.shape[0] - 1) * (field.shape[1] - 1)
+    if t is None:
+        t, index = _brute_first_hit(vertices, faces, starts, ends,
+                                    np.arange(len(faces), dtype=np.intp))
+    assert (index < len(faces) - (len(vertices) - field.ys.size - 1)).all()  # no bottom
+    differ = (hits.hit != (index >= 0)) | ~np.isclose(hits.t, t, rtol=0, atol=1e-12)
+    for j in np.flatnonzero(differ):
+        assert index[j] >= top and hits.t[j] > t[j]
+        assert any(orient3d(*vertices[f], starts[j]) == 0 and orient3d(*vertices[f], ends[j]) == 0
+                   for f in faces[:top])
+    same = ~differ
+    on_top = same & (index >= 0) & (index < top) & (hits.index >= 0)
+    np.testing.assert_array_equal(hits.t[on_top], t[on_top])
+    np.testing.assert_array_equal(hits.index[on_top], index[on_top])
+    # a wall reported where the brute force finds a wall face
+    assert (index[same & (hits.index < -1)] >= top).all()
+    assert np.isnan(hits.point[~hits.hit]).all()
+    return differ.sum()
 
 
 def trimesh_of(field):
@@ -175,7 +238,7 @@ def fields(draw, max_size=6):
 
 def special_points(field, rng, n):
     """Points on grid vertices, grid lines, diagonals, the surface and around the field."""
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
     xs, zs = field.xs, field.zs
     x = rng.uniform(lower[0] - 0.5, upper[0] + 0.5, n)
     z = rng.uniform(lower[2] - 0.5, upper[2] + 0.5, n)
@@ -275,22 +338,30 @@ def test_planar_field_is_analytic():
 
 
 def test_off_footprint_policy():
+    # issue 16: the solid is closed by vertical walls along the footprint's border
     field = Heightfield(np.ones((3, 4)), spacing=(1.0, 2.0))
     # under the surface's level but beyond the footprint: outside, NaN height
     assert not field.contains([-0.1, 0.0, 1.0])
     assert not field.contains([1.0, 0.0, 6.0 + 1e-12])
-    assert field.contains([2.0, 0.0, 6.0])  # closed footprint edge counts
+    assert not field.contains([2.0, 0.0, 6.0])  # on a corner line of the walls
+    assert not field.contains([1.0, 0.0, 6.0])  # on a wall
+    assert field.contains([1.0, 0.0, 6.0 - 1e-12])
     assert np.isnan(field.height(2.0 + 1e-9, 1.0))
     assert np.isnan(field.vertical_distance([5.0, 0.0, 0.0]))
-    # distance from beside the field goes to the patch's edge
+    # distance from beside the field: to the rim above it, to the wall below it
     assert field.signed_distance([-3.0, 1.0, 2.0]) == pytest.approx(3.0)
-    assert field.signed_distance([-3.0, -3.0, 2.0]) == pytest.approx(5.0)
-    np.testing.assert_allclose(field.normal([-3.0, -3.0, 2.0]), [-0.6, -0.8, 0.0])
-    # the vertical sides are not surface: a horizontal segment under the field misses
-    assert not field.intersect_segments([-1.0, 0.0, 1.0], [3.0, 0.0, 1.0]).hit
-    # a segment partly off the footprint crossing the patch hits it
+    assert field.signed_distance([-3.0, 4.0, 2.0]) == pytest.approx(np.hypot(3.0, 3.0))
+    assert field.signed_distance([-3.0, -3.0, 2.0]) == 3.0
+    np.testing.assert_array_equal(field.normal([-3.0, -3.0, 2.0]), [-1.0, 0.0, 0.0])
+    # the walls are surface: a horizontal segment under the field hits the first one
+    hit = field.intersect_segments([-1.0, 0.0, 1.0], [3.0, 0.0, 1.0])
+    assert hit.hit and hit.t == 0.25 and hit.index == -2
+    # a segment partly off the footprint crossing the patch above the rim hits the patch
     hit = field.intersect_segments([-1.0, 2.0, 1.0], [1.0, 0.5, 1.0])
     assert hit.hit and hit.point[1] == pytest.approx(1.0)
+    # the solid reaches down without end
+    assert field.bounds()[0, 1] == -np.inf
+    np.testing.assert_array_equal(field.top_bounds(), [[0.0, 1.0, 0.0], [2.0, 1.0, 6.0]])
 
 
 def test_vertical_segments_through_vertices_and_edge_midpoints():
@@ -303,7 +374,7 @@ def test_vertical_segments_through_vertices_and_edge_midpoints():
              np.meshgrid(xs, zm, indexing="ij"), np.meshgrid(xm, zm, indexing="ij")]
     x = np.concatenate([g[0].ravel() for g in grids])
     z = np.concatenate([g[1].ravel() for g in grids])
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
     for y0, y1 in ((upper[1] + 1, lower[1] - 1), (lower[1] - 1, upper[1] + 1)):
         starts = np.column_stack([x, np.full_like(x, y0), z])
         ends = np.column_stack([x, np.full_like(x, y1), z])
@@ -331,7 +402,7 @@ def test_segments_along_grid_lines_and_diagonals():
     heights = rng.integers(-2, 3, size=(n, n)).astype(float)  # ties and flat patches
     field = Heightfield(heights, spacing=0.5, origin=(-1.0, 0.0, 2.0))
     xs, zs = field.xs, field.zs
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
     starts, ends = [], []
     for i in range(n):
         for y0, y1 in ((upper[1] + 0.5, lower[1] - 0.5), (0.25, 0.25), (-0.5, 1.0)):
@@ -351,9 +422,7 @@ def test_segments_along_grid_lines_and_diagonals():
         ends += [b, np.add(b, [0, -0.5, 0])]
     starts, ends = np.array(starts), np.array(ends)
     hits = field.intersect_segments(starts, ends)
-    t, index = brute_first_hit(field, starts, ends)
-    np.testing.assert_array_equal(hits.t, t)
-    np.testing.assert_array_equal(hits.index, index)
+    check_against_closed_brute_force(field, starts, ends, hits)
     assert hits.hit.sum() > len(starts) // 2
     # crossing downwards from above to below always hits
     lines = (starts[:, 1] > upper[1]) & (ends[:, 1] < lower[1])
@@ -366,7 +435,7 @@ def test_long_segments_over_a_large_field():
     heights = (0.3 * np.sin(17 * u)[:, None] * np.cos(11 * u)[None, :]
                + 0.05 * np.sin(130 * u)[:, None])
     field = Heightfield(heights, spacing=(1.0, 1.0))
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
     rng = np.random.default_rng(13)
     starts, ends = [], []
     for _ in range(6):  # long, shallow segments along x, crossing thousands of cells
@@ -403,22 +472,23 @@ def test_long_segments_over_a_large_field():
 def test_random_fields_against_brute_force(field, seed):
     rng = np.random.default_rng(seed)
     points = special_points(field, rng, 60)
-    vertices, faces = field.mesh_arrays()
+    # the closed solid (issue 16): the top's faces, then the walls down to far below
+    vertices, faces = closed_arrays(field, bottom=field.ys.min() - 50.0)
 
     # contains: exact rationals on the same floats
     inside = field.contains(points)
     np.testing.assert_array_equal(inside, exact_contains(field, points))
 
-    # closest point and distance: brute force over every triangle
+    # closest point and distance: brute force over every triangle of the closed solid
     closest = field.closest_point(points)
     q, d, index = _brute_closest(vertices, faces, points)
-    np.testing.assert_allclose(closest.distance, d, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(closest.distance, d, rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(np.linalg.norm(points - closest.point, axis=1),
                                closest.distance, rtol=1e-9, atol=1e-12)
     unique = index == closest.index
     np.testing.assert_allclose(closest.point[unique], q[unique], atol=1e-12)
-    # the reported triangle holds the reported point
-    for j in np.flatnonzero(~unique):
+    # the reported triangle holds the reported point (walls: tests/test_heightfield_walls.py)
+    for j in np.flatnonzero(~unique & (closest.index >= 0)):
         a, b, c = vertices[faces[closest.index[j]]]
         qx, qy, qz, *_, d2 = closest_point_triangle(points[j], a, b, c)
         np.testing.assert_allclose([qx, qy, qz], closest.point[j], atol=1e-12)
@@ -437,17 +507,14 @@ def test_random_fields_against_brute_force(field, seed):
     expected = (points - closest.point)[far] / closest.distance[far, None]
     expected *= np.where(inside[far], -1.0, 1.0)[:, None]
     np.testing.assert_allclose(normals[far], expected, atol=1e-9)
-    assert (normals[closest.distance == 0][:, 1] > 0).all()
+    assert (normals[(closest.distance == 0) & (closest.index >= 0)][:, 1] > 0).all()
 
-    # first crossings: brute force with the same exact kernel, same t and same triangle
+    # first crossings: brute force with the same exact kernel over the closed solid's
+    # triangles; same t and same triangle where the top is hit first
     ends = special_points(field, rng, 60)
     ends[(ends == points).all(axis=1), 1] += 1.0  # zero-length segments: tested elsewhere
     hits = field.intersect_segments(points, ends)
-    t, index = brute_first_hit(field, points, ends)
-    np.testing.assert_array_equal(hits.t, t)
-    np.testing.assert_array_equal(hits.index, index)
-    np.testing.assert_array_equal(hits.hit, index >= 0)
-    assert np.isnan(hits.point[~hits.hit]).all()
+    check_against_closed_brute_force(field, points, ends, hits)
     # crossing from inside to a point strictly above the surface must hit
     above = ends[:, 1] > np.nan_to_num(field.height(ends[:, 0], ends[:, 2]), nan=np.inf)
     assert hits.hit[inside & above].all()
@@ -457,13 +524,15 @@ def test_against_trimesh():
     rng = np.random.default_rng(21)
     field = Heightfield(rng.normal(size=(14, 11)) * 0.4, spacing=(0.3, 0.45),
                         origin=(-2.0, 1.0, -2.5))
-    mesh = trimesh_of(field)
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
+    # the closed solid, its walls cut off far below every point and segment
+    mesh = _closed_solid(field, bottom=lower[1] - 50.0)
     points = rng.uniform(lower - 1.0, upper + 1.0, size=(3000, 3))
 
     q, d, _ = trimesh.proximity.closest_point(mesh, points)
     closest = field.closest_point(points)
     np.testing.assert_allclose(closest.distance, d, atol=1e-9)
+    assert (closest.index < -1).sum() > 100  # many are nearest to a wall
 
     # first crossings against trimesh's ray test (pure-numpy intersector)
     ends = rng.uniform(lower - 1.0, upper + 1.0, size=(3000, 3))
@@ -481,6 +550,7 @@ def test_against_trimesh():
     np.testing.assert_array_equal(hits.hit[clear], np.isfinite(first)[clear])
     both = hits.hit & np.isfinite(first)
     np.testing.assert_allclose(hits.t[both] * length[both], first[both], atol=1e-9)
+    assert (hits.index < -1).sum() > 100  # many cross a wall first
 
     # contains against trimesh on the closed solid (patch + vertical sides + bottom)
     solid = _closed_solid(field, bottom=lower[1] - 2.0)
@@ -490,27 +560,7 @@ def test_against_trimesh():
 
 
 def _closed_solid(field, bottom):
-    vertices, faces = field.mesh_arrays()
-    nx, nz = field.shape
-    ring = []  # boundary vertex ids, counter-clockwise seen from above
-    ring += [i * nz for i in range(nx)]                       # k = 0, x increasing
-    ring += [(nx - 1) * nz + k for k in range(1, nz)]         # i = nx-1, z increasing
-    ring += [i * nz + nz - 1 for i in range(nx - 2, -1, -1)]  # k = nz-1, x decreasing
-    ring += [k for k in range(nz - 2, 0, -1)]                 # i = 0, z decreasing
-    ring = np.array(ring)
-    base = vertices[ring].copy()
-    base[:, 1] = bottom
-    below = len(vertices) + np.arange(len(ring))
-    all_vertices = np.vstack([vertices, base])
-    sides = []
-    for a in range(len(ring)):
-        b = (a + 1) % len(ring)
-        sides += [[ring[a], ring[b], below[a]], [ring[b], below[b], below[a]]]
-    centre = len(all_vertices)
-    all_vertices = np.vstack([all_vertices, base.mean(axis=0)])
-    bottom_faces = [[below[a], below[(a + 1) % len(ring)], centre] for a in range(len(ring))]
-    solid = trimesh.Trimesh(all_vertices, np.vstack([faces, sides, bottom_faces]),
-                            process=False)
+    solid = trimesh.Trimesh(*closed_arrays(field, bottom), process=False)
     assert solid.is_winding_consistent and solid.volume > 0
     return solid
 
@@ -523,19 +573,25 @@ def _closed_solid(field, bottom):
 def test_against_triangle_mesh():
     rng = np.random.default_rng(31)
     field = Heightfield(rng.normal(size=(17, 13)), spacing=(0.5, 0.4), origin=(1.0, 0.0, -1.0))
-    mesh = field.to_mesh()
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
+    # the closed solid (issue 16), its walls cut off far below every query
+    mesh = TriangleMesh(*closed_arrays(field, bottom=lower[1] - 50.0))
+    assert mesh.is_closed
     points = special_points(field, rng, 2000)
     ends = special_points(field, rng, 2000)
     ours, theirs = field.closest_point(points), mesh.closest_point(points)
-    np.testing.assert_allclose(ours.distance, theirs.distance, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ours.distance, theirs.distance, rtol=1e-12, atol=1e-13)
+    np.testing.assert_array_equal(field.contains(points), mesh.contains(points))
+    np.testing.assert_allclose(field.signed_distance(points), mesh.signed_distance(points),
+                               rtol=1e-12, atol=1e-13)
     ours_hits, their_hits = field.intersect_segments(points, ends), mesh.intersect_segments(
         points, ends)
-    np.testing.assert_array_equal(ours_hits.hit, their_hits.hit)
-    np.testing.assert_array_equal(ours_hits.t, their_hits.t)
-    same = ours_hits.index == their_hits.index
+    check_against_closed_brute_force(field, points, ends, ours_hits, their_hits.t,
+                                     their_hits.index)
+    top = 2 * (field.shape[0] - 1) * (field.shape[1] - 1)
+    on_top = (their_hits.index >= 0) & (their_hits.index < top)
+    same = ours_hits.index[on_top] == their_hits.index[on_top]
     assert same.mean() > 0.95  # ties between triangles sharing the hit edge may differ
-    del lower, upper
 
 
 # ---------------------------------------------------------------------------------------
@@ -667,7 +723,10 @@ def test_normals_on_the_surface_are_pseudonormals():
     vertices, faces = field.mesh_arrays()
     face_normals = trimesh_of(field).face_normals
     # at every grid vertex (interior, boundary and corner): the angle-weighted pseudonormal
-    expected = np.array([_angle_weighted_normal(vertices, faces, v) for v in range(len(vertices))])
+    # of the closed solid (on the border the walls' faces join the top's)
+    closed_vertices, closed_faces = closed_arrays(field, bottom=-10.0)
+    expected = np.array([_angle_weighted_normal(closed_vertices, closed_faces, v)
+                         for v in range(len(vertices))])
     np.testing.assert_allclose(field.normal(vertices), expected, atol=1e-12)
     # at the midpoint of an interior grid edge and of a diagonal: the mean of the two faces
     nz = field.shape[1]

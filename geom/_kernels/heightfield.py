@@ -61,7 +61,7 @@ from geom._jit import njit, pjit, prange
 from geom._kernels.bvh import box_distance2_scalar
 from geom._kernels.kdtree import spatial_order
 from geom._kernels.mesh import _T_SLACK
-from geom._kernels.predicates import orient2d, orient3d
+from geom._kernels.predicates import orient2d, orient3d, orient3d_xyz
 from geom._kernels.results import store_segment_hit
 from geom._kernels.slab import segment_direction, slab_entry
 from geom._kernels.triangle import closest_point_triangle_xyz, segment_triangle_t
@@ -288,10 +288,14 @@ def heights_at(xs, zs, ys, x, z):
 
 @njit
 def _contains_one(xs, zs, ys, p, tri):
-    """Exact: ``p (3,)`` lies over the closed footprint and strictly below the surface."""
-    i, k, t = locate_triangle(xs, zs, p[0], p[2])
-    if i < 0:
+    """Exact: ``p (3,)`` lies over the open footprint and strictly below the surface.
+
+    Points on the footprint's border lie on a wall (or on the rim above it): not inside.
+    """
+    if not (xs[0] < p[0] and p[0] < xs[xs.shape[0] - 1] and zs[0] < p[2]
+            and p[2] < zs[zs.shape[0] - 1]):
         return False
+    i, k, t = locate_triangle(xs, zs, p[0], p[2])
     _fill_triangle(xs, zs, ys, i, k, t, tri)
     # Shewchuk's orient3d is positive when p lies on the side opposite the (upward) normal
     return orient3d(tri[0], tri[1], tri[2], p) > 0
@@ -306,6 +310,215 @@ def contains_points(xs, zs, ys, points):
         tri = np.empty((3, 3))
         out[j] = _contains_one(xs, zs, ys, points[j], tri)
     return out
+
+
+# ----------------------------------------------------------------------------------------
+# walls
+#
+# The solid is closed by four vertical walls along the footprint's border, each reaching
+# from the rim (the border's piecewise-linear height profile) down without end. Wall ``w``
+# is 0 at ``x = xs[0]``, 1 at ``x = xs[-1]``, 2 at ``z = zs[0]``, 3 at ``z = zs[-1]``; its
+# index in results is ``-2 - w``. In a wall's own frame ``(a, y, b)`` the coordinate ``a``
+# runs across it (x for walls 0 and 1, z for 2 and 3) and ``b`` along it.
+
+
+@njit(inline="always")
+def _wall(xs, zs, wall):
+    """``(plane, outward, along)``: the wall's ``a`` coordinate, the sign of its outward
+    normal along ``a``, and the grid coordinates along it."""
+    if wall == 0:
+        return xs[0], -1.0, zs
+    if wall == 1:
+        return xs[xs.shape[0] - 1], 1.0, zs
+    if wall == 2:
+        return zs[0], -1.0, xs
+    return zs[zs.shape[0] - 1], 1.0, xs
+
+
+@njit(inline="always")
+def _rim(ys, wall, node):
+    """Height of the border vertex ``node`` along ``wall``."""
+    if wall == 0:
+        return ys[0, node]
+    if wall == 1:
+        return ys[ys.shape[0] - 1, node]
+    if wall == 2:
+        return ys[node, 0]
+    return ys[node, ys.shape[1] - 1]
+
+
+@njit(inline="always")
+def _local(x, y, z, wall):
+    """World ``(x, y, z)`` in the wall's frame ``(a, y, b)`` (and back: it is its own
+    inverse)."""
+    if wall < 2:
+        return x, y, z
+    return z, y, x
+
+
+@njit(inline="always")
+def _wall_normal(wall):
+    """Outward unit normal of ``wall`` (horizontal)."""
+    if wall == 0:
+        return -1.0, 0.0, 0.0
+    if wall == 1:
+        return 1.0, 0.0, 0.0
+    if wall == 2:
+        return 0.0, 0.0, -1.0
+    return 0.0, 0.0, 1.0
+
+
+@njit
+def _below_rim(along, ys, wall, y, b):
+    """Exact: the point ``(y, b)`` of the wall's plane, ``along[0] <= b <= along[-1]``, lies
+    strictly below the rim (orient2d in the plane's ``(y, b)`` coordinates against the rim
+    segment over ``b``, positive below; at a border vertex both neighbouring segments give
+    the same sign). Points on the rim belong to the top's triangles (their closed edges)."""
+    k = locate(along, b)
+    return orient2d(_rim(ys, wall, k), along[k], _rim(ys, wall, k + 1), along[k + 1], y,
+                    b) > 0
+
+
+@njit
+def _closest_on_walls(xs, zs, ys, p, bound):
+    """Nearest point to ``p (3,)`` of the walls strictly below the rim, if strictly nearer
+    than ``bound`` (a squared distance): ``(qx, qy, qz, d2, index)``, ``index = -1`` if none.
+
+    A wall is the region ``W = {(b, y): along[0] <= b <= along[-1], y <= rim(b)}`` of its
+    plane, and ``|p - q|^2`` is the squared offset from the plane plus the squared distance
+    in the plane. So the nearest point of ``W`` is the foot of the perpendicular when that
+    lies in ``W``, else a point of ``W``'s boundary: the rim (edges of the top triangles,
+    found by the triangle search) or one of the two corner lines ``b = along[0]``,
+    ``b = along[-1]``, ``y <= rim``, below the footprint's corners. A corner line is shared
+    by an x wall and a z wall; it is tested here once, after the x walls, and carries the x
+    wall's index. Walls are tested in order and only a strictly smaller distance replaces a
+    found one, so exact ties go to the triangles (the bound), then to the lower wall number.
+    """
+    best_d2 = bound
+    best_index = -1
+    qx = qy = qz = 0.0
+    nx = xs.shape[0]
+    nz = zs.shape[0]
+    for wall in range(4):
+        plane, _, along = _wall(xs, zs, wall)
+        a, y, b = _local(p[0], p[1], p[2], wall)
+        offset = a - plane
+        d2 = offset * offset
+        if (d2 < best_d2 and along[0] <= b and b <= along[along.shape[0] - 1]
+                and _below_rim(along, ys, wall, y, b)):
+            best_d2 = d2
+            best_index = -2 - wall
+            qx, qy, qz = _local(plane, y, b, wall)
+        if wall == 1:
+            for corner in range(4):
+                ci = 0 if corner % 2 == 0 else nx - 1
+                ck = 0 if corner < 2 else nz - 1
+                # at or above the corner's height the nearest point of the line is the
+                # corner vertex, a vertex of the top
+                if p[1] < ys[ci, ck]:
+                    dx = p[0] - xs[ci]
+                    dz = p[2] - zs[ck]
+                    d2 = dx * dx + dz * dz
+                    if d2 < best_d2:
+                        best_d2 = d2
+                        best_index = -2 - corner % 2
+                        qx, qy, qz = xs[ci], p[1], zs[ck]
+    return qx, qy, qz, best_d2, best_index
+
+
+@njit
+def _wall_angle(along, ys, wall, b):
+    """Angle of the wall at the rim point over ``b``: pi inside a border edge; at a border
+    vertex the sum over its rim edges of the angle between the edge and straight down (the
+    angle the wall's faces subtend there, Baerentzen & Aanaes 2005)."""
+    k = locate(along, b)
+    if along[k] == b:
+        node = k
+    elif along[k + 1] == b:
+        node = k + 1
+    else:
+        return np.pi
+    y = _rim(ys, wall, node)
+    angle = 0.0
+    for other in (node - 1, node + 1):
+        if 0 <= other and other < along.shape[0]:
+            angle += np.arctan2(abs(along[other] - b), y - _rim(ys, wall, other))
+    return angle
+
+
+@njit
+def _wall_hit(xs, zs, ys, wall, s, e):
+    """Where ``s -> e`` first meets ``wall``: ``(t, corner)``, ``t = inf`` if not.
+
+    ``corner`` is -1, or 0 / 1 when the crossing lies exactly on the corner line at
+    ``along[0]`` / ``along[-1]``. The decision is exact; ``t = (plane - s_a) / (e_a -
+    s_a)`` is rounded once per operation, in ``[0, 1]`` (exactly 0 or 1 when an end lies on
+    the plane). With ``c`` the crossing of the wall's plane (``s`` and ``e`` on opposite
+    sides or on it, not both):
+
+    - ``c`` lies over the border edge: in the plane's ``(a, b)`` projection, ``orient2d(s,
+      e, n)`` of a border vertex ``n`` is ``(e_a - s_a) (n_b - c_b)`` (expand the
+      determinant and use ``(c_b - s_b) (e_a - s_a) = (e_b - s_b) (plane - s_a)``), so
+      comparing ``c_b`` with the grid coordinates is exact;
+    - ``c`` lies strictly below the rim segment ``AB`` (``A_b < B_b``) over ``c_b``: with
+      ``w = orient2d(A_y, A_b, B_y, B_b, c_y, c_b)`` (> 0 below), ``orient3d(A, B, s, e) =
+      det[A - e, B - e, s - e] = -w (e_a - plane) / (1 - t)`` in the frame ``(a, y, b)``
+      (``s - e = (c - e) / (1 - t)`` and ``(A - c) x (B - c)`` is ``w`` along ``a``), so
+      the sign of ``w`` is that of ``-orient3d * sign(e_a - plane)``, with
+      ``-sign(s_a - plane)`` in place of the latter when ``e`` lies on the plane.
+
+    Tie rules, so that each crossing is found by one feature: a crossing exactly on the rim
+    (``w = 0``) is the top's (the closed triangle test finds it, unless the segment lies in
+    the top's plane there and so only touches the solid); one exactly on a corner line
+    below the rim is the x wall's (walls 0, 1), which finds it unless the segment lies in
+    that wall's plane: only then does the z wall (2, 3) report it. A segment lying in the
+    wall's plane does not hit it (the solid is open, so such a segment never enters it),
+    except a zero-length one strictly below the rim (t = 0).
+    """
+    plane, _, along = _wall(xs, zs, wall)
+    sa, sy, sb = _local(s[0], s[1], s[2], wall)
+    ea, ey, eb = _local(e[0], e[1], e[2], wall)
+    last = along.shape[0] - 1
+    if sa == plane and ea == plane:
+        if (sy == ey and sb == eb and along[0] <= sb and sb <= along[last]
+                and _below_rim(along, ys, wall, sy, sb)):
+            corner = 0 if sb == along[0] else (1 if sb == along[last] else -1)
+            return 0.0, corner
+        return np.inf, -1
+    if (sa < plane and ea < plane) or (sa > plane and ea > plane):
+        return np.inf, -1
+    t = (plane - sa) / (ea - sa)
+    forward = 1 if ea > sa else -1
+    # sign(n_b - c_b) of a border vertex at b = n_b: orient2d(s, e, n) * forward
+    first = orient2d(sa, sb, ea, eb, plane, along[0]) * forward
+    if first > 0:
+        return np.inf, -1
+    final = orient2d(sa, sb, ea, eb, plane, along[last]) * forward
+    if final < 0:
+        return np.inf, -1
+    corner = 0 if first == 0 else (1 if final == 0 else -1)
+    if corner >= 0 and wall >= 2:
+        # the corner line's x wall (0 at xs[0] = along[0], 1 at xs[-1]) reports it, unless
+        # the segment lies in that wall's plane
+        x_plane = along[0] if corner == 0 else along[last]
+        if not (s[0] == x_plane and e[0] == x_plane):
+            return np.inf, -1
+    cb = min(max(sb + t * (eb - sb), along[0]), along[last])
+    k = locate(along, cb)
+    while k > 0 and orient2d(sa, sb, ea, eb, plane, along[k]) * forward > 0:
+        k -= 1
+    while k < last - 1 and orient2d(sa, sb, ea, eb, plane, along[k + 1]) * forward < 0:
+        k += 1
+    side = orient3d_xyz(plane, _rim(ys, wall, k), along[k], plane, _rim(ys, wall, k + 1),
+                        along[k + 1], sa, sy, sb, ea, ey, eb)
+    if ea != plane:
+        across = 1 if ea > plane else -1
+    else:
+        across = 1 if sa < plane else -1
+    # strictly below the rim: w > 0, i.e. side * across < 0 (on the rim, side = 0: the top's)
+    if side * across < 0:
+        return t, corner
+    return np.inf, -1
 
 
 # ----------------------------------------------------------------------------------------
@@ -373,11 +586,15 @@ def _scratch(levels):
 @njit
 def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
                  stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
-    """Closest point of the triangulated surface to ``p (3,)``.
+    """Closest point of the solid's surface (top triangles and walls) to ``p (3,)``.
 
     Returns ``(qx, qy, qz, u, v, w, d2, index)``: the point, its barycentric coordinates in
     triangle ``index`` (exact zeros on the clipped sides, from ``closest_point_triangle``)
-    and the squared distance. The remaining arguments are scratch arrays (:func:`_scratch`).
+    and the squared distance; on a wall ``index`` is the wall's (``-2 - w``) and ``u = v =
+    w = 0``. Ties go to the triangle with the smallest index, then to a wall. The walls are
+    tried first (a few comparisons unless ``p`` is nearer to one than to the triangle under
+    it), so that their distance prunes the descent. The remaining arguments are scratch
+    arrays (:func:`_scratch`).
     """
     levels = level_dims.shape[0]
     cells_z = zs.shape[0] - 1
@@ -391,6 +608,11 @@ def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
         qx, qy, qz, u, v, w, best_d2 = _closest_on_triangle(xs, zs, ys, i, k, t, p)
         best = (qx, qy, qz, u, v, w)
         best_index = 2 * (i * cells_z + k) + t
+    wx, wy, wz, wall_d2, wall_index = _closest_on_walls(xs, zs, ys, p, best_d2)
+    if wall_index != -1:
+        best_d2 = wall_d2
+        best = (wx, wy, wz, 0.0, 0.0, 0.0)
+        best_index = wall_index
     stack_level[0] = levels - 1
     stack_bi[0] = 0
     stack_bk[0] = 0
@@ -407,7 +629,8 @@ def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
             for t in range(2):
                 qx, qy, qz, u, v, w, d2 = _closest_on_triangle(xs, zs, ys, bi, bk, t, p)
                 index = 2 * (bi * cells_z + bk) + t
-                if d2 < best_d2 or (d2 == best_d2 and index < best_index):
+                # a tie with a wall (on the rim) goes to the triangle
+                if d2 < best_d2 or (d2 == best_d2 and (best_index < 0 or index < best_index)):
                     best_d2 = d2
                     best = (qx, qy, qz, u, v, w)
                     best_index = index
@@ -501,7 +724,11 @@ def _pseudonormal(xs, zs, ys, x, z, tri):
     the incident faces' normals weighted by their angles at the vertex. Which faces hold the
     point, and whether it is on an edge or a vertex, is decided exactly with ``orient2d`` in
     the xz plane (the grid triangles are clockwise there: the normal is up and (x, z, y) is
-    left-handed). The result is a unit vector with a positive y component.
+    left-handed). On the footprint's border the point is on the rim, an edge (or vertex) of
+    the closed solid shared with the walls, whose horizontal normals join the sum with their
+    angles (:func:`_wall_angle`): the pseudonormal of the closed surface, the same as that of
+    a closed triangle mesh of the top and the walls. The result is a unit vector with a
+    positive y component.
     """
     i0 = locate(xs, x)
     k0 = locate(zs, z)
@@ -539,6 +766,15 @@ def _pseudonormal(xs, zs, ys, x, z, tri):
                 sx += weight * nx
                 sy += weight * ny
                 sz += weight * nz
+    # on the border (the rim): the walls through it, with their angles there
+    for wall in range(4):
+        plane, _, along = _wall(xs, zs, wall)
+        a, _, b = _local(x, 0.0, z, wall)
+        if a == plane:
+            weight = _wall_angle(along, ys, wall, b)
+            nx, ny, nz = _wall_normal(wall)
+            sx += weight * nx
+            sz += weight * nz
     norm = np.sqrt(sx * sx + sy * sy + sz * sz)
     return sx / norm, sy / norm, sz / norm
 
@@ -571,6 +807,18 @@ def _corner_angle(tri, corner):
     return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
 
 
+@njit
+def _wall_surface_normal(xs, zs, wall, qx, qz):
+    """Normal at the wall point ``q`` below the rim: the wall's, or on a corner line of the
+    footprint (``q`` exactly over a corner) the unit mean of both walls' normals."""
+    on_x = qx == xs[0] or qx == xs[xs.shape[0] - 1]
+    on_z = qz == zs[0] or qz == zs[zs.shape[0] - 1]
+    if on_x and on_z:
+        half = np.sqrt(0.5)
+        return (-half if qx == xs[0] else half), 0.0, (-half if qz == zs[0] else half)
+    return _wall_normal(wall)
+
+
 @pjit
 def normals(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     """``(n, 3)`` unit outward normals (gradient of the signed distance) at ``points (n, 3)``.
@@ -580,7 +828,10 @@ def normals(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     (accurate however close ``p`` is). Where ``|p - q|`` is below ``1e-12`` times the
     coordinates' magnitude (``p`` on the surface to rounding), the angle-weighted
     pseudonormal of the surface feature under ``p`` (clamped onto the footprint) is used: the
-    face normal inside a face. Off the footprint below a steep face the gradient points down.
+    face normal inside a face, on the rim the pseudonormal of the closed surface (top and
+    walls, :func:`_pseudonormal`). Nearest to a wall below the rim: on it its outward normal,
+    on a corner line of the footprint the mean of the two walls' normals (the pseudonormal of
+    that edge); off it ``+-(p - q) / |p - q|``, horizontal.
     """
     n = points.shape[0]
     out = np.empty((n, 3))
@@ -614,6 +865,8 @@ def normals(xs, zs, ys, level_bounds, level_offset, level_dims, points):
                 nx = sign * (p[0] - qx) / distance
                 ny = sign * (p[1] - qy) / distance
                 nz = sign * (p[2] - qz) / distance
+            elif face < -1:
+                nx, ny, nz = _wall_surface_normal(xs, zs, -2 - face, qx, qz)
             else:
                 x = min(max(p[0], x_first), x_last)
                 z = min(max(p[2], z_first), z_last)
@@ -683,15 +936,46 @@ def _start_block(xs, zs, levels, s, e):
 @njit
 def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, stack_level,
                    stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
-    """First crossing of the segment ``s -> e`` with the surface: ``(t, index)``.
+    """First crossing of the segment ``s -> e`` with the surface: ``(t, index, corner)``.
 
-    ``t = inf`` and ``index = -1`` on a miss. Equal ``t`` in several triangles: the smallest
-    index wins. The descent starts at the smallest block holding the segment's xz bounding
-    box (a vertical segment starts at its cell), so short segments skip the upper levels.
-    The remaining arguments are scratch arrays (see :func:`_scratch`).
+    ``t = inf`` and ``index = -1`` on a miss; ``corner`` is :func:`_wall_hit`'s for a wall
+    crossing (``index = -2 - wall``), else -1. Each crossing point is reported by one
+    feature (the tie rules of :func:`_wall_hit`: the rim is the top's, a corner line the x
+    wall's).
+
+    The order of wall and top crossings is exact, not decided by the rounded ``t``: the
+    segment is over the closed footprint on one interval of its parameter, and it meets a
+    wall strictly below the rim only at an end of that interval, while every crossing of
+    the top lies within it. So a wall crossing that enters the footprint (the segment
+    moves against the wall's outward normal; the sign of a float difference is exact)
+    comes before every crossing of the top and is the answer without a descent, and one
+    that leaves it comes after all of them and is the answer only if the top is not hit.
+    Among the triangles the smallest ``t`` wins, then the smallest index. The descent starts
+    at the smallest block holding the segment's xz bounding box (a vertical segment starts
+    at its cell), so short segments skip the upper levels. The remaining arguments are
+    scratch arrays (see :func:`_scratch`).
     """
     levels = level_dims.shape[0]
     cells_z = zs.shape[0] - 1
+    leave_t = np.inf
+    leave_index = -1
+    leave_corner = -1
+    enter_t = np.inf
+    enter_index = -1
+    enter_corner = -1
+    for wall in range(4):
+        th, corner = _wall_hit(xs, zs, ys, wall, s, e)
+        if th == np.inf:
+            continue
+        outward = _wall(xs, zs, wall)[1]
+        across = 0 if wall < 2 else 2
+        if (e[across] - s[across]) * outward > 0:  # leaving the footprint
+            if th < leave_t:
+                leave_t, leave_index, leave_corner = th, -2 - wall, corner
+        elif th < enter_t:  # entering (or a zero-length segment on the wall)
+            enter_t, enter_index, enter_corner = th, -2 - wall, corner
+    if enter_index != -1:
+        return enter_t, enter_index, enter_corner
     best_t = np.inf
     best_index = -1
     s0, s1, s2 = s[0], s[1], s[2]
@@ -699,12 +983,12 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
     d0, d1, d2, i0, i1, i2, regular = segment_direction(s0, s1, s2, e0, e1, e2)
     level, bi, bk = _start_block(xs, zs, levels, s, e)
     if level < 0:
-        return best_t, best_index
+        return leave_t, leave_index, leave_corner
     lx, ly, lz, hx, hy, hz = _block_box(xs, zs, level_bounds, level_offset, level_dims,
                                         level, bi, bk)
     entry = slab_entry(s0, s1, s2, d0, d1, d2, i0, i1, i2, regular, lx, ly, lz, hx, hy, hz, 1.0)
     if entry == np.inf:
-        return best_t, best_index
+        return leave_t, leave_index, leave_corner
     stack_level[0] = level
     stack_bi[0] = bi
     stack_bk[0] = bk
@@ -762,7 +1046,9 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
                     count += 1
         top = _push_children(stack_level, stack_bi, stack_bk, stack_key, top, child, keys,
                              child_bi, child_bk, count)
-    return best_t, best_index
+    if best_index == -1:
+        return leave_t, leave_index, leave_corner
+    return best_t, best_index, -1
 
 
 @pjit
@@ -772,24 +1058,54 @@ def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends,
     arrays of :class:`geom.results.SegmentHits`
     (:func:`geom._kernels.results.empty_segment_hits`): ``hit (n,)`` bool, ``t_out (n,)``
     float64 (inf on a miss), ``point (n, 3)``, ``normal (n, 3)`` (the triangle's upward
-    unit normal; NaN on a miss) and ``index_out (n,)`` intp (-1 on a miss).
+    unit normal, or the wall's horizontal outward one, on a corner line the unit mean of both
+    walls' normals; NaN on a miss) and ``index_out (n,)`` intp (the triangle, ``-2 - w`` on
+    wall ``w``, -1 on a miss). A wall's point has its plane coordinate exactly (on a corner
+    line both horizontal coordinates).
     """
     n = starts.shape[0]
     cells_z = zs.shape[0] - 1
+    half = np.sqrt(0.5)
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
             level_dims.shape[0])
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
-            t, index = _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims,
-                                      starts[j], ends[j], stack_level, stack_bi, stack_bk,
-                                      stack_key, keys, child_bi, child_bk)
+            t, index, corner = _first_hit_one(xs, zs, ys, level_bounds, level_offset,
+                                              level_dims, starts[j], ends[j], stack_level,
+                                              stack_bi, stack_bk, stack_key, keys, child_bi,
+                                              child_bk)
             nx = ny = nz = 0.0
             if index >= 0:
                 cell = index // 2
                 _fill_triangle(xs, zs, ys, cell // cells_z, cell % cells_z, index % 2, tri)
                 nx, ny, nz = _unit_normal(tri)
-            store_segment_hit(j, j, starts, ends, t, index, nx, ny, nz, hit, t_out, point,
-                              normal, index_out)
+                store_segment_hit(j, j, starts, ends, t, index, nx, ny, nz, hit, t_out, point,
+                                  normal, index_out)
+            elif index == -1:
+                store_segment_hit(j, j, starts, ends, t, index, nx, ny, nz, hit, t_out, point,
+                                  normal, index_out)
+            else:
+                wall = -2 - index
+                plane, outward, along = _wall(xs, zs, wall)
+                across = 0 if wall < 2 else 2  # the coordinate fixed by the wall's plane
+                other = 0.0
+                if corner >= 0:
+                    # on a corner line: the other wall's plane too, and its normal joins
+                    other = along[0] if corner == 0 else along[along.shape[0] - 1]
+                    other_outward = -1.0 if corner == 0 else 1.0
+                    if wall < 2:
+                        nx, nz = outward * half, other_outward * half
+                    else:
+                        nx, nz = other_outward * half, outward * half
+                else:
+                    nx, ny, nz = _wall_normal(wall)
+                # stored as a hit (a non-negative item), then given the wall's index
+                store_segment_hit(j, j, starts, ends, t, 0, nx, ny, nz, hit, t_out, point,
+                                  normal, index_out)
+                index_out[j] = index
+                point[j, across] = plane
+                if corner >= 0:
+                    point[j, 2 - across] = other
 
 
 # ----------------------------------------------------------------------------------------
