@@ -349,7 +349,7 @@ def terrain(out, quick=False, quiet=False):
     gif_width, png_width = (240, 480) if quick else (480, 960)
     gif_size = (gif_width, int(round(gif_width * aspect)))
     png_size = (png_width, int(round(png_width * aspect)))
-    # The heightfield answers for its surface patch only: draw side walls (a box whose
+    # The heightfield's walls reach down without end: draw them cut off by a box (whose
     # hits count where they lie below the surface) so the terrain looks like a block.
     walls = geom.Box((size / 2, (low - 0.6 + high) / 2, size / 2),
                      (size / 2, (high - low + 0.6) / 2, size / 2))

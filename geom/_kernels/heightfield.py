@@ -14,6 +14,18 @@ Both are counter-clockwise seen from above (``+y``), so their normals ``(b - a) 
 point up, out of the solid. Triangle ``t`` of cell ``(i, k)`` has the global index
 ``2 * (i * (nz - 1) + k) + t``, the face index of :meth:`geom.Heightfield.to_mesh`.
 
+The closed solid (issue 16)
+--------------------------
+The solid is the open region strictly below the top over the open footprint
+``(xs[0], xs[-1]) x (zs[0], zs[-1])``; its surface is the top and four vertical walls along
+the footprint's border, each the part of its plane strictly below the rim (the top's
+heights along the border, linear between border vertices), reaching down without end.
+Wall ``w`` is 0 at ``x = xs[0]``, 1 at ``x = xs[-1]``, 2 at ``z = zs[0]``, 3 at
+``z = zs[-1]``, with index ``-2 - w`` in results (-1 stays "nothing"). The rim and the
+corner vertices belong to the top's triangles; the corner lines below the footprint's
+corners to the x walls (0, 1). Walls are few and simple, so the queries test them directly
+(see "walls" below) before the pyramid descent, and their answers bound it.
+
 Min/max pyramid (the hierarchy of cell blocks)
 -----------------------------------------------
 Level 0 holds, per cell, the minimum and maximum of its four corner heights; level ``m``
@@ -303,7 +315,8 @@ def _contains_one(xs, zs, ys, p, tri):
 
 @pjit
 def contains_points(xs, zs, ys, points):
-    """``(n,)`` bool: ``points (n, 3)`` strictly inside the solid under the surface."""
+    """``(n,)`` bool: ``points (n, 3)`` strictly inside the closed solid (below the top, over
+    the open footprint)."""
     n = points.shape[0]
     out = np.empty(n, dtype=np.bool_)
     for j in prange(n):
@@ -315,11 +328,10 @@ def contains_points(xs, zs, ys, points):
 # ----------------------------------------------------------------------------------------
 # walls
 #
-# The solid is closed by four vertical walls along the footprint's border, each reaching
-# from the rim (the border's piecewise-linear height profile) down without end. Wall ``w``
-# is 0 at ``x = xs[0]``, 1 at ``x = xs[-1]``, 2 at ``z = zs[0]``, 3 at ``z = zs[-1]``; its
-# index in results is ``-2 - w``. In a wall's own frame ``(a, y, b)`` the coordinate ``a``
-# runs across it (x for walls 0 and 1, z for 2 and 3) and ``b`` along it.
+# The four vertical walls of the closed solid (module docstring). In a wall's own frame
+# ``(a, y, b)`` the coordinate ``a`` runs across it (x for walls 0 and 1, z for 2 and 3)
+# and ``b`` along it; the frame is a permutation of world coordinates, so a determinant
+# taken in it has a fixed sign relation to the world one and exact predicates stay exact.
 
 
 @njit(inline="always")
