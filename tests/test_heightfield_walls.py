@@ -384,6 +384,58 @@ def test_random_crossings_of_wall_planes_against_exact_rationals():
     assert min(checked.values()) > 20
 
 
+@given(fields(), st.integers(0, 2**32 - 1))
+@settings(max_examples=25, deadline=None)
+def test_oblique_crossings_of_walls_against_exact_rationals(field, seed):
+    # segments from beside the footprint (outside one wall's plane) inwards, in any direction:
+    # where the exact crossing of that plane lies on the wall strictly below the rim, it is
+    # the first crossing (the segment enters the footprint there) and is reported by that
+    # wall, or on a corner line by the x wall; t is the rounded plane crossing
+    rng = np.random.default_rng(seed)
+    xs, ys = field.xs, field.ys
+    n = 100
+    found = 0
+    for wall in range(4):
+        axis, end, normal = WALLS[wall]
+        plane, along, rim = wall_profile(field, wall)
+        outward = normal[axis]
+        a_s = plane + outward * rng.uniform(1e-6, 1.0, n)
+        a_e = plane - outward * rng.uniform(0.0, 1.0, n)
+        b_s = rng.uniform(along[0] - 1.0, along[-1] + 1.0, n)
+        b_e = rng.uniform(along[0] - 0.5, along[-1] + 0.5, n)
+        y_s = rng.uniform(ys.min() - 2.0, ys.max() + 1.0, n)
+        y_e = rng.uniform(ys.min() - 2.0, ys.max() + 1.0, n)
+        # some through the corner lines and the border vertices' lines exactly
+        through = rng.integers(0, 3, n)
+        b_e = np.where(through == 1, 2 * rng.choice(along, n) - b_s, b_e)  # c_b on a node
+        a_e = np.where(through == 1, 2 * plane - a_s, a_e)  # ... when t = 1/2 is exact
+        s = np.column_stack([a_s, y_s, b_s]) if axis == 0 else np.column_stack([b_s, y_s, a_s])
+        e = np.column_stack([a_e, y_e, b_e]) if axis == 0 else np.column_stack([b_e, y_e, a_e])
+        hits = field.intersect_segments(s, e)
+        for j in range(n):
+            if s[j, axis] == e[j, axis] or (e[j, axis] - plane) * outward > 0:
+                continue
+            t, cy, cb, where = exact_wall_crossing(field, wall, s[j], e[j])
+            if where != "below":
+                continue
+            found += 1
+            corner = cb in (Fraction(along[0]), Fraction(along[-1]))
+            if corner and axis == 2:
+                x_wall = 0 if cb == Fraction(xs[0]) else 1
+                assert hits.index[j] == -2 - x_wall
+            else:
+                assert hits.index[j] == -2 - wall
+            # three roundings: plane - s_a, e_a - s_a and the quotient
+            assert hits.t[j] == pytest.approx(float(t), rel=1e-15, abs=1e-300)
+            assert hits.point[j, axis] == plane
+            if corner:
+                assert Fraction(hits.point[j, 2 - axis]) == cb
+                assert hits.normal[j, 0] != 0 and hits.normal[j, 2] != 0
+            else:
+                np.testing.assert_array_equal(hits.normal[j], normal)
+    assert found > 20
+
+
 # ---------------------------------------------------------------------------------------
 # random fields: brute force and exact rationals
 
