@@ -76,6 +76,7 @@ class Heightfield(Shape):
     ``((i, k), (i, k+1), (i+1, k+1))``: exactly the faces of :meth:`to_mesh`, in that order,
     so ``closest_point(...).index`` and ``intersect_segments(...).index`` are face indices of
     that mesh. Cell ``(i, k)`` of a triangle index ``f`` is ``divmod(f // 2, nz - 1)``.
+    Walls have the negative indices of the table above (-1 stays "nothing").
 
     Policy (DESIGN.md, issue 16). Every query treats the walls as part of the surface.
     ``contains`` is False on and off the footprint's border (a point on a wall or on the
@@ -92,8 +93,13 @@ class Heightfield(Shape):
     meeting at a corner line (below a footprint corner, strictly below its height) share
     it, and it is reported as the x wall's (wall 0 or 1). ``closest_point``: the nearest
     feature, exact ties to the triangle with the smallest index, then to the wall with the
-    smallest number. ``intersect_segments``: the smallest ``t``, the same order on ties;
-    a crossing is reported once, by the feature it lies on.
+    smallest number. ``intersect_segments``: the first crossing, a crossing reported once,
+    by the feature it lies on. The order of wall and top crossings is exact (not that of
+    the rounded ``t``): a wall crossing that enters the footprint comes before every
+    crossing of the top, one that leaves it after them; among triangles the smallest
+    ``t`` wins, then the smallest index. A segment lying in the top's plane that reaches
+    the rim there only touches the solid and is not reported, like a segment lying in a
+    wall's plane.
 
     Exactness. ``contains`` is exact: the triangle over ``(x, z)`` is found with exact
     comparisons against the grid lines and the exact sign of ``orient2d`` against the
