@@ -1,7 +1,8 @@
 """TriangleMesh: exact inside tests, closest points, normals and segment hits.
 
-Oracles: closed forms on integer-grid meshes, exact rationals (geom._reference), brute force
-over every triangle by a different algorithm (geom._reference), winding-number parity.
+Oracles: closed forms on integer-grid meshes, exact rationals (geom.testing.oracles), brute
+force over every triangle by a different algorithm (geom.testing.oracles), winding-number
+parity. Test meshes from geom.testing.meshes.
 Peers (trimesh, python-fcl, libigl) are in tests/crosscheck/test_mesh_peers.py.
 """
 
@@ -14,95 +15,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import geom
-from geom import _reference as ref
 from geom.mesh import TriangleMesh
+from geom.testing import oracles as ref
+from geom.testing.meshes import cone, grid_cube, manifold_solid, random_rotation
 
 CLOSED = ["unit_cube.STL", "unit_sphere.STL", "featuretype.STL", "fandisk.obj", "torus.STL",
           "capsule.obj", "origin_inside.STL", "tet.ply", "large_block.STL"]
 OPEN = ["soup.stl", "bunny.ply", "chair_model.obj", "shared.STL", "two_objects.obj"]
-
-
-# ---------------------------------------------------------------------------------------
-# mesh builders
-
-
-def grid_cube(n=2):
-    """The cube [0, n]^3 with every face split into unit squares, each into two triangles.
-
-    All vertices are integers, so every coordinate below is exact. Outward orientation.
-    """
-    vertices = {}
-    faces = []
-
-    def vid(p):
-        p = tuple(int(x) for x in p)
-        if p not in vertices:
-            vertices[p] = len(vertices)
-        return vertices[p]
-
-    for axis in range(3):
-        u, w = (axis + 1) % 3, (axis + 2) % 3
-        for side in (0, n):
-            for i in range(n):
-                for j in range(n):
-                    corners = []
-                    for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
-                        p = [0, 0, 0]
-                        p[axis], p[u], p[w] = side, i + di, j + dj
-                        corners.append(vid(p))
-                    a, b, c, d = corners
-                    # (u, w, axis) is right-handed: counter-clockwise in (u, w) points to +axis
-                    quad = [(a, b, c), (a, c, d)] if (i + j) % 2 == 0 else [(a, b, d), (b, c, d)]
-                    for tri in quad:
-                        faces.append(tri if side == n else tri[::-1])
-    v = np.array(sorted(vertices, key=vertices.get), dtype=np.float64)
-    return v, np.array(faces, dtype=np.intp)
-
-
-def cone(k, height=1.0, radius=1.0):
-    """A closed cone: apex (0, 0, height) shared by k faces, base polygon fanned from its centre.
-
-    One base vertex lies on +x, so a +x ray from the axis goes exactly through a lateral edge.
-    """
-    angle = 2 * np.pi * np.arange(k) / k
-    ring = np.stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(k)], axis=1)
-    ring[0] = [radius, 0.0, 0.0]
-    vertices = np.vstack([ring, [[0.0, 0.0, height], [0.0, 0.0, 0.0]]])
-    apex, centre = k, k + 1
-    faces = []
-    for i in range(k):
-        j = (i + 1) % k
-        faces.append((i, j, apex))
-        faces.append((j, i, centre))
-    return vertices, np.array(faces, dtype=np.intp)
-
-
-def random_rotation(rng):
-    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
-
-
-def manifold_solid(seed):
-    """A random watertight CSG solid from manifold3d (cubes and spheres), float64 vertices."""
-    import manifold3d as mf
-
-    rng = np.random.default_rng(seed)
-    solid = mf.Manifold.cube(rng.uniform(0.5, 1.5, 3).tolist(), True)
-    for _ in range(int(rng.integers(1, 4))):
-        if rng.random() < 0.5:
-            other = mf.Manifold.sphere(float(rng.uniform(0.2, 0.7)), int(rng.integers(8, 20)))
-        else:
-            other = mf.Manifold.cube(rng.uniform(0.2, 1.0, 3).tolist(), True).rotate(
-                rng.uniform(0, 90, 3).tolist())
-        other = other.translate(rng.uniform(-0.6, 0.6, 3).tolist())
-        solid = solid + other if rng.random() < 0.5 else solid - other
-    mesh = solid.to_mesh()
-    vertices = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
-    faces = np.asarray(mesh.tri_verts, dtype=np.intp)
-    return vertices, faces
 
 
 @pytest.fixture(scope="module")

@@ -27,6 +27,7 @@ from geom._kernels.winding import (
     winding_precompute,
 )
 from geom.bvh import AABBTree
+from geom.testing.meshes import manifold_arrays
 
 ROUNDING = 1e-12  # floating-point allowance on top of the certified far-field bound
 
@@ -53,14 +54,6 @@ def hierarchical(points, vertices, faces, beta=2.0, expansion=3):
 
 def arrays(mesh):
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.intp)
-
-
-def manifold_arrays(solid):
-    mesh = solid.to_mesh()
-    return (
-        np.ascontiguousarray(np.asarray(mesh.vert_properties)[:, :3], dtype=np.float64),
-        np.ascontiguousarray(np.asarray(mesh.tri_verts), dtype=np.intp),
-    )
 
 
 def csg_solid():

@@ -72,7 +72,9 @@ class CrosscheckReport:
     disagreements : int
         Inputs where the answers differ by more than the tolerance.
     ignored : int
-        ``contains`` disagreements within ``tolerance`` of the surface (not counted).
+        ``contains`` disagreements not counted: within ``tolerance`` of the surface, or
+        where the answer is a convention (:func:`geom.testing.oracles.contains_ambiguous`:
+        on an open mesh's surface).
     worst : list of Case
         Up to ``worst`` disagreeing cases, largest error first.
     minimal : Case or None
@@ -80,15 +82,19 @@ class CrosscheckReport:
         hypothesis is not installed).
     tolerance : float
     sign : int
+    flaky : bool
+        The function answered one input differently on two calls, so shrinking stopped;
+        ``minimal`` is then the simplest failing input of the batch.
     ok : bool
         No disagreements.
     """
 
     def __init__(self, name, query, shape, n, disagreements, ignored, worst, minimal,
-                 tolerance, sign):
+                 tolerance, sign, flaky=False):
         self.name, self.query, self.shape, self.n = name, query, shape, n
         self.disagreements, self.ignored, self.worst = disagreements, ignored, worst
         self.minimal, self.tolerance, self.sign = minimal, tolerance, sign
+        self.flaky = flaky
 
     @property
     def ok(self):
@@ -106,13 +112,15 @@ class CrosscheckReport:
                  f"{self.disagreements} of {self.n} disagree with the exact answer "
                  f"(tolerance {self.tolerance:g}"
                  + (f", sign {self.sign:+d}" if self.sign != 1 else "")
-                 + (f", {self.ignored} within tolerance of the surface ignored"
-                    if self.ignored else "") + ")"]
+                 + (f", {self.ignored} ignored: within tolerance of the surface or where "
+                    "either answer is allowed" if self.ignored else "") + ")"]
         if self.worst:
             lines.append("worst cases:")
             lines += [f"  {case}" for case in self.worst]
         if self.minimal is not None:
-            lines.append(f"minimal failing example: {self.minimal}")
+            lines.append(f"minimal failing example: {self.minimal}"
+                         + (" (not shrunk: the function is not deterministic)"
+                            if self.flaky else ""))
         return "\n".join(lines)
 
 
@@ -242,6 +250,10 @@ def _errors(query, shape, arrays, got, expected, tolerance):
             error[wrong] = oracles.closest_point(shape, arrays[0][wrong])[1]
             # tolerance 0 ignores nothing: a point exactly on the surface is not inside
             ignored = wrong & (error <= tolerance) if tolerance > 0 else ignored
+        if wrong.any():
+            # an open mesh's surface (winding number 1/2): either answer is allowed
+            rows = np.flatnonzero(wrong & ~ignored)
+            ignored[rows] = oracles.contains_ambiguous(shape, arrays[0][rows])
         return error, wrong & ~ignored, ignored
     if query == "first_hit":
         length = np.linalg.norm(arrays[1] - arrays[0], axis=1)
@@ -317,14 +329,18 @@ def _near_failing(kind, failing):
 def _shrink(check, candidates):
     """The minimal failing input of hypothesis's ``find`` over ``candidates``, or None."""
     from hypothesis import HealthCheck, find, settings
-    from hypothesis.errors import NoSuchExample
+    from hypothesis.errors import Flaky, NoSuchExample
 
     try:
         return find(candidates, check, settings=settings(
             database=None, deadline=None, max_examples=200, derandomize=True,
-            suppress_health_check=list(HealthCheck)))
+            suppress_health_check=list(HealthCheck))), False
     except NoSuchExample:
-        return None
+        return None, False
+    except Flaky:
+        # the function answered the same input differently on two calls (trimesh's contains
+        # retries ambiguous rays in random directions): no shrinking is possible
+        return None, True
 
 
 def _check_arguments(function, query, shape, tolerance, sign):
@@ -375,7 +391,8 @@ def crosscheck(function, query, shape, inputs, tolerance=0.0, sign=1, worst=5, s
         Allowed absolute error: of distances; of the crossing point along the segment
         (``|t - t_exact| * |end - start|``) for ``"first_hit"`` (a hit against a miss always
         disagrees); for ``"contains"``, disagreements at points within ``tolerance`` of the
-        surface are ignored (counted in ``report.ignored``).
+        surface are ignored (counted in ``report.ignored``), and so are those on an open
+        mesh's surface, where either answer is allowed.
     sign : {1, -1}
         -1 for a ``signed_distance`` that is positive inside (trimesh's convention).
     worst : int
@@ -417,19 +434,20 @@ def crosscheck(function, query, shape, inputs, tolerance=0.0, sign=1, worst=5, s
     name = name or getattr(function, "__qualname__", None) or repr(function)
     n = arrays[0].shape[0]
     if n == 0:
-        return CrosscheckReport(name, query, repr(shape), 0, 0, 0, [], None, tolerance, sign)
+        return CrosscheckReport(name, query, repr(shape), 0, 0, 0, [], None, tolerance, sign,
+                                False)
     got = _answers(function, query, arrays, sign)
     expected = _expected(query, shape, arrays)
     error, wrong, ignored = _errors(query, shape, arrays, got, expected, tolerance)
     order = np.flatnonzero(wrong)
     order = order[np.argsort(-error[order], kind="stable")][:worst]
     worst_cases = [_case(kind, arrays, i, got, expected, error) for i in order]
-    minimal = None
+    minimal, flaky = None, False
     if shrink and wrong.any():
-        minimal = _minimal(function, query, shape, kind, arrays, wrong, strategy, tolerance,
-                           sign)
+        minimal, flaky = _minimal(function, query, shape, kind, arrays, wrong, strategy,
+                                  tolerance, sign)
     return CrosscheckReport(name, query, repr(shape), n, int(wrong.sum()), int(ignored.sum()),
-                            worst_cases, minimal, tolerance, sign)
+                            worst_cases, minimal, tolerance, sign, flaky)
 
 
 def _compare_one(function, query, shape, kind, value, tolerance, sign):
@@ -443,6 +461,7 @@ def _compare_one(function, query, shape, kind, value, tolerance, sign):
 def _minimal(function, query, shape, kind, arrays, wrong, strategy, tolerance, sign):
     failing = [_row(kind, arrays, i) for i in np.flatnonzero(wrong)]
     failing.sort(key=_simplicity)
+    flaky = False
     try:
         from hypothesis import strategies as st
     except ImportError:
@@ -462,12 +481,12 @@ def _minimal(function, query, shape, kind, arrays, wrong, strategy, tolerance, s
         def fails(value):
             return _compare_one(function, query, shape, kind, value, tolerance, sign)[-1]
 
-        value = _shrink(fails, candidates)
+        value, flaky = _shrink(fails, candidates)
         if value is None:
             value = failing[0]
     arrays, got, expected, error, _ = _compare_one(function, query, shape, kind, value,
                                                    tolerance, sign)
-    return _case(kind, arrays, 0, got, expected, error)
+    return _case(kind, arrays, 0, got, expected, error), flaky
 
 
 # ---------------------------------------------------------------------------------------

@@ -45,6 +45,7 @@ __all__ = [
     "orient2d",
     "orient3d",
     "contains",
+    "contains_ambiguous",
     "contains_by_parity",
     "contains_by_winding",
     "winding_numbers",
@@ -701,8 +702,9 @@ def contains(shape, points):
     -------
     (n,) bool
         Closed meshes: :func:`contains_by_parity`; open meshes: the winding number
-        ``>= 1/2`` (floating point); heightfields and primitives: the defining inequality
-        in exact rationals.
+        ``>= 1/2`` (floating point) off the surface, False exactly on it; heightfields and
+        primitives: the defining inequality in exact rationals. :func:`contains_ambiguous`
+        marks the points where an open mesh's answer is a convention, not a fact.
     """
     import geom
 
@@ -711,10 +713,42 @@ def contains(shape, points):
     if isinstance(shape, geom.TriangleMesh):
         if shape.is_closed:
             return contains_by_parity(points, shape.vertices, shape.faces)
-        return winding_numbers(points, shape.vertices, shape.faces) >= 0.5
+        tri = shape.vertices[shape.faces]
+        on = np.array([_on_surface(p, tri) for p in points], dtype=bool)
+        return ~on & (winding_numbers(points, shape.vertices, shape.faces) >= 0.5)
     if isinstance(shape, geom.Heightfield):
         return heightfield_contains_exact(shape, points)
     return np.array([_primitive_contains(shape, p) for p in points], dtype=bool)
+
+
+WINDING_MARGIN = 1e-9
+"""Half-width of the band ``|w - 1/2| <= WINDING_MARGIN`` where :func:`contains_ambiguous`
+calls an open mesh's inside test undecided (the floating-point sum of solid angles is far
+more accurate than this on the small meshes the oracles are meant for)."""
+
+
+def contains_ambiguous(shape, points):
+    """Where ``contains`` is a matter of convention rather than of fact: ``(n,)`` bool.
+
+    For an open mesh (or a soup), a point on the surface has winding number about 1/2 and
+    geom's contract lets it go either way; so does a point within rounding of the surface
+    (closer than ``64 eps`` times the mesh's largest coordinate, where the solid angle of the
+    nearest face is not decided by floating point, in geom or here) and one whose winding
+    number is within :data:`WINDING_MARGIN` of 1/2. Closed meshes, heightfields and
+    primitives have an exact answer everywhere: all False. :func:`geom.testing.crosscheck`
+    does not count disagreements at ambiguous points (it reports them in ``report.ignored``).
+    """
+    import geom
+
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if not isinstance(shape, geom.TriangleMesh) or shape.is_closed:
+        return np.zeros(points.shape[0], dtype=bool)
+    tri = shape.vertices[shape.faces]
+    on = np.array([_on_surface(p, tri) for p in points], dtype=bool)
+    scale = max(float(np.max(np.abs(shape.vertices), initial=0.0)), 1.0)
+    near = closest_point_mesh(points, shape.vertices, shape.faces)[1] <= 64 * _EPS * scale
+    w = winding_numbers(points, shape.vertices, shape.faces)
+    return on | near | (np.abs(w - 0.5) <= WINDING_MARGIN)
 
 
 def closest_point(shape, points):
