@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 import geom
 from geom.results import ClosestPoints, SegmentHits
+from geom.testing.meshes import random_rotation
 
 SQRT2 = np.sqrt(2.0)
 SQRT3 = np.sqrt(3.0)
@@ -461,15 +462,6 @@ def test_tiny_axes_do_not_underflow():
 # ---------------------------------------------------------------------------------------
 # Properties shared by every primitive (DESIGN.md, "Correctness")
 # ---------------------------------------------------------------------------------------
-
-
-def random_rotation(rng):
-    """A uniformly random proper rotation (QR of a Gaussian matrix, signs fixed)."""
-    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
 
 
 def random_axis(rng, length_range=(0.3, 3.0)):
