@@ -264,6 +264,13 @@ def _errors(query, shape, arrays, got, expected, tolerance):
         exact_t = np.array([float(t) if t is not None else np.inf for t in expected])
         error[both] = np.abs(got[both] - exact_t[both]) * length[both]
         error[~exact_hit & ~got_hit & ~np.isnan(got)] = 0.0
+        # a hit the exact answer does not have: its error is the reported point's distance
+        # to the surface, an upper bound of the segment's, so a segment passing within
+        # tolerance of an edge may be called a hit (but a missed hit always disagrees)
+        extra = np.flatnonzero(got_hit & ~exact_hit)
+        if extra.size and "distance" in oracles.supported(shape):
+            reported = arrays[0][extra] + got[extra, None] * (arrays[1][extra] - arrays[0][extra])
+            error[extra] = oracles.closest_point(shape, reported)[1]
         return error, error > tolerance, ignored
     if query == "closest_point":
         got = np.linalg.norm(got - arrays[0], axis=1)
@@ -321,7 +328,11 @@ def _near_failing(kind, failing):
     def one(value):
         if kind == "points":
             return coordinates(value)
-        return st.tuples(coordinates(value[0]), coordinates(value[1]))
+        # simplifying both ends must not make a segment of length zero out of a longer one
+        pair = st.tuples(coordinates(value[0]), coordinates(value[1]))
+        if np.array_equal(value[0], value[1]):
+            return pair
+        return pair.filter(lambda v: not np.array_equal(v[0], v[1]))
 
     return st.sampled_from(failing).flatmap(one)
 
@@ -389,10 +400,12 @@ def crosscheck(function, query, shape, inputs, tolerance=0.0, sign=1, worst=5, s
         (the same ones every run).
     tolerance : float, >= 0
         Allowed absolute error: of distances; of the crossing point along the segment
-        (``|t - t_exact| * |end - start|``) for ``"first_hit"`` (a hit against a miss always
-        disagrees); for ``"contains"``, disagreements at points within ``tolerance`` of the
-        surface are ignored (counted in ``report.ignored``), and so are those on an open
-        mesh's surface, where either answer is allowed.
+        (``|t - t_exact| * |end - start|``) for ``"first_hit"``, where a reported hit on a
+        segment that misses is allowed when the reported point is within ``tolerance`` of the
+        surface, and a reported miss on one that hits always disagrees; for ``"contains"``,
+        disagreements at points within ``tolerance`` of the surface are ignored (counted in
+        ``report.ignored``), and so are those on an open mesh's surface, where either answer
+        is allowed.
     sign : {1, -1}
         -1 for a ``signed_distance`` that is positive inside (trimesh's convention).
     worst : int
@@ -479,7 +492,11 @@ def _minimal(function, query, shape, kind, arrays, wrong, strategy, tolerance, s
             candidates = st.one_of(candidates, strategy)
 
         def fails(value):
-            return _compare_one(function, query, shape, kind, value, tolerance, sign)[-1]
+            # shrink towards disagreements only: an input the function raises on is not one
+            try:
+                return _compare_one(function, query, shape, kind, value, tolerance, sign)[-1]
+            except Exception:
+                return False
 
         value, flaky = _shrink(fails, candidates)
         if value is None:
@@ -517,6 +534,8 @@ def _trimesh_ray(mesh):
         if moving.size:
             locations, rays, _ = peer.ray.intersects_location(
                 starts[moving], d[moving] / length[moving, None], multiple_hits=True)
+            locations = np.asarray(locations, dtype=np.float64).reshape(-1, 3)  # (0,) on no hit
+            rays = np.asarray(rays, dtype=np.intp)
             along = np.linalg.norm(locations - starts[moving][rays], axis=1) / length[moving][rays]
             first = np.full(moving.size, np.inf)
             np.minimum.at(first, rays, along)

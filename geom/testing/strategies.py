@@ -501,7 +501,7 @@ def segments_through_features(mesh):
 
     Through a vertex, along an edge (collinear with it, partly or wholly), through an edge's
     midpoint, within a face's plane, and ending (or starting) on a face. Lengths are a
-    simple multiple of the mesh's size. Shrinks to a segment through vertex 0.
+    simple multiple of the mesh's size, never zero. Shrinks to a segment through vertex 0.
     """
     if not isinstance(mesh, geom.TriangleMesh):
         raise ValueError(f"mesh must be a geom.TriangleMesh, got {type(mesh).__name__}")
@@ -536,7 +536,7 @@ def segments_through_features(mesh):
         s = p + _unit(draw(direction).astype(float)) * length
         return (p, s) if draw(st.booleans()) else (s, p)
 
-    return build()
+    return build().filter(lambda pair: not np.array_equal(pair[0], pair[1]))
 
 
 class GridCase(NamedTuple):
