@@ -57,8 +57,11 @@ def _format(x):
     return repr(x) if x is not None else "miss"
 
 
-class CrosscheckReport:
-    """The result of :func:`crosscheck`.
+class CrosscheckReport(str):
+    """The result of :func:`crosscheck`: a ``str`` (the readable report) with attributes.
+
+    Being a string, it is printed whole as the message of ``assert report.ok, report``
+    (pytest shortens the ``repr`` of other objects).
 
     Attributes
     ----------
@@ -89,12 +92,16 @@ class CrosscheckReport:
         No disagreements.
     """
 
-    def __init__(self, name, query, shape, n, disagreements, ignored, worst, minimal,
-                 tolerance, sign, flaky=False):
+    def __new__(cls, name, query, shape, n, disagreements, ignored, worst, minimal,
+                tolerance, sign, flaky=False):
+        text = _report_text(name, query, shape, n, disagreements, ignored, worst, minimal,
+                            tolerance, sign, flaky)
+        self = super().__new__(cls, text)
         self.name, self.query, self.shape, self.n = name, query, shape, n
         self.disagreements, self.ignored, self.worst = disagreements, ignored, worst
         self.minimal, self.tolerance, self.sign = minimal, tolerance, sign
         self.flaky = flaky
+        return self
 
     @property
     def ok(self):
@@ -108,20 +115,31 @@ class CrosscheckReport:
                 f"disagreements={self.disagreements}, ok={self.ok})")
 
     def __str__(self):
-        lines = [f"crosscheck {self.name} ({self.query!r}) on {self.shape}: "
-                 f"{self.disagreements} of {self.n} disagree with the exact answer "
-                 f"(tolerance {self.tolerance:g}"
-                 + (f", sign {self.sign:+d}" if self.sign != 1 else "")
-                 + (f", {self.ignored} ignored: within tolerance of the surface or where "
-                    "either answer is allowed" if self.ignored else "") + ")"]
-        if self.worst:
-            lines.append("worst cases:")
-            lines += [f"  {case}" for case in self.worst]
-        if self.minimal is not None:
-            lines.append(f"minimal failing example: {self.minimal}"
-                         + (" (not shrunk: the function is not deterministic)"
-                            if self.flaky else ""))
-        return "\n".join(lines)
+        return str.__str__(self)
+
+    def __eq__(self, other):
+        return self is other
+
+    def __ne__(self, other):
+        return self is not other
+
+    __hash__ = object.__hash__
+
+
+def _report_text(name, query, shape, n, disagreements, ignored, worst, minimal, tolerance,
+                 sign, flaky):
+    lines = [f"crosscheck {name} ({query!r}) on {shape}: {disagreements} of {n} disagree with "
+             f"the exact answer (tolerance {tolerance:g}"
+             + (f", sign {sign:+d}" if sign != 1 else "")
+             + (f", {ignored} ignored: within tolerance of the surface or where either answer "
+                "is allowed" if ignored else "") + ")"]
+    if worst:
+        lines.append("worst cases:")
+        lines += [f"  {case}" for case in worst]
+    if minimal is not None:
+        lines.append(f"minimal failing example: {minimal}"
+                     + (" (not shrunk: the function is not deterministic)" if flaky else ""))
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------------------
@@ -264,13 +282,16 @@ def _errors(query, shape, arrays, got, expected, tolerance):
         exact_t = np.array([float(t) if t is not None else np.inf for t in expected])
         error[both] = np.abs(got[both] - exact_t[both]) * length[both]
         error[~exact_hit & ~got_hit & ~np.isnan(got)] = 0.0
-        # a hit the exact answer does not have: its error is the reported point's distance
-        # to the surface, an upper bound of the segment's, so a segment passing within
-        # tolerance of an edge may be called a hit (but a missed hit always disagrees)
-        extra = np.flatnonzero(got_hit & ~exact_hit)
+        # a hit the exact answer does not have, or one before the exact first hit: its error
+        # is at most the reported point's distance to the surface (an upper bound of the
+        # segment's), so a segment passing within tolerance of an edge, or starting within
+        # rounding of a sphere, may be called a hit there; a missed hit always disagrees
+        early = both & (got < exact_t) & (error > tolerance)
+        extra = np.flatnonzero((got_hit & ~exact_hit) | early)
         if extra.size and "distance" in oracles.supported(shape):
             reported = arrays[0][extra] + got[extra, None] * (arrays[1][extra] - arrays[0][extra])
-            error[extra] = oracles.closest_point(shape, reported)[1]
+            distance = oracles.closest_point(shape, reported)[1]
+            error[extra] = np.where(early[extra], np.minimum(error[extra], distance), distance)
         return error, error > tolerance, ignored
     if query == "closest_point":
         got = np.linalg.norm(got - arrays[0], axis=1)
@@ -401,8 +422,9 @@ def crosscheck(function, query, shape, inputs, tolerance=0.0, sign=1, worst=5, s
     tolerance : float, >= 0
         Allowed absolute error: of distances; of the crossing point along the segment
         (``|t - t_exact| * |end - start|``) for ``"first_hit"``, where a reported hit on a
-        segment that misses is allowed when the reported point is within ``tolerance`` of the
-        surface, and a reported miss on one that hits always disagrees; for ``"contains"``,
+        segment that misses, or before the exact first hit, is allowed when the reported point
+        is within ``tolerance`` of the surface, and a reported miss on one that hits always
+        disagrees; for ``"contains"``,
         disagreements at points within ``tolerance`` of the surface are ignored (counted in
         ``report.ignored``), and so are those on an open mesh's surface, where either answer
         is allowed.
