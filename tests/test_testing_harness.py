@@ -285,13 +285,18 @@ def test_parity_through_a_cone_apex_edge():
 
 
 def test_heightfield_oracle_matches_a_planar_closed_form():
-    # heights[i, k] = i at x = i: the surface y = x, exact; walls at the footprint's border
+    # heights[i, k] = i at x = i: the surface y = x, exact, over the footprint [0, 3] x [0, 2]
     field = geom.Heightfield(np.repeat(np.arange(4.0)[:, None], 3, axis=1))
     x, y, z = np.meshgrid(np.arange(-2, 15) / 4, np.arange(-2, 15) / 4, np.arange(-2, 11) / 4,
                           indexing="ij")
     p = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
-    expected = (p[:, 0] > 0) & (p[:, 0] < 3) & (p[:, 2] > 0) & (p[:, 2] < 2) & (p[:, 1] < p[:, 0])
-    np.testing.assert_array_equal(oracles.contains(field, p), expected)
+    below = p[:, 1] < p[:, 0]
+    closed = (p[:, 0] >= 0) & (p[:, 0] <= 3) & (p[:, 2] >= 0) & (p[:, 2] <= 2)
+    open_ = (p[:, 0] > 0) & (p[:, 0] < 3) & (p[:, 2] > 0) & (p[:, 2] < 2)
+    np.testing.assert_array_equal(oracles.contains(field, p), closed & below)
+    np.testing.assert_array_equal(oracles.heightfield_contains_exact(field, p, walls=True),
+                                  open_ & below)
+    assert np.any(closed & below & ~open_)  # the two policies differ on the border
 
 
 # ---------------------------------------------------------------------------------------

@@ -576,16 +576,23 @@ def heightfield_height_exact(field, x, z):
     return y00 + fz * (y01 - y00) + fx * (y11 - y01)
 
 
-def heightfield_contains_exact(field, points):
-    """Strictly below the surface over the open footprint (exact); ``(n,)`` bool.
+def heightfield_contains_exact(field, points, walls=False):
+    """Strictly below the surface over the footprint (exact); ``(n,)`` bool.
 
-    The footprint's border carries the vertical walls, which are surface (DESIGN's
-    heightfield policy), so a point on a wall is not inside.
+    Parameters
+    ----------
+    field : geom.Heightfield
+    points : (n, 3) array_like of float64
+    walls : bool
+        False: the footprint is closed (a point over its border, below the surface, is
+        inside), as :class:`geom.Heightfield` documents it. True: the border carries
+        vertical walls that are surface (DESIGN's heightfield policy of issue 11), so only
+        the open footprint holds inside points.
     """
     xs, zs = field.xs, field.zs
     out = []
     for x, y, z in np.asarray(points, dtype=np.float64).reshape(-1, 3):
-        interior = xs[0] < x < xs[-1] and zs[0] < z < zs[-1]
+        interior = not walls or (xs[0] < x < xs[-1] and zs[0] < z < zs[-1])
         h = heightfield_height_exact(field, x, z) if interior else None
         out.append(h is not None and Fraction(float(y)) < h)
     return np.array(out, dtype=bool)
