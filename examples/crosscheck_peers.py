@@ -58,6 +58,7 @@ PEERS = ["trimesh.contains", "trimesh.ray", "open3d.occupancy", "open3d.cast_ray
 
 
 def main(argv=None):
+    """Run every installed peer on every test mesh; returns ``[(peer, mesh, wrong, n)]``."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--inputs", type=int, default=200, help="inputs per mesh and peer")
     parser.add_argument("--seed", type=int, default=0)
@@ -69,7 +70,11 @@ def main(argv=None):
             print(f"== {peer_name}: {module} is not installed, skipped\n")
             continue
         for mesh_name, mesh in test_meshes():
-            function, query, sign = peer(peer_name, mesh)
+            try:
+                function, query, sign = peer(peer_name, mesh)
+            except ImportError as error:  # installed but not importable (a missing library)
+                print(f"== {peer_name}: cannot import {module} ({error}), skipped\n")
+                break
             size = float(np.max(mesh.bounds()[1] - mesh.bounds()[0]))
             # contains must be exact; hit points may be off by rounding (1e-9 of the size)
             tolerance = 0.0 if query == "contains" else 1e-9 * size
@@ -81,6 +86,7 @@ def main(argv=None):
     print("summary: disagreements with the exact answer")
     for peer_name, mesh_name, wrong, n in summary:
         print(f"  {peer_name:24s} {mesh_name:46s} {wrong:4d} of {n}")
+    return summary
 
 
 if __name__ == "__main__":

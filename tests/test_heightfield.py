@@ -1,7 +1,6 @@
 """Heightfield: exact cases, brute force, exact rationals, trimesh and TriangleMesh."""
 
 import pickle
-from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -14,6 +13,8 @@ import geom
 from geom._jit import njit
 from geom._kernels.triangle import closest_point_triangle, segment_triangle_hit
 from geom.heightfield import Heightfield
+from geom.testing.oracles import heightfield_contains_exact as exact_contains
+from geom.testing.strategies import heightfields as fields
 
 try:  # the mesh helper's TriangleMesh; these cross-checks wait for it
     import geom._kernels.mesh  # noqa: F401
@@ -114,40 +115,6 @@ def brute_first_hit(field, starts, ends, cells=None):
     return t, index
 
 
-def exact_height(field, x, z):
-    """Height of the triangulated surface over (x, z) in exact rationals, None off it."""
-    xs, zs, ys = field.xs, field.zs, field.ys
-    x, z = Fraction(x), Fraction(z)
-    if not (xs[0] <= x <= xs[-1] and zs[0] <= z <= zs[-1]):
-        return None
-    i = min(int(np.searchsorted(xs, float(x), side="right")) - 1, len(xs) - 2)
-    k = min(int(np.searchsorted(zs, float(z), side="right")) - 1, len(zs) - 2)
-    while Fraction(xs[i]) > x:
-        i -= 1
-    while Fraction(xs[i + 1]) < x:
-        i += 1
-    while Fraction(zs[k]) > z:
-        k -= 1
-    while Fraction(zs[k + 1]) < z:
-        k += 1
-    fx = (x - Fraction(xs[i])) / (Fraction(xs[i + 1]) - Fraction(xs[i]))
-    fz = (z - Fraction(zs[k])) / (Fraction(zs[k + 1]) - Fraction(zs[k]))
-    y00, y11 = Fraction(ys[i, k]), Fraction(ys[i + 1, k + 1])
-    if fx >= fz:
-        y10 = Fraction(ys[i + 1, k])
-        return y00 + fx * (y10 - y00) + fz * (y11 - y10)
-    y01 = Fraction(ys[i, k + 1])
-    return y00 + fz * (y01 - y00) + fx * (y11 - y01)
-
-
-def exact_contains(field, points):
-    out = []
-    for x, y, z in points:
-        h = exact_height(field, x, z)
-        out.append(h is not None and Fraction(y) < h)
-    return np.array(out, dtype=bool)
-
-
 def trimesh_of(field):
     vertices, faces = field.mesh_arrays()
     return trimesh.Trimesh(vertices, faces, process=False)
@@ -155,22 +122,6 @@ def trimesh_of(field):
 
 # ---------------------------------------------------------------------------------------
 # strategies
-
-
-@st.composite
-def fields(draw, max_size=6):
-    nx = draw(st.integers(2, max_size))
-    nz = draw(st.integers(2, max_size))
-    if draw(st.booleans()):  # integer heights: ties, coplanar cells, flat patches
-        values = draw(st.lists(st.integers(-3, 3), min_size=nx * nz, max_size=nx * nz))
-        heights = 0.5 * np.array(values, dtype=np.float64).reshape(nx, nz)
-    else:
-        seed = draw(st.integers(0, 2**32 - 1))
-        heights = np.random.default_rng(seed).normal(size=(nx, nz))
-    spacing = (draw(st.sampled_from([0.25, 0.5, 1.0, 0.3, 1.7])),
-               draw(st.sampled_from([0.25, 0.5, 1.0, 0.7, 2.0])))
-    origin = draw(st.sampled_from([(0.0, 0.0, 0.0), (-1.0, 0.5, 2.0), (0.1, -0.3, 0.7)]))
-    return Heightfield(heights, spacing=spacing, origin=origin)
 
 
 def special_points(field, rng, n):

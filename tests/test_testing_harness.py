@@ -7,6 +7,7 @@ through vertices); crosscheck against deliberately broken functions whose wrong 
 known in advance, against geom itself, and against trimesh on an open fixture.
 """
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -456,3 +457,18 @@ def test_command_line(fixtures_dir):
     assert unknown.returncode == 2 and "name must be one of" in unknown.stderr
     listing = _cli("peers")
     assert listing.returncode == 0 and "trimesh.contains" in listing.stdout
+
+
+def test_worked_example_shows_geom_at_zero(capsys):
+    pytest.importorskip("trimesh")
+    spec = importlib.util.spec_from_file_location("crosscheck_peers",
+                                                  ROOT / "examples" / "crosscheck_peers.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    summary = example.main(["--inputs", "16"])
+    peers = {name for name, *_ in summary}
+    assert {"trimesh.contains", "trimesh.ray", "geom.contains",
+            "geom.intersect_segments"} <= peers
+    assert all(wrong == 0 for name, _, wrong, _ in summary if name.startswith("geom."))
+    assert all(n == 16 for *_, n in summary)
+    assert "summary: disagreements with the exact answer" in capsys.readouterr().out

@@ -16,7 +16,8 @@ import importlib
 from . import meshes, oracles
 from .crosscheck import Case, CrosscheckReport, crosscheck, peer
 
-__all__ = ["crosscheck", "CrosscheckReport", "Case", "peer", "oracles", "meshes", "strategies"]
+# strategies is not in __all__: a star import must not need hypothesis
+__all__ = ["crosscheck", "CrosscheckReport", "Case", "peer", "oracles", "meshes"]
 
 
 def __getattr__(name):
