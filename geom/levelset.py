@@ -1,8 +1,10 @@
 """Level sets: signed distances sampled on a regular grid, trilinear in between."""
 
+import numbers
+
 import numpy as np
 
-from ._array import as_array, as_vector
+from ._array import as_array, as_nonnegative, as_vector
 from ._kernels import levelset as kernels
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
@@ -14,6 +16,9 @@ FALLBACK_NORMAL = np.array(kernels.FALLBACK)
 
 # Nodes per call of a shape's signed_distance in from_shape.
 _CHUNK = 1 << 20
+
+# from_shape's memory budget: at most this many nodes (8 bytes each, 2 GiB of values)
+MAX_NODES = 1 << 28
 
 # Smaller batches run on one thread: waking the thread pool costs more than they do.
 _SERIAL_BELOW = 4096
@@ -115,6 +120,12 @@ class LevelSet(Shape):
         Returns
         -------
         LevelSet
+
+        Raises
+        ------
+        ValueError
+            When the grid would have more than ``MAX_NODES`` = 2**28 nodes (the
+            memory budget: 2 GiB of float64 values); the message gives the size.
         """
         if not isinstance(shape, Shape):
             raise ValueError(f"shape must be a geom.Shape, got {type(shape).__name__}")
@@ -124,7 +135,19 @@ class LevelSet(Shape):
         if np.any(box[1] < box[0]):
             raise ValueError(f"bounds lower corner must not exceed the upper, got {box.tolist()}")
         step = _as_spacing(spacing)
-        counts = np.maximum(2, np.ceil((box[1] - box[0]) / step * (1 - 1e-12)).astype(int) + 1)
+        # counts in floating point first: a huge ratio must not wrap around in an integer
+        with np.errstate(over="ignore"):
+            ratio = (box[1] - box[0]) / step
+            exact_counts = np.maximum(2.0, np.ceil(ratio * (1 - 1e-12)) + 1.0)
+            total = float(np.prod(exact_counts))
+        if not total <= MAX_NODES:
+            raise ValueError(
+                f"spacing {step.tolist()} over bounds {box.tolist()} gives a grid of "
+                f"{' x '.join(f'{c:.6g}' for c in exact_counts)} = {total:.6g} nodes "
+                f"({8 * total:.6g} bytes), over the budget of {MAX_NODES} nodes "
+                f"({8 * MAX_NODES} bytes): use a larger spacing or smaller bounds"
+            )
+        counts = exact_counts.astype(np.intp)
         axes = [box[0, a] + step[a] * np.arange(counts[a]) for a in range(3)]
         values = np.empty(tuple(counts))
         flat = values.reshape(-1)
@@ -217,6 +240,13 @@ class LevelSet(Shape):
         ``1e-9 * min(spacing)``) or after ``max_rounds`` rounds. First-order
         accurate away from the interface.
 
+        Parameters
+        ----------
+        max_rounds : int
+            Rounds of the 8 sweeps at most, ``>= 1``.
+        tolerance : float, optional
+            Finite, ``>= 0``.
+
         Returns
         -------
         LevelSet
@@ -229,8 +259,12 @@ class LevelSet(Shape):
         for a planar interface, a small fraction of a cell for a curved one
         resolved by the grid (measured < 0.1 cell in the tests).
         """
+        if (isinstance(max_rounds, bool) or not isinstance(max_rounds, numbers.Integral)
+                or max_rounds < 1):
+            raise ValueError(f"max_rounds must be an integer >= 1, got {max_rounds!r}")
         if tolerance is None:
             tolerance = 1e-9 * float(self.spacing.min())
+        tolerance = as_nonnegative(tolerance, "tolerance")
         distance, _ = kernels.reinitialize(self.values, *map(float, self.spacing),
                                            int(max_rounds), float(tolerance))
         if not np.all(np.isfinite(distance)):
