@@ -24,11 +24,77 @@ FALLBACK_NORMAL = np.array([0.0, 0.0, 1.0])
 # Points per call of the user function when sampling many segments at once.
 _CHUNK = 1 << 20
 
+# Points per block of a point query: the work arrays (the 7-point difference stencil,
+# Newton's iterates, the rays of a search) are a constant times this, whatever the batch.
+_POINT_BLOCK = 1 << 14
+
+# Relative disagreement of forward and backward differences that marks a kink.
+KINK_TOLERANCE = 1e-3
+
+# The 26 directions to the neighbours of a cube's centre, unit length: the rays along
+# which closest_point looks for the zero set where Newton's method cannot be trusted.
+RAY_DIRECTIONS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1)
+                           for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)], dtype=np.float64)
+RAY_DIRECTIONS /= np.linalg.norm(RAY_DIRECTIONS, axis=1)[:, None]
+RAY_DIRECTIONS.flags.writeable = False
+
+
+def _fibonacci_directions(count):
+    """``count`` nearly evenly spread unit vectors (the Fibonacci lattice on the sphere;
+    Gonzalez 2010, "Measurement of areas on a sphere using Fibonacci and latitude-longitude
+    lattices", Math. Geosci. 42)."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    angle = np.pi * (1.0 + np.sqrt(5.0)) * k
+    ring = np.sqrt(1.0 - z * z)
+    directions = np.stack([ring * np.cos(angle), ring * np.sin(angle), z], axis=1)
+    directions.flags.writeable = False
+    return directions
+
+
+# The second, denser fan of rays, for points whose 26 rays all missed.
+DENSE_RAY_DIRECTIONS = _fibonacci_directions(256)
+
+# The smallest positive distance: the magnitude of a signed distance off the zero set
+# that would otherwise round to zero (its sign must still say inside or outside).
+_TINY = float(np.nextafter(0.0, 1.0))
+
 
 def _read_only(points):
     view = points.view()
     view.flags.writeable = False
     return view
+
+
+def _blocked(query, points, block=_POINT_BLOCK):
+    """``query(points)`` on blocks of at most ``block`` rows, written into one output.
+
+    ``query`` returns an array with one row per point or a :class:`ClosestPoints`; the
+    output is allocated once, so the memory is the output plus one block's work.
+    """
+    n = points.shape[0]
+    if n <= block:
+        return query(points)
+    first = query(points[:block])
+    fields = tuple(first) if isinstance(first, ClosestPoints) else (first,)
+    outputs = tuple(np.empty((n,) + f.shape[1:], dtype=f.dtype) for f in fields)
+    for out, f in zip(outputs, fields, strict=True):
+        out[:block] = f
+    for lo in range(block, n, block):
+        part = query(points[lo:lo + block])
+        parts = tuple(part) if isinstance(first, ClosestPoints) else (part,)
+        for out, f in zip(outputs, parts, strict=True):
+            out[lo:lo + block] = f
+    return ClosestPoints(*outputs) if isinstance(first, ClosestPoints) else outputs[0]
+
+
+def _norm(vectors):
+    """Euclidean norms of the rows of ``vectors (n, 3)`` without overflow or underflow."""
+    scale = np.max(np.abs(vectors), axis=1)
+    out = np.zeros(vectors.shape[0])
+    good = scale > 0
+    out[good] = scale[good] * np.linalg.norm(vectors[good] / scale[good, None], axis=1)
+    return out
 
 
 def _unit(vectors):
@@ -225,8 +291,11 @@ class Implicit(Shape):
             self._bounds = np.array([[-np.inf] * 3, [np.inf] * 3])
         else:
             box = as_array(bounds, "bounds", finite=False)
-            if box.shape != (2, 3) or np.isnan(box).any():
+            if box.shape != (2, 3):
                 raise ValueError(f"bounds must be (lower, upper) of shape (2, 3), got {box.shape}")
+            if np.isnan(box).any():
+                raise ValueError(f"bounds must not hold NaN (infinite corners are allowed), "
+                                 f"got {box.tolist()}")
             if np.any(box[0] > box[1]):
                 raise ValueError(
                     f"bounds lower corner must not exceed the upper, got {box.tolist()}"
@@ -278,35 +347,83 @@ class Implicit(Shape):
             return np.full(points.shape[0], self.step)
         return 1e-6 * np.maximum(1.0, np.max(np.abs(points), axis=1))
 
+    def _scale(self, points):
+        """The length scale of each point: ``max(1, max_i |x_i|)``, at least the bounds' extent."""
+        scale = np.maximum(1.0, np.max(np.abs(points), axis=1))
+        if self.step is not None:
+            scale = np.maximum(scale, self.step * 1e6)
+        return scale
+
+    def _user_gradient(self, points):
+        n = points.shape[0]
+        grad = self.gradient(_read_only(points))
+        try:
+            grad = np.asarray(grad, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"gradient must return real numbers: {error}") from None
+        if grad.shape != (n, 3):
+            raise ValueError(
+                f"gradient must return shape ({n}, 3) for {n} points, got shape {grad.shape}"
+            )
+        if not np.all(np.isfinite(grad)):
+            bad = int(np.argmin(np.isfinite(grad).all(axis=1)))
+            raise ValueError(f"gradient returned a non-finite value at {points[bad].tolist()}")
+        return grad
+
+    def _stencil(self, points, h=None):
+        """``f``, ``grad f`` and a kink flag at ``points (n, 3)``.
+
+        Returns ``(f (n,), grad (n, 3), kinked (n,) bool)``. With the user's gradient
+        ``kinked`` is all False. Otherwise ``grad`` is the central difference and
+        ``kinked`` marks points where, on some axis, the forward and the backward
+        difference disagree by more than ``KINK_TOLERANCE`` times the one-sided slope:
+        a kink (a crease of ``max``/``min``, the apex of a cone, the medial axis of a
+        distance function) lies within the stencil, where ``f / |grad f|`` means
+        nothing. For a smooth ``f`` the two differ by about ``h |f''|``, far below it.
+        """
+        n = points.shape[0]
+        if self.gradient is not None:
+            return self._evaluate(points), self._user_gradient(points), np.zeros(n, dtype=bool)
+        if h is None:
+            h = self._steps(points)
+        plus = np.repeat(points[None], 3, axis=0)  # (3, n, 3): axis a moved by +h
+        minus = plus.copy()
+        for axis in range(3):
+            plus[axis, :, axis] += h
+            minus[axis, :, axis] -= h
+        values = self._evaluate(np.concatenate([points[None], plus, minus]).reshape(-1, 3))
+        f = values[:n]
+        f_plus, f_minus = values[n:4 * n].reshape(3, n), values[4 * n:].reshape(3, n)
+        # divide by the steps actually taken (x + h and x - h are rounded)
+        ahead = np.stack([plus[a, :, a] - points[:, a] for a in range(3)])
+        behind = np.stack([points[:, a] - minus[a, :, a] for a in range(3)])
+        forward = (f_plus - f) / ahead
+        backward = (f - f_minus) / behind
+        grad = ((f_plus - f_minus) / (ahead + behind)).T.copy()
+        slope = np.sqrt(np.sum(np.maximum(np.abs(forward), np.abs(backward)) ** 2, axis=0))
+        kinked = np.any(np.abs(forward - backward) > KINK_TOLERANCE * slope, axis=0)
+        return f, grad, kinked
+
     def _gradient(self, points):
         """``grad f`` at ``points (n, 3)``: ``(n, 3)`` float64, checked."""
         n = points.shape[0]
         if n == 0:
             return np.zeros((0, 3))
         if self.gradient is not None:
-            grad = self.gradient(_read_only(points))
-            try:
-                grad = np.asarray(grad, dtype=np.float64)
-            except (TypeError, ValueError) as error:
-                raise ValueError(f"gradient must return real numbers: {error}") from None
-            if grad.shape != (n, 3):
-                raise ValueError(
-                    f"gradient must return shape ({n}, 3) for {n} points, got shape {grad.shape}"
-                )
-            if not np.all(np.isfinite(grad)):
-                bad = int(np.argmin(np.isfinite(grad).all(axis=1)))
-                raise ValueError(f"gradient returned a non-finite value at {points[bad].tolist()}")
-            return grad
-        h = self._steps(points)
-        plus = np.repeat(points[None], 3, axis=0)  # (3, n, 3): axis a moved by +h
-        minus = plus.copy()
-        for axis in range(3):
-            plus[axis, :, axis] += h
-            minus[axis, :, axis] -= h
-        values = self._evaluate(np.concatenate([plus, minus]).reshape(-1, 3)).reshape(2, 3, n)
-        # divide by the step actually taken (x + h and x - h are rounded)
-        taken = np.stack([plus[a, :, a] - minus[a, :, a] for a in range(3)])
-        return ((values[0] - values[1]) / taken).T.copy()
+            return self._user_gradient(points)
+        return self._stencil(points)[1]
+
+    def _corner_bound(self, points):
+        """Distance to the farthest corner of ``bounds`` (inf when unbounded): an upper
+        bound on the distance to any surface inside the bounds."""
+        if self.step is None:
+            return np.full(points.shape[0], np.inf)
+        far = np.maximum(np.abs(points - self._bounds[0]), np.abs(points - self._bounds[1]))
+        scale = np.max(far, axis=1)
+        good = scale > 0
+        out = np.zeros(points.shape[0])
+        out[good] = scale[good] * np.linalg.norm(far[good] / scale[good, None], axis=1)
+        return out
 
     # ---- the Shape protocol ------------------------------------------------------------
 
@@ -314,44 +431,239 @@ class Implicit(Shape):
         return self._bounds.copy()
 
     def _contains(self, points):
-        return self._evaluate(points) < 0.0
+        return _blocked(lambda p: self._evaluate(p) < 0.0, points)
 
     def _signed_distance(self, points):
-        values = self._evaluate(points)
+        return _blocked(self._signed_distance_block, points)
+
+    def _signed_distance_block(self, points):
         if self.lipschitz is not None:
-            return values / self.lipschitz
-        norm = np.linalg.norm(self._gradient(points), axis=1)
-        out = values.copy()
-        np.divide(values, norm, out=out, where=norm > 0)
-        return out
+            return self._evaluate(points) / self.lipschitz
+        f, grad, kinked = self._stencil(points)
+        norm = _norm(grad)
+        magnitude = np.abs(f)  # where the gradient vanishes and nothing better is known
+        np.divide(magnitude, norm, out=magnitude, where=norm > 0)
+        bound = self._corner_bound(points)
+        # the first-order estimate is not trusted at a kink, where the gradient vanishes,
+        # or where it exceeds the bounds' corner distance: there the distance to a
+        # verified point of the zero set (closest_point) bounds it
+        suspicious = (kinked | ~(norm > 0) | (magnitude > bound)) & (f != 0)
+        np.minimum(magnitude, bound, out=magnitude)
+        if suspicious.any():
+            rows = np.nonzero(suspicious)[0]
+            q, found = self._closest_block(points[rows], f[rows], grad[rows], kinked[rows])
+            distance = _norm(points[rows] - q)
+            found &= distance > 0
+            magnitude[rows[found]] = np.minimum(magnitude[rows[found]], distance[found])
+        # f != 0 is off the zero set: never a signed zero that contradicts contains
+        magnitude[(f != 0) & (magnitude == 0)] = _TINY
+        magnitude[f == 0] = 0.0
+        return np.where(f < 0, -magnitude, magnitude)
 
     def _normal(self, points):
-        return _unit(self._gradient(points))
+        return _blocked(lambda p: _unit(self._gradient(p)), points)
 
-    def _closest_point(self, points, max_iterations=100):
-        q = points.copy()
-        scale = np.maximum(1.0, np.max(np.abs(points), axis=1))
-        if self.step is not None:
-            scale = np.maximum(scale, self.step * 1e6)
-        rows = np.arange(points.shape[0])
+    def _closest_point(self, points):
+        def block(p):
+            f, grad, kinked = self._stencil(p)
+            q, _ = self._closest_block(p, f, grad, kinked)
+            return ClosestPoints(q, _norm(p - q), np.full(p.shape[0], -1, dtype=np.intp))
+
+        return _blocked(block, points)
+
+    # ---- closest points ----------------------------------------------------------------
+
+    def _project(self, start, max_iterations=100):
+        """Newton projection ``x <- x - f grad f / |grad f|^2`` onto ``f = 0``.
+
+        Returns ``(q (n, 3), converged (n,) bool)``: converged where ``f(q) == 0`` or the
+        last step was below ``1e-13`` times the point's scale (``q`` lies on the zero set
+        to first order). A point with a zero gradient stops there, not converged.
+        """
+        q = start.copy()
+        scale = self._scale(start)
+        converged = np.zeros(start.shape[0], dtype=bool)
+        rows = np.arange(start.shape[0])
         for _ in range(max_iterations):
             if rows.size == 0:
                 break
             x = q[rows]
-            f = self._evaluate(x)
-            grad = self._gradient(x)
+            f, grad, _ = self._stencil(x)
             g2 = np.einsum("ij,ij->i", grad, grad)
             on = f == 0
-            flat = ~on & (g2 == 0)
-            q[rows[flat]] += self._steps(x[flat])[:, None] * FALLBACK_NORMAL
-            move = ~on & ~flat
+            move = ~on & (g2 > 0)
             delta = (f[move] / g2[move])[:, None] * grad[move]
             q[rows[move]] = x[move] - delta
             small = np.zeros(rows.size, dtype=bool)
-            small[move] = np.linalg.norm(delta, axis=1) <= 1e-13 * scale[rows[move]]
-            rows = rows[~(on | small)]
-        distance = np.linalg.norm(points - q, axis=1)
-        return ClosestPoints(q, distance, np.full(points.shape[0], -1, dtype=np.intp))
+            small[move] = _norm(delta) <= 1e-13 * scale[rows[move]]
+            converged[rows[on | small]] = True
+            rows = rows[move & ~small]
+        return q, converged
+
+    def _slide(self, points, q, rows, iterations=60):
+        """Move converged ``q[rows]`` along the surface towards the foot point of ``points``.
+
+        Each step goes to ``q + c (I - n n^T)(p - q)`` (the tangential part of ``p - q``,
+        scaled by ``c``) and projects back by Newton: the foot-point iteration of Hartmann
+        (1999, "On the curvature of curves and surfaces defined by normalforms", CAGD 16).
+        Unscaled it diverges where ``p`` lies beyond the centre of curvature, so ``c`` is
+        fitted by a secant on the tangential part: if a step with ``c`` left ``rho``
+        times the old tangential part, the ideal factor is ``c / (1 - rho)`` (clipped to
+        ``[1e-6, 100]``); a step that does not end on the zero set nearer to ``p`` is
+        undone and ``c`` quartered. Stops when the tangential part is below ``1e-12`` of
+        the scale (``p - q`` lies along the normal).
+        """
+        factor = np.ones(rows.size)
+        previous = np.zeros((rows.size, 3))  # the tangential part before the last step
+        have = np.zeros(rows.size, dtype=bool)  # the last step was taken
+        scale = self._scale(points)
+        for _ in range(iterations):
+            if rows.size == 0:
+                break
+            p, x = points[rows], q[rows]
+            n = _unit(self._gradient(x))
+            v = p - x
+            tangential = v - np.einsum("ij,ij->i", v, n)[:, None] * n
+            done = _norm(tangential) <= 1e-12 * scale[rows]
+            old = np.einsum("ij,ij->i", previous, previous)
+            fit = have & (old > 0)
+            rho = np.zeros(rows.size)
+            rho[fit] = np.einsum("ij,ij->i", tangential[fit], previous[fit]) / old[fit]
+            fit &= rho < 1.0
+            factor[fit] = np.clip(factor[fit] / (1.0 - rho[fit]), 1e-6, 100.0)
+            trial, ok = self._project(x + factor[:, None] * tangential)
+            better = ~done & ok & (_norm(p - trial) < _norm(v))
+            q[rows[better]] = trial[better]
+            previous = np.where(better[:, None], tangential, previous)
+            have = better
+            factor = np.where(better, factor, 0.25 * factor)
+            keep = ~done & (factor > 1e-6)
+            rows, factor, previous, have = rows[keep], factor[keep], previous[keep], have[keep]
+        return q
+
+    def _closest_block(self, points, f, grad, kinked):
+        """Closest points of ``points (n, 3)`` given ``f``, ``grad f`` and kink flags there.
+
+        Returns ``(q (n, 3), found (n,) bool)``; ``found`` where ``q`` is a verified
+        point of the zero set (a converged projection or a bracketed root).
+        """
+        q, found = self._project(points)
+        q = self._slide(points, q, np.nonzero(found)[0])
+        norm = _norm(grad)
+        # Newton's answer is not trusted where it failed, where the start had no usable
+        # gradient (a kink inside the stencil, a zero gradient), or where its direction
+        # is not the normal at q: search along rays too and keep the nearest root
+        v = points - q
+        normal_q = _unit(self._gradient(q))
+        across = _norm(v - np.einsum("ij,ij->i", v, normal_q)[:, None] * normal_q)
+        doubtful = ~found | kinked | ~(norm > 0) | (across > 1e-6 * _norm(v))
+        doubtful &= f != 0
+        if doubtful.any():
+            rows = np.nonzero(doubtful)[0]
+            q_rows, found_rows = self._ray_search(points[rows], f[rows], grad[rows],
+                                                  q[rows], found[rows])
+            q[rows], found[rows] = q_rows, found_rows
+        q = self._polish(q, found)
+        # never across the shape: the first root on the way from p to q replaces q. The
+        # way goes 1e-6 |p - q| past q, so that a q short of the zero set by rounding
+        # (Newton near a cone's apex, where the stencil is wider than the distance)
+        # becomes a bracketed root too
+        go = np.nonzero(found & (f != 0))[0]
+        if go.size:
+            ends = q[go] + 1e-6 * (q[go] - points[go])
+            hits = self._intersect_segments(points[go], ends)
+            # a crossing always; a tangent touch only when it is as near the zero set
+            hit = np.nonzero(hits.hit)[0]
+            take = np.abs(self._evaluate(hits.point[hit])) <= np.maximum(
+                np.abs(self._evaluate(q[go[hit]])), 1e-13 * self._scale(q[go[hit]]))
+            q[go[hit[take]]] = hits.point[hit[take]]
+        q[f == 0] = points[f == 0]
+        found |= f == 0
+        return q, found
+
+    def _polish(self, q, found, rounds=8):
+        """Newton steps with a stencil shrunk to ``1e-3 |f(q)| / |grad f|`` where ``q`` is
+        off the zero set by more than ``1e-13`` of its scale: near an isolated zero (a
+        cone's apex) the default stencil is wider than the distance. A step is kept
+        only when it lowers ``|f|``."""
+        q = q.copy()
+        rows = np.nonzero(found)[0]
+        for _ in range(rounds):
+            if rows.size == 0:
+                break
+            x = q[rows]
+            f = self._evaluate(x)
+            scale = self._scale(x)
+            loose = np.abs(f) > 1e-13 * scale
+            rows, x, f, scale = rows[loose], x[loose], f[loose], scale[loose]
+            if rows.size == 0:
+                break
+            h = np.maximum(1e-3 * np.abs(f), 1e-15 * scale)
+            _, grad, _ = self._stencil(x, np.minimum(h, self._steps(x)))
+            g2 = np.einsum("ij,ij->i", grad, grad)
+            move = g2 > 0
+            trial = x.copy()
+            trial[move] -= (f[move] / g2[move])[:, None] * grad[move]
+            better = move & (np.abs(self._evaluate(trial)) < np.abs(f))
+            q[rows[better]] = trial[better]
+            rows = rows[better]
+        return q
+
+    def _ray_search(self, points, f, grad, q, found):
+        """The nearest first root along rays from each point, compared with ``q``; the
+        winner slides to its foot point.
+
+        The rays go along ``RAY_DIRECTIONS`` and ``-sign(f) grad f``; points where all
+        of them miss and ``q`` is not verified try the 256 ``DENSE_RAY_DIRECTIONS`` with
+        twice the reach. Reach: ``|p - q|`` where ``q`` is verified (only a nearer root
+        is looked for), else the bounds' corner distance, else ``4 max(scale, |f| /
+        |grad f|)``. Roots are found as by ``intersect_segments`` (sampled: a part of
+        the zero set thinner than ``reach / samples`` across a ray can be missed).
+        """
+        m = points.shape[0]
+        downhill = -np.where(f < 0, -1.0, 1.0)[:, None] * grad
+        directions = np.concatenate([np.broadcast_to(RAY_DIRECTIONS, (m, 26, 3)),
+                                     _unit(downhill)[:, None]], axis=1)  # (m, 27, 3)
+        norm = _norm(grad)
+        estimate = np.abs(f)
+        np.divide(estimate, norm, out=estimate, where=norm > 0)
+        reach = np.where(found, _norm(points - q), self._corner_bound(points))
+        fallback = 4.0 * np.maximum(self._scale(points), np.where(norm > 0, estimate, 0.0))
+        reach = np.where(np.isfinite(reach) & (reach > 0), reach, fallback)
+        q = q.copy()
+        better = self._nearest_ray_root(points, directions, reach, q, found)
+        lost = np.nonzero(~found & ~better)[0]
+        if lost.size:
+            dense = np.broadcast_to(DENSE_RAY_DIRECTIONS, (lost.size,) + DENSE_RAY_DIRECTIONS.shape)
+            q_lost = q[lost]
+            better[lost] = self._nearest_ray_root(points[lost], dense, 2.0 * reach[lost], q_lost,
+                                                  found[lost])
+            q[lost] = q_lost
+        found = found | better
+        return self._slide(points, q, np.nonzero(better)[0]), found
+
+    def _nearest_ray_root(self, points, directions, reach, q, found):
+        """Replace ``q`` (in place) by the nearest first root on the rays ``points +
+        [0, reach] directions (m, r, 3)`` where it is nearer (or ``q`` not ``found``);
+        return where it was replaced."""
+        m, r = directions.shape[:2]
+        better = np.zeros(m, dtype=bool)
+        # rays of a few points at a time: (rows, r) segments stay a bounded batch
+        per = max(1, _POINT_BLOCK // r)
+        for lo in range(0, m, per):
+            hi = min(m, lo + per)
+            starts = np.repeat(points[lo:hi], r, axis=0)
+            ends = (points[lo:hi, None] + reach[lo:hi, None, None] * directions[lo:hi])
+            hits = self._intersect_segments(starts, ends.reshape(-1, 3))
+            distance = np.where(hits.hit, hits.t, np.inf).reshape(hi - lo, r)
+            distance *= reach[lo:hi, None]
+            best = np.argmin(distance, axis=1)
+            rows = np.arange(hi - lo)
+            current = np.where(found[lo:hi], _norm(points[lo:hi] - q[lo:hi]), np.inf)
+            wins = distance[rows, best] < current
+            q[lo:hi][wins] = hits.point.reshape(hi - lo, r, 3)[rows, best][wins]
+            better[lo:hi] = wins
+        return better
 
     # ---- segments ----------------------------------------------------------------------
 
