@@ -234,21 +234,39 @@ class Implicit(Shape):
     ``signed_distance`` with a Lipschitz bound is ``f / L``: its sign is exact
     and ``|f| / L <= the true distance`` (a lower bound). Without one it is the
     first-order estimate ``f / |grad f|`` (exact for a distance function, a
-    first-order approximation near the surface, not a bound in general); where
-    the gradient vanishes it is ``f`` itself. The sign is always the sign of ``f``.
+    first-order approximation near the surface, not a bound in general), capped
+    by the distance to the farthest corner of ``bounds`` (an upper bound on the
+    distance to a surface inside them). Where that estimate means nothing -- the
+    gradient vanishes, the central differences straddle a kink (forward and
+    backward differences disagree by more than ``KINK_TOLERANCE`` = 1e-3 of the
+    slope: a torus's core circle or axis, a cone's apex, the creases of a box's
+    distance function or of ``min``/``max``), or it exceeds the cap -- the
+    magnitude is at most the distance to ``closest_point`` (a verified point of
+    the zero set, so a true upper bound). The sign is always the sign of ``f``,
+    and a value off the zero set is never a signed zero (it agrees with
+    ``contains``).
 
     ``normal`` is ``grad f / |grad f|``; where the gradient is zero it is
     ``FALLBACK_NORMAL = (0, 0, 1)``.
 
     ``closest_point`` projects by Newton's method ``x <- x - f grad f / |grad f|^2``
     (at most 100 steps, each point stops on its own once a step is below
-    ``1e-13`` times its scale). The result lies on ``f = 0`` but is the
-    Euclidean closest point only where the gradient lines are straight (distance
-    functions, radial functions such as ``|x|^2 - r^2``); in general it is an
-    approximation. A point with zero gradient is first moved by ``h`` along
-    ``FALLBACK_NORMAL``. ``index`` is -1. Where Newton does not converge (no zero
-    set nearby, a wildly varying ``f``) the point after 100 steps is returned:
-    check ``function(point)`` when that matters.
+    ``1e-13`` times its scale), then slides along the surface to the foot point
+    (see ``_slide``), so the result is a local Euclidean closest point also where
+    the gradient lines bend. Where Newton's answer is not trusted (it did not
+    converge, the start has a zero gradient or a kink in its stencil, or ``p - q``
+    is not along the normal at ``q``) the first roots along 27 rays (26 lattice
+    directions and downhill; 256 more directions when all miss) compete with it
+    and the nearest slides to its foot point. Last, the first root on the way
+    from ``p`` to the result replaces it, so the closest point is never across
+    the shape. The result lies on the zero set (``|f| <= 1e-13`` of the scale or a
+    bracketed root); it is the global closest point for distance functions with
+    the features above, a local one in general. ``index`` is -1. Only where no
+    root is found at all (no zero set within reach) is the point Newton's last
+    iterate: check ``function(point)`` when that matters.
+
+    Point queries run on blocks of ``_POINT_BLOCK`` = 16384 points, so their
+    working memory is a constant (tens of MB) plus the output.
 
     ``intersect_segments``: with a Lipschitz bound, sphere tracing (Hart 1996,
     "Sphere tracing", The Visual Computer 12) steps by ``|f| / L``, which cannot
