@@ -848,6 +848,10 @@ class Implicit(Shape):
 
 # ---- constructive solid geometry ---------------------------------------------------------
 
+# A closest point of a combination lies on its surface when |signed_distance| is at most
+# this times max(1, max_i |x_i|).
+SURFACE_TOLERANCE = 1e-12
+
 
 def _as_shape(shape, name):
     if not isinstance(shape, Shape):
@@ -862,6 +866,30 @@ class _Combination(Shape):
     ``_decider(distances (k, n)) -> (operand (n,) intp, flip (n,) bool)``:
     which operand's distance is used (``flip``: its negative, as for the
     subtracted shape of a difference).
+
+    The boundary rule, the same for every combination: the combined solid is built
+    from the operands' open interiors (``contains`` is strict), with the subtracted
+    shape's surface removed too, so a point on an operand's surface is on the
+    combined surface wherever the combination's boundary passes there (on the
+    subtracted sphere's surface inside ``a``: boundary, not inside). Two operands
+    that share a face leave a crack of boundary there. ``signed_distance`` is
+    built from the operands' distances with the signs of their ``contains``, so
+    ``contains`` is exactly ``signed_distance < 0`` and a boundary point has
+    ``+0.0``.
+
+    ``closest_point`` returns a point on the combined surface
+    (``|signed_distance| <= SURFACE_TOLERANCE * max(1, |x|)``, SURFACE_TOLERANCE =
+    1e-12). Where the nearest of the operands' closest points lies on it, that is
+    the answer (exact when theirs are). Elsewhere the candidates are the operands'
+    closest points that lie on it, points of the pairwise intersection curves
+    (Gauss-Newton from several starts), the first crossings of the combined
+    surface along the way to each operand's closest point and along 26 rays (256
+    more where all miss); the best is refined by alternating the curve walk and a
+    compass search over ray directions, which reaches creases and corners (a box
+    edge through another operand), and the first crossing on the way to it
+    replaces it (never across the shape). The result is a local closest point,
+    measured against a dense sampling of the combined surface in the tests;
+    ``distance`` is an upper bound on the true distance. ``index`` is -1.
     """
 
     distance_is_exact = False
@@ -874,13 +902,26 @@ class _Combination(Shape):
         return self._combine(self._states(points))
 
     def _distances(self, points):
-        return np.stack([shape._signed_distance(points) for shape in self.shapes])
+        """Operand distances ``(k, n)`` with the signs of the operands' ``contains``.
+
+        The magnitude is each operand's ``|signed_distance|``, the sign its exact
+        ``contains`` (inside: negative, at least the smallest subnormal; outside or on
+        the surface: ``+0.0`` or more), so the combined sign below is the combined
+        ``contains`` wherever the operands' ``contains`` is exact.
+        """
+        out = np.empty((len(self.shapes), points.shape[0]))
+        for i, shape in enumerate(self.shapes):
+            magnitude = np.abs(shape._signed_distance(points))
+            inside = shape._contains(points)
+            out[i] = np.where(inside, -np.maximum(magnitude, _TINY), magnitude)
+        return out
 
     def _signed_distance(self, points):
         distances = self._distances(points)
         operand, flip = self._decider(distances)
         value = distances[operand, np.arange(points.shape[0])]
-        return np.where(flip, -value, value)
+        value = np.where(flip, -value, value)
+        return value + 0.0  # -0.0 (a point on the subtracted surface) becomes +0.0
 
     def _per_operand(self, points, method):
         """Call ``method(shape, subset)`` for each operand on the points it decides."""
@@ -892,15 +933,241 @@ class _Combination(Shape):
                 results.append((rows, method(shape, points[rows])))
         return results, flip
 
+    # ---- closest points on the combined surface ---------------------------------------
+
+    def _on_surface(self, points):
+        """``|signed_distance| <= SURFACE_TOLERANCE * max(1, max_i |x_i|)`` for ``(n, 3)``."""
+        scale = np.maximum(1.0, np.max(np.abs(points), axis=1))
+        return np.abs(self._signed_distance(points)) <= SURFACE_TOLERANCE * scale
+
     def _closest_point(self, points):
         n = points.shape[0]
-        point = np.empty((n, 3))
-        distance = np.empty(n)
-        parts, _ = self._per_operand(points, lambda shape, p: shape._closest_point(p))
-        for rows, closest in parts:
-            point[rows] = closest.point
-            distance[rows] = closest.distance
+        k = len(self.shapes)
+        rows = np.arange(n)
+        cand = np.empty((k, n, 3))
+        cand_distance = np.empty((k, n))
+        for i, shape in enumerate(self.shapes):
+            closest = shape._closest_point(points)
+            cand[i], cand_distance[i] = closest.point, closest.distance
+        valid = np.stack([self._on_surface(c) for c in cand])
+        masked = np.where(valid, cand_distance, np.inf)
+        best = np.argmin(masked, axis=0)
+        point = cand[best, rows].copy()
+        distance = masked[best, rows].copy()
+        # the combined surface lies on the operands' surfaces: where the nearest of all
+        # operand closest points is on it, nothing on it is nearer; elsewhere look further
+        open_rows = np.nonzero(~(distance <= cand_distance.min(axis=0)))[0]
+        if open_rows.size:
+            p = points[open_rows]
+            q, d = point[open_rows], distance[open_rows]
+            for x in self._more_candidates(p, cand[:, open_rows]):
+                self._offer(p, q, d, np.arange(len(p)), x)
+            for theta in (0.25, 1e-3):
+                # the intersection curves again from the best point so far, then the
+                # pattern search over ray directions from there
+                known = np.nonzero(np.isfinite(d) & (d > 0))[0]
+                for i in range(k):
+                    for j in range(i + 1, k):
+                        self._offer(p, q, d, known, self._curve_point(i, j, p[known], q[known]))
+                if known.size:
+                    q[known], d[known] = self._pattern_search(p[known], q[known], d[known],
+                                                              theta)
+            # never across the shape: the first crossing on the way to q replaces it
+            known = np.nonzero(np.isfinite(d) & (d > 0))[0]
+            hits = self._intersect_segments(p[known], q[known])
+            nearer = hits.hit & (hits.t < 1.0)
+            nearer[nearer] = self._on_surface(hits.point[nearer])
+            q[known[nearer]] = hits.point[nearer]
+            d[known[nearer]] = np.linalg.norm(q[known[nearer]] - p[known[nearer]], axis=1)
+            # nothing found (an empty combination): the nearest operand point
+            lost = ~np.isfinite(d)
+            nearest = np.argmin(cand_distance[:, open_rows], axis=0)
+            q[lost] = cand[nearest[lost], open_rows[lost]]
+            d[lost] = np.linalg.norm(q[lost] - p[lost], axis=1)
+            point[open_rows], distance[open_rows] = q, d
         return ClosestPoints(point, distance, np.full(n, -1, dtype=np.intp))
+
+    def _offer(self, p, q, d, rows, x):
+        """Keep candidate points ``x`` (``(len(rows), 3)``, NaN for none) of ``p[rows]``
+        where they are nearer than ``q[rows]`` (updated in place with ``d``) and on the
+        combined surface, after snapping: a candidate off it by rounding (Gauss-Newton
+        at a box's edge) becomes the first crossing of the way from ``p`` to ``1e-6``
+        past it."""
+        if rows.size == 0:
+            return
+        dx = np.linalg.norm(x - p[rows], axis=1)
+        better = np.nonzero(np.isfinite(dx) & (dx < d[rows]))[0]
+        if better.size == 0:
+            return
+        y = x[better]
+        off = np.nonzero(~self._on_surface(y))[0]
+        if off.size:
+            start = p[rows[better[off]]]
+            hits = self._intersect_segments(start, y[off] + 1e-6 * (y[off] - start))
+            y[off] = np.where(hits.hit[:, None], hits.point, np.nan)
+            good = np.isfinite(y[:, 0])
+            good[good] = self._on_surface(y[good])
+            better, y = better[good], y[good]
+        dy = np.linalg.norm(y - p[rows[better]], axis=1)
+        keep = dy < d[rows[better]]
+        q[rows[better[keep]]] = y[keep]
+        d[rows[better[keep]]] = dy[keep]
+
+    def _more_candidates(self, p, cand):
+        """Further points on or near the combined surface for points ``p (m, 3)`` whose
+        nearest operand point is not on it (``cand (k, m, 3)``: the operands' closest
+        points). Yields ``(m, 3)`` arrays (NaN where there is none):
+
+        - points of each pair's intersection curve, from each operand's closest point;
+        - the first crossing of the combined surface towards each operand's closest point;
+        - the first crossing along the 26 ``RAY_DIRECTIONS``, as far as the farthest
+          corner of ``bounds()`` (or 4 times the farthest operand point when unbounded).
+        """
+        k = len(self.shapes)
+        for i in range(k):
+            for j in range(k):
+                if i != j:
+                    yield self._curve_point(i, j, p, cand[i])
+        for i in range(k):
+            # towards the operand's closest point and three times as far (on into it)
+            hits = self._intersect_segments(p, p + 3.0 * (cand[i] - p))
+            yield np.where(hits.hit[:, None], hits.point, np.nan)
+        box = self.bounds()
+        far = np.maximum(np.abs(p - box[0]), np.abs(p - box[1]))
+        reach = np.linalg.norm(far, axis=1)
+        spread = 4.0 * np.max(np.linalg.norm(cand - p, axis=2), axis=0)
+        reach = np.where(np.isfinite(reach), reach, spread)
+        reach = np.where(reach > 0, reach, 1.0)
+        m = p.shape[0]
+        rows = np.arange(m)
+        for directions in (RAY_DIRECTIONS, DENSE_RAY_DIRECTIONS):
+            # the dense fan only for the points whose 26 rays all missed
+            r = directions.shape[0]
+            starts = np.repeat(p[rows], r, axis=0)
+            ends = (p[rows, None] + reach[rows, None, None] * directions[None]).reshape(-1, 3)
+            hits = self._intersect_segments(starts, ends)
+            points = np.where(hits.hit[:, None], hits.point, np.nan).reshape(rows.size, r, 3)
+            full = np.full((m, 3), np.nan)
+            # every hit, and the intersection curves from every hit
+            for c in range(r):
+                full[rows] = points[:, c]
+                yield full.copy()
+            seeds = points.reshape(-1, 3)
+            found = np.nonzero(np.isfinite(seeds[:, 0]))[0]
+            for i in range(k):
+                for j in range(i + 1, k):
+                    curve = np.full((rows.size * r, 3), np.nan)
+                    curve[found] = self._curve_point(i, j, starts[found], seeds[found])
+                    curve = curve.reshape(rows.size, r, 3)
+                    for c in range(r):
+                        full[rows] = curve[:, c]
+                        yield full.copy()
+            rows = rows[~np.isfinite(points[..., 0]).any(axis=1)]
+            if rows.size == 0:
+                break
+
+    def _pattern_search(self, p, q, d, theta=0.25, iterations=150):
+        """Improve the surface points ``q`` of ``p`` by a pattern search over directions.
+
+        ``h(u)`` = the distance to the first crossing of the combined surface along the
+        ray from ``p`` in direction ``u``: the closest point is always the first
+        crossing towards it, so minimising ``h`` near the direction of ``q`` finds the
+        local closest point also at the surface's creases and corners (where two
+        operands and a box's edge meet). Compass search (Kolda, Lewis and Torczon 2003,
+        "Optimization by direct search", SIAM Review 45): 8 directions 45 degrees apart
+        at angle ``theta`` around ``u``; a better one becomes ``u`` and ``theta``
+        doubles (at most its start: 0.25 rad, 1e-3 in the second round); after a failure
+        the compass turns by 15 degrees, and after three failures in a row ``theta``
+        halves, down to 1e-8 rad. The turns let
+        the search follow a crease of ``h`` (a curve where two operands meet), along
+        which only a narrow cone of directions descends.
+        """
+        q, d = q.copy(), d.copy()
+        u = (q - p) / d[:, None]
+        start = theta
+        theta = np.full(p.shape[0], start)
+        turn = np.zeros(p.shape[0], dtype=np.intp)
+        rows = np.arange(p.shape[0])
+        angles = np.arange(8) * (np.pi / 4)
+        for _ in range(iterations):
+            if rows.size == 0:
+                break
+            ur = u[rows]
+            # an orthonormal pair across u
+            helper = np.where(np.abs(ur[:, :1]) < 0.6, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+            e1 = _unit(np.cross(ur, helper))
+            e2 = np.cross(ur, e1)
+            phi = angles[None, :] + (turn[rows] * (np.pi / 12))[:, None]  # (m, 8)
+            across = np.cos(phi)[:, :, None] * e1[:, None] + np.sin(phi)[:, :, None] * e2[:, None]
+            t = theta[rows][:, None, None]
+            directions = np.cos(t) * ur[:, None] + np.sin(t) * across  # (m, 8, 3)
+            reach = 2.0 * d[rows]
+            starts = np.repeat(p[rows], 8, axis=0)
+            ends = (p[rows, None] + reach[:, None, None] * directions).reshape(-1, 3)
+            hits = self._intersect_segments(starts, ends)
+            dist = np.where(hits.hit, np.linalg.norm(hits.point - starts, axis=1), np.inf)
+            dist = dist.reshape(-1, 8)
+            best = np.argmin(dist, axis=1)
+            m = np.arange(rows.size)
+            better = dist[m, best] < d[rows]
+            # a crossing decided within 1e-10 of another operand's surface may lie a
+            # little off the combined surface: only points on it count
+            better[better] = self._on_surface(hits.point.reshape(-1, 8, 3)[m, best][better])
+            win, lose = rows[better], rows[~better]
+            q[win] = hits.point.reshape(-1, 8, 3)[m, best][better]
+            d[win] = dist[m, best][better]
+            u[win] = directions[m, best][better]
+            theta[win] = np.minimum(start, 2.0 * theta[win])
+            turn[lose] += 1
+            halve = lose[turn[lose] == 3]
+            turn[halve] = 0
+            theta[halve] *= 0.5
+            rows = rows[theta[rows] >= 1e-8]
+        return q, d
+
+    def _curve_point(self, i, j, p, start, iterations=40):
+        """A point of ``surface_i`` and ``surface_j`` near the foot point of ``p``.
+
+        Gauss-Newton on the two distances (the least-norm step ``x <- x - J^T (J
+        J^T)^{-1} d`` with ``J`` the two unit normals) lands on the intersection curve;
+        between landings the point moves along the curve's tangent ``t = n_i x n_j``
+        towards the projection of ``p``, by ``c t t^T (p - x)``: ``c`` grows by 1.5 after
+        a landing nearer to ``p`` and halves (the move undone) after one farther away,
+        so a move cannot jump to another piece of the curve. NaN where the normals are
+        (nearly) parallel or Gauss-Newton does not settle.
+        """
+        a, b = self.shapes[i], self.shapes[j]
+
+        def land(x, steps=3):
+            for _ in range(steps):
+                da, db = a._signed_distance(x), b._signed_distance(x)
+                na, nb = a._normal(x), b._normal(x)
+                c = np.einsum("ij,ij->i", na, nb)
+                det = 1.0 - c * c
+                good = det > 1e-12
+                det = np.where(good, det, 1.0)
+                alpha = (da - c * db) / det
+                beta = (db - c * da) / det
+                x = np.where(good[:, None], x - alpha[:, None] * na - beta[:, None] * nb, np.nan)
+            return x, na, nb
+
+        x, na, nb = land(start.copy())
+        best, best_d = x.copy(), np.linalg.norm(p - x, axis=1)
+        factor = np.full(p.shape[0], 0.5)
+        for _ in range(iterations):
+            tangent = _unit(np.cross(na, nb))
+            moved = x + (factor * np.einsum("ij,ij->i", tangent, p - x))[:, None] * tangent
+            x, na, nb = land(moved)
+            d = np.linalg.norm(p - x, axis=1)
+            nearer = d < best_d
+            best[nearer], best_d[nearer] = x[nearer], d[nearer]
+            factor = np.where(nearer, np.minimum(1.0, 1.5 * factor), 0.5 * factor)
+            # after a worse landing go on from the best point (normals recomputed there)
+            x = np.where(nearer[:, None], x, best)
+            if not nearer.all():
+                x, na, nb = land(x, 1)
+        x, _, _ = land(best)
+        return x
 
     def _normal(self, points):
         normal = np.empty((points.shape[0], 3))
@@ -996,9 +1263,8 @@ class Union(_Combination):
     -----
     ``signed_distance`` is ``min_i d_i``: exact outside the union (when the
     operands' distances are), inside it ``|min_i d_i| <=`` the true depth (a
-    lower bound). ``closest_point`` and ``normal`` come from the operand with the
-    smallest distance (exact outside the union; inside, the point may lie inside
-    another operand: approximate). ``index`` is -1.
+    lower bound). ``normal`` comes from the operand with the smallest distance.
+    ``closest_point`` lies on the union's surface (see :class:`_Combination`).
 
     ``intersect_segments`` collects each operand's crossings in order along the
     segment (calling the operand again from just past a crossing, at most
@@ -1035,8 +1301,9 @@ class Intersection(_Combination):
     -----
     ``signed_distance`` is ``max_i d_i``: exact inside the intersection (when
     the operands' are), outside it a lower bound on the true distance.
-    ``closest_point`` and ``normal`` come from the operand with the largest
-    distance (approximate outside). ``index`` is -1. Crossings as for
+    ``normal`` comes from the operand with the largest distance;
+    ``closest_point`` lies on the intersection's surface (see
+    :class:`_Combination`). Crossings as for
     :class:`Union`, with "matters" meaning every other operand contains the point.
     ``bounds()`` is the overlap of the operands' boxes (lower > upper on some
     axis when they do not overlap: the intersection is empty).
@@ -1064,8 +1331,10 @@ class Difference(_Combination):
     Notes
     -----
     ``signed_distance`` is ``max(d_a, -d_b)``: exact inside (when the operands'
-    are), a lower bound outside. ``closest_point`` and ``normal`` come from the
-    operand that decides (``b``'s normal reversed). ``index`` is -1. Crossings as
+    are), a lower bound outside. ``normal`` comes from the operand that decides
+    (``b``'s normal reversed); ``closest_point`` lies on the difference's surface
+    (see :class:`_Combination`). ``contains``: inside ``a`` and strictly outside
+    ``b`` (not on its surface). Crossings as
     for :class:`Union`: a crossing of ``a`` matters outside ``b``, a crossing of
     ``b`` inside ``a``. ``bounds()`` are ``a``'s.
     """
@@ -1075,6 +1344,17 @@ class Difference(_Combination):
 
     def _combine(self, states):
         return states[0] & ~states[1]
+
+    def _contains(self, points):
+        # inside a and strictly outside b: a point on b's surface is on the boundary of
+        # the difference, as the sign of max(d_a, -d_b) says
+        inside = self.shapes[0]._contains(points)
+        rows = np.nonzero(inside)[0]
+        if rows.size:
+            b = self.shapes[1]
+            subset = points[rows]
+            inside[rows] = ~b._contains(subset) & (b._signed_distance(subset) != 0)
+        return inside
 
     def _decider(self, distances):
         flip = -distances[1] > distances[0]

@@ -239,13 +239,40 @@ class KDTree:
 
     # -- fixed radius -------------------------------------------------------------------
 
-    def _pairs(self, r2):
+    def _pair_scale(self, radius):
+        """The power of two ``2**k`` that brings ``r`` (or, for ``r = 0``, the data) near 1.
+
+        ``k = 0`` when nothing can overflow or underflow: ``r**2`` and the squared
+        distances that decide against it are normal floats. Otherwise a squared
+        radius of inf would admit every pair (distances overflow to inf, inf <= inf:
+        all n^2 pairs), and one that underflows to 0 pairs distinct points. Scaling by
+        a power of two is exact and keeps the tree's splits, so the scaled search is
+        the exact search; the data are kept below 2**1000 (no overflow of coordinates).
+        """
+        big = float(np.max(np.abs(self.node_upper[0]), initial=0.0))
+        big = max(big, float(np.max(np.abs(self.node_lower[0]), initial=0.0)))
+        reference = radius if radius > 0 else big
+        if reference == 0 or 2.0**-400 <= reference <= 2.0**400:
+            return 0
+        k = -int(np.frexp(reference)[1])
+        if big > 0:
+            k = min(k, 1000 - int(np.frexp(big)[1]))
+        return k
+
+    def _pairs(self, r2, scale_exponent=0):
         # dual-tree traversal (each unordered leaf pair once) split into tasks, chunks of tasks
         # in parallel, each into its own block of a pool; chunks that run out of room continue
         # in another round with larger blocks (usually one round); then a counting sort by i
         chunks = n_chunks(self.n)
         max_points = max(self.leafsize, self.n // (8 * chunks))
-        tasks = _k.pair_tasks(r2, self.node_lower, self.node_upper, self.node_left,
+        nodes = self._nodes()
+        if scale_exponent:
+            # exact rescaling (see _pair_scale): positions and boxes times 2**k
+            nodes = (np.ldexp(self.sorted_data, scale_exponent), self.order,
+                     np.ldexp(self.node_lower, scale_exponent),
+                     np.ldexp(self.node_upper, scale_exponent), *nodes[4:])
+        node_lower, node_upper = nodes[2], nodes[3]
+        tasks = _k.pair_tasks(r2, node_lower, node_upper, self.node_left,
                               self.node_right, self.node_count, max_points)
         # tasks come breadth first (big self pairs together): deal them out round-robin so
         # that every chunk gets a similar mix
@@ -255,7 +282,7 @@ class KDTree:
         capacity = int(_PAIR_ROWS * self.n / max(1, len(begin))) + _PAIR_SLACK
         rounds = []  # (pool_i, pool_j, starts, used) of each round
         while len(begin):
-            pool_i, pool_j, used, stop = _k.pairs_round(r2, *self._nodes(), self.max_depth,
+            pool_i, pool_j, used, stop = _k.pairs_round(r2, *nodes, self.max_depth,
                                                         tasks, begin, end, capacity,
                                                         _PAIR_NODE_POINTS)
             rounds.append((pool_i, pool_j, np.arange(len(used)) * capacity, used))
@@ -360,6 +387,12 @@ class KDTree:
         Returns
         -------
         (k, 2) intp ndarray, or set of (int, int)
+
+        Notes
+        -----
+        Radii beyond ``2**400`` or below ``2**-400`` (and, for ``r = 0``, such data) are
+        searched on data scaled exactly by a power of two, so that ``r**2`` neither
+        overflows (which would pair every point with every other) nor underflows.
         """
         _check_p_eps(p, eps)
         if output_type not in ("ndarray", "set"):
@@ -369,7 +402,9 @@ class KDTree:
         if n < 2:
             pairs = np.empty((0, 2), np.intp)
         else:
-            pairs = self._pairs(radius * radius)
+            k = self._pair_scale(radius)
+            scaled = float(np.ldexp(radius, k))
+            pairs = self._pairs(scaled * scaled, k)
         if output_type == "set":
             return set(map(tuple, pairs.tolist()))
         return pairs

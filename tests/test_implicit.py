@@ -345,8 +345,12 @@ def test_union_contains_and_distance(point):
     exact = (np.linalg.norm(p - CENTERS, axis=1) - RADII).min()
     assert value == pytest.approx(exact, abs=1e-14)
     closest = shape.closest_point(p)
-    assert closest.distance == pytest.approx(abs(value), abs=1e-14)
+    # the closest point lies on the union's surface (issue 16): at least |value| away
+    # (inside, |min d_i| is a lower bound on the depth), exactly |value| outside
+    assert closest.distance >= abs(value) - 1e-14
+    assert abs(shape.signed_distance(closest.point)) <= 1e-12 * max(1.0, abs(p).max())
     if not states.any():
+        assert closest.distance == pytest.approx(abs(value), abs=1e-14)
         # outside: the closest point is on the union's surface, the distance exact
         assert not shape.contains(closest.point + 1e-9 * shape.normal(p))
         np.testing.assert_allclose(np.linalg.norm(closest.point - p), exact, atol=1e-12)
