@@ -100,6 +100,19 @@ def test_torus_at_random_points_near_the_core_circle_and_the_axis(rng):
         check_exact(shape, torus, points, atol=1e-6)  # finite differences near a kink
 
 
+def test_the_simulator_pushes_out_of_the_torus_core_by_the_tube_radius():
+    # the issue: a particle on the core circle was teleported 2.3 across the hole
+    import sim
+
+    shape = geom.Implicit(torus)
+    start = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [-0.6, 0.0, 0.8]])
+    state = sim.step(sim.SecondOrder([]), sim.State(start), 0.01,
+                     colliders=[sim.Collider(shape)])
+    moved = np.linalg.norm(state.x - start, axis=1)
+    assert np.all(moved <= 0.3 + 1e-6)
+    assert np.all(shape.signed_distance(state.x) > 0)
+
+
 def test_cone_apex_and_axis():
     shape = geom.Implicit(cone)
     s = np.sin(CONE_ANGLE)
