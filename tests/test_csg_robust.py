@@ -10,6 +10,8 @@ densely (operand surface samples kept where crossing them changes the closed-for
 
 import numpy as np
 import pytest
+from hypothesis import Phase, given, settings
+from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
 import geom
@@ -124,3 +126,36 @@ def test_closest_points_lie_on_the_combined_surface(case, rng):
     true = cKDTree(boundary).query(points)[0]
     assert np.all(closest.distance <= true + 1e-9)
     assert np.all(closest.distance >= true - 0.02)
+
+
+primitive = st.one_of(
+    st.builds(lambda c, r: geom.Sphere(c, r),
+              st.tuples(*[st.floats(-0.6, 0.6)] * 3), st.floats(0.2, 1.0)),
+    st.builds(lambda c, h: geom.Box(c, h),
+              st.tuples(*[st.floats(-0.6, 0.6)] * 3), st.tuples(*[st.floats(0.1, 0.8)] * 3)),
+)
+operation = st.sampled_from([geom.union, geom.intersection, geom.difference])
+
+
+@settings(max_examples=15, deadline=None, phases=[Phase.explicit, Phase.generate])
+@given(operation, primitive, primitive, st.integers(0, 2**32 - 1))
+def test_random_primitive_pairs_keep_the_boundary_rule(build, a, b, seed):
+    shape = build(a, b)
+    rng = np.random.default_rng(seed)
+    # points anywhere, and points exactly on the operands' surfaces
+    points = np.concatenate([rng.uniform(-1.8, 1.8, (60, 3)),
+                             a.closest_point(rng.uniform(-1.8, 1.8, (30, 3))).point,
+                             b.closest_point(rng.uniform(-1.8, 1.8, (30, 3))).point])
+    value = shape.signed_distance(points)
+    assert np.array_equal(shape.contains(points), value < 0)
+    assert not np.signbit(value[value == 0]).any()
+    closest = shape.closest_point(points[:40])
+    assert np.all(np.isfinite(closest.point))
+    scale = np.maximum(1.0, np.abs(closest.point).max(axis=1))
+    on = np.abs(shape.signed_distance(closest.point)) <= 1e-12 * scale
+    if not on.all():
+        # only an empty intersection or difference has no surface to be on
+        assert not shape.contains(rng.uniform(-1.8, 1.8, (4000, 3))).any()
+        return
+    # never nearer than the lower bound |signed_distance| of the point itself
+    assert np.all(closest.distance >= np.abs(value[:40]) - 1e-12)
