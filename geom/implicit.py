@@ -889,7 +889,9 @@ class _Combination(Shape):
     edge through another operand), and the first crossing on the way to it
     replaces it (never across the shape). The result is a local closest point,
     measured against a dense sampling of the combined surface in the tests;
-    ``distance`` is an upper bound on the true distance. ``index`` is -1.
+    ``distance`` is an upper bound on the true distance. An empty combination (no
+    surface: disjoint operands of an intersection) gives the nearest operand
+    point. ``index`` is -1.
     """
 
     distance_is_exact = False
