@@ -24,11 +24,77 @@ FALLBACK_NORMAL = np.array([0.0, 0.0, 1.0])
 # Points per call of the user function when sampling many segments at once.
 _CHUNK = 1 << 20
 
+# Points per block of a point query: the work arrays (the 7-point difference stencil,
+# Newton's iterates, the rays of a search) are a constant times this, whatever the batch.
+_POINT_BLOCK = 1 << 14
+
+# Relative disagreement of forward and backward differences that marks a kink.
+KINK_TOLERANCE = 1e-3
+
+# The 26 directions to the neighbours of a cube's centre, unit length: the rays along
+# which closest_point looks for the zero set where Newton's method cannot be trusted.
+RAY_DIRECTIONS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1)
+                           for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)], dtype=np.float64)
+RAY_DIRECTIONS /= np.linalg.norm(RAY_DIRECTIONS, axis=1)[:, None]
+RAY_DIRECTIONS.flags.writeable = False
+
+
+def _fibonacci_directions(count):
+    """``count`` nearly evenly spread unit vectors (the Fibonacci lattice on the sphere;
+    Gonzalez 2010, "Measurement of areas on a sphere using Fibonacci and latitude-longitude
+    lattices", Math. Geosci. 42)."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    angle = np.pi * (1.0 + np.sqrt(5.0)) * k
+    ring = np.sqrt(1.0 - z * z)
+    directions = np.stack([ring * np.cos(angle), ring * np.sin(angle), z], axis=1)
+    directions.flags.writeable = False
+    return directions
+
+
+# The second, denser fan of rays, for points whose 26 rays all missed.
+DENSE_RAY_DIRECTIONS = _fibonacci_directions(256)
+
+# The smallest positive distance: the magnitude of a signed distance off the zero set
+# that would otherwise round to zero (its sign must still say inside or outside).
+_TINY = float(np.nextafter(0.0, 1.0))
+
 
 def _read_only(points):
     view = points.view()
     view.flags.writeable = False
     return view
+
+
+def _blocked(query, points, block=_POINT_BLOCK):
+    """``query(points)`` on blocks of at most ``block`` rows, written into one output.
+
+    ``query`` returns an array with one row per point or a :class:`ClosestPoints`; the
+    output is allocated once, so the memory is the output plus one block's work.
+    """
+    n = points.shape[0]
+    if n <= block:
+        return query(points)
+    first = query(points[:block])
+    fields = tuple(first) if isinstance(first, ClosestPoints) else (first,)
+    outputs = tuple(np.empty((n,) + f.shape[1:], dtype=f.dtype) for f in fields)
+    for out, f in zip(outputs, fields, strict=True):
+        out[:block] = f
+    for lo in range(block, n, block):
+        part = query(points[lo:lo + block])
+        parts = tuple(part) if isinstance(first, ClosestPoints) else (part,)
+        for out, f in zip(outputs, parts, strict=True):
+            out[lo:lo + block] = f
+    return ClosestPoints(*outputs) if isinstance(first, ClosestPoints) else outputs[0]
+
+
+def _norm(vectors):
+    """Euclidean norms of the rows of ``vectors (n, 3)`` without overflow or underflow."""
+    scale = np.max(np.abs(vectors), axis=1)
+    out = np.zeros(vectors.shape[0])
+    good = scale > 0
+    out[good] = scale[good] * np.linalg.norm(vectors[good] / scale[good, None], axis=1)
+    return out
 
 
 def _unit(vectors):
@@ -168,21 +234,39 @@ class Implicit(Shape):
     ``signed_distance`` with a Lipschitz bound is ``f / L``: its sign is exact
     and ``|f| / L <= the true distance`` (a lower bound). Without one it is the
     first-order estimate ``f / |grad f|`` (exact for a distance function, a
-    first-order approximation near the surface, not a bound in general); where
-    the gradient vanishes it is ``f`` itself. The sign is always the sign of ``f``.
+    first-order approximation near the surface, not a bound in general), capped
+    by the distance to the farthest corner of ``bounds`` (an upper bound on the
+    distance to a surface inside them). Where that estimate means nothing -- the
+    gradient vanishes, the central differences straddle a kink (forward and
+    backward differences disagree by more than ``KINK_TOLERANCE`` = 1e-3 of the
+    slope: a torus's core circle or axis, a cone's apex, the creases of a box's
+    distance function or of ``min``/``max``), or it exceeds the cap -- the
+    magnitude is at most the distance to ``closest_point`` (a verified point of
+    the zero set, so a true upper bound). The sign is always the sign of ``f``,
+    and a value off the zero set is never a signed zero (it agrees with
+    ``contains``).
 
     ``normal`` is ``grad f / |grad f|``; where the gradient is zero it is
     ``FALLBACK_NORMAL = (0, 0, 1)``.
 
     ``closest_point`` projects by Newton's method ``x <- x - f grad f / |grad f|^2``
     (at most 100 steps, each point stops on its own once a step is below
-    ``1e-13`` times its scale). The result lies on ``f = 0`` but is the
-    Euclidean closest point only where the gradient lines are straight (distance
-    functions, radial functions such as ``|x|^2 - r^2``); in general it is an
-    approximation. A point with zero gradient is first moved by ``h`` along
-    ``FALLBACK_NORMAL``. ``index`` is -1. Where Newton does not converge (no zero
-    set nearby, a wildly varying ``f``) the point after 100 steps is returned:
-    check ``function(point)`` when that matters.
+    ``1e-13`` times its scale), then slides along the surface to the foot point
+    (see ``_slide``), so the result is a local Euclidean closest point also where
+    the gradient lines bend. Where Newton's answer is not trusted (it did not
+    converge, the start has a zero gradient or a kink in its stencil, or ``p - q``
+    is not along the normal at ``q``) the first roots along 27 rays (26 lattice
+    directions and downhill; 256 more directions when all miss) compete with it
+    and the nearest slides to its foot point. Last, the first root on the way
+    from ``p`` to the result replaces it, so the closest point is never across
+    the shape. The result lies on the zero set (``|f| <= 1e-13`` of the scale or a
+    bracketed root); it is the global closest point for distance functions with
+    the features above, a local one in general. ``index`` is -1. Only where no
+    root is found at all (no zero set within reach) is the point Newton's last
+    iterate: check ``function(point)`` when that matters.
+
+    Point queries run on blocks of ``_POINT_BLOCK`` = 16384 points, so their
+    working memory is a constant (tens of MB) plus the output.
 
     ``intersect_segments``: with a Lipschitz bound, sphere tracing (Hart 1996,
     "Sphere tracing", The Visual Computer 12) steps by ``|f| / L``, which cannot
@@ -225,8 +309,11 @@ class Implicit(Shape):
             self._bounds = np.array([[-np.inf] * 3, [np.inf] * 3])
         else:
             box = as_array(bounds, "bounds", finite=False)
-            if box.shape != (2, 3) or np.isnan(box).any():
+            if box.shape != (2, 3):
                 raise ValueError(f"bounds must be (lower, upper) of shape (2, 3), got {box.shape}")
+            if np.isnan(box).any():
+                raise ValueError(f"bounds must not hold NaN (infinite corners are allowed), "
+                                 f"got {box.tolist()}")
             if np.any(box[0] > box[1]):
                 raise ValueError(
                     f"bounds lower corner must not exceed the upper, got {box.tolist()}"
@@ -278,35 +365,83 @@ class Implicit(Shape):
             return np.full(points.shape[0], self.step)
         return 1e-6 * np.maximum(1.0, np.max(np.abs(points), axis=1))
 
+    def _scale(self, points):
+        """The length scale of each point: ``max(1, max_i |x_i|)``, at least the bounds' extent."""
+        scale = np.maximum(1.0, np.max(np.abs(points), axis=1))
+        if self.step is not None:
+            scale = np.maximum(scale, self.step * 1e6)
+        return scale
+
+    def _user_gradient(self, points):
+        n = points.shape[0]
+        grad = self.gradient(_read_only(points))
+        try:
+            grad = np.asarray(grad, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"gradient must return real numbers: {error}") from None
+        if grad.shape != (n, 3):
+            raise ValueError(
+                f"gradient must return shape ({n}, 3) for {n} points, got shape {grad.shape}"
+            )
+        if not np.all(np.isfinite(grad)):
+            bad = int(np.argmin(np.isfinite(grad).all(axis=1)))
+            raise ValueError(f"gradient returned a non-finite value at {points[bad].tolist()}")
+        return grad
+
+    def _stencil(self, points, h=None):
+        """``f``, ``grad f`` and a kink flag at ``points (n, 3)``.
+
+        Returns ``(f (n,), grad (n, 3), kinked (n,) bool)``. With the user's gradient
+        ``kinked`` is all False. Otherwise ``grad`` is the central difference and
+        ``kinked`` marks points where, on some axis, the forward and the backward
+        difference disagree by more than ``KINK_TOLERANCE`` times the one-sided slope:
+        a kink (a crease of ``max``/``min``, the apex of a cone, the medial axis of a
+        distance function) lies within the stencil, where ``f / |grad f|`` means
+        nothing. For a smooth ``f`` the two differ by about ``h |f''|``, far below it.
+        """
+        n = points.shape[0]
+        if self.gradient is not None:
+            return self._evaluate(points), self._user_gradient(points), np.zeros(n, dtype=bool)
+        if h is None:
+            h = self._steps(points)
+        plus = np.repeat(points[None], 3, axis=0)  # (3, n, 3): axis a moved by +h
+        minus = plus.copy()
+        for axis in range(3):
+            plus[axis, :, axis] += h
+            minus[axis, :, axis] -= h
+        values = self._evaluate(np.concatenate([points[None], plus, minus]).reshape(-1, 3))
+        f = values[:n]
+        f_plus, f_minus = values[n:4 * n].reshape(3, n), values[4 * n:].reshape(3, n)
+        # divide by the steps actually taken (x + h and x - h are rounded)
+        ahead = np.stack([plus[a, :, a] - points[:, a] for a in range(3)])
+        behind = np.stack([points[:, a] - minus[a, :, a] for a in range(3)])
+        forward = (f_plus - f) / ahead
+        backward = (f - f_minus) / behind
+        grad = ((f_plus - f_minus) / (ahead + behind)).T.copy()
+        slope = np.sqrt(np.sum(np.maximum(np.abs(forward), np.abs(backward)) ** 2, axis=0))
+        kinked = np.any(np.abs(forward - backward) > KINK_TOLERANCE * slope, axis=0)
+        return f, grad, kinked
+
     def _gradient(self, points):
         """``grad f`` at ``points (n, 3)``: ``(n, 3)`` float64, checked."""
         n = points.shape[0]
         if n == 0:
             return np.zeros((0, 3))
         if self.gradient is not None:
-            grad = self.gradient(_read_only(points))
-            try:
-                grad = np.asarray(grad, dtype=np.float64)
-            except (TypeError, ValueError) as error:
-                raise ValueError(f"gradient must return real numbers: {error}") from None
-            if grad.shape != (n, 3):
-                raise ValueError(
-                    f"gradient must return shape ({n}, 3) for {n} points, got shape {grad.shape}"
-                )
-            if not np.all(np.isfinite(grad)):
-                bad = int(np.argmin(np.isfinite(grad).all(axis=1)))
-                raise ValueError(f"gradient returned a non-finite value at {points[bad].tolist()}")
-            return grad
-        h = self._steps(points)
-        plus = np.repeat(points[None], 3, axis=0)  # (3, n, 3): axis a moved by +h
-        minus = plus.copy()
-        for axis in range(3):
-            plus[axis, :, axis] += h
-            minus[axis, :, axis] -= h
-        values = self._evaluate(np.concatenate([plus, minus]).reshape(-1, 3)).reshape(2, 3, n)
-        # divide by the step actually taken (x + h and x - h are rounded)
-        taken = np.stack([plus[a, :, a] - minus[a, :, a] for a in range(3)])
-        return ((values[0] - values[1]) / taken).T.copy()
+            return self._user_gradient(points)
+        return self._stencil(points)[1]
+
+    def _corner_bound(self, points):
+        """Distance to the farthest corner of ``bounds`` (inf when unbounded): an upper
+        bound on the distance to any surface inside the bounds."""
+        if self.step is None:
+            return np.full(points.shape[0], np.inf)
+        far = np.maximum(np.abs(points - self._bounds[0]), np.abs(points - self._bounds[1]))
+        scale = np.max(far, axis=1)
+        good = scale > 0
+        out = np.zeros(points.shape[0])
+        out[good] = scale[good] * np.linalg.norm(far[good] / scale[good, None], axis=1)
+        return out
 
     # ---- the Shape protocol ------------------------------------------------------------
 
@@ -314,44 +449,239 @@ class Implicit(Shape):
         return self._bounds.copy()
 
     def _contains(self, points):
-        return self._evaluate(points) < 0.0
+        return _blocked(lambda p: self._evaluate(p) < 0.0, points)
 
     def _signed_distance(self, points):
-        values = self._evaluate(points)
+        return _blocked(self._signed_distance_block, points)
+
+    def _signed_distance_block(self, points):
         if self.lipschitz is not None:
-            return values / self.lipschitz
-        norm = np.linalg.norm(self._gradient(points), axis=1)
-        out = values.copy()
-        np.divide(values, norm, out=out, where=norm > 0)
-        return out
+            return self._evaluate(points) / self.lipschitz
+        f, grad, kinked = self._stencil(points)
+        norm = _norm(grad)
+        magnitude = np.abs(f)  # where the gradient vanishes and nothing better is known
+        np.divide(magnitude, norm, out=magnitude, where=norm > 0)
+        bound = self._corner_bound(points)
+        # the first-order estimate is not trusted at a kink, where the gradient vanishes,
+        # or where it exceeds the bounds' corner distance: there the distance to a
+        # verified point of the zero set (closest_point) bounds it
+        suspicious = (kinked | ~(norm > 0) | (magnitude > bound)) & (f != 0)
+        np.minimum(magnitude, bound, out=magnitude)
+        if suspicious.any():
+            rows = np.nonzero(suspicious)[0]
+            q, found = self._closest_block(points[rows], f[rows], grad[rows], kinked[rows])
+            distance = _norm(points[rows] - q)
+            found &= distance > 0
+            magnitude[rows[found]] = np.minimum(magnitude[rows[found]], distance[found])
+        # f != 0 is off the zero set: never a signed zero that contradicts contains
+        magnitude[(f != 0) & (magnitude == 0)] = _TINY
+        magnitude[f == 0] = 0.0
+        return np.where(f < 0, -magnitude, magnitude)
 
     def _normal(self, points):
-        return _unit(self._gradient(points))
+        return _blocked(lambda p: _unit(self._gradient(p)), points)
 
-    def _closest_point(self, points, max_iterations=100):
-        q = points.copy()
-        scale = np.maximum(1.0, np.max(np.abs(points), axis=1))
-        if self.step is not None:
-            scale = np.maximum(scale, self.step * 1e6)
-        rows = np.arange(points.shape[0])
+    def _closest_point(self, points):
+        def block(p):
+            f, grad, kinked = self._stencil(p)
+            q, _ = self._closest_block(p, f, grad, kinked)
+            return ClosestPoints(q, _norm(p - q), np.full(p.shape[0], -1, dtype=np.intp))
+
+        return _blocked(block, points)
+
+    # ---- closest points ----------------------------------------------------------------
+
+    def _project(self, start, max_iterations=100):
+        """Newton projection ``x <- x - f grad f / |grad f|^2`` onto ``f = 0``.
+
+        Returns ``(q (n, 3), converged (n,) bool)``: converged where ``f(q) == 0`` or the
+        last step was below ``1e-13`` times the point's scale (``q`` lies on the zero set
+        to first order). A point with a zero gradient stops there, not converged.
+        """
+        q = start.copy()
+        scale = self._scale(start)
+        converged = np.zeros(start.shape[0], dtype=bool)
+        rows = np.arange(start.shape[0])
         for _ in range(max_iterations):
             if rows.size == 0:
                 break
             x = q[rows]
-            f = self._evaluate(x)
-            grad = self._gradient(x)
+            f, grad, _ = self._stencil(x)
             g2 = np.einsum("ij,ij->i", grad, grad)
             on = f == 0
-            flat = ~on & (g2 == 0)
-            q[rows[flat]] += self._steps(x[flat])[:, None] * FALLBACK_NORMAL
-            move = ~on & ~flat
+            move = ~on & (g2 > 0)
             delta = (f[move] / g2[move])[:, None] * grad[move]
             q[rows[move]] = x[move] - delta
             small = np.zeros(rows.size, dtype=bool)
-            small[move] = np.linalg.norm(delta, axis=1) <= 1e-13 * scale[rows[move]]
-            rows = rows[~(on | small)]
-        distance = np.linalg.norm(points - q, axis=1)
-        return ClosestPoints(q, distance, np.full(points.shape[0], -1, dtype=np.intp))
+            small[move] = _norm(delta) <= 1e-13 * scale[rows[move]]
+            converged[rows[on | small]] = True
+            rows = rows[move & ~small]
+        return q, converged
+
+    def _slide(self, points, q, rows, iterations=60):
+        """Move converged ``q[rows]`` along the surface towards the foot point of ``points``.
+
+        Each step goes to ``q + c (I - n n^T)(p - q)`` (the tangential part of ``p - q``,
+        scaled by ``c``) and projects back by Newton: the foot-point iteration of Hartmann
+        (1999, "On the curvature of curves and surfaces defined by normalforms", CAGD 16).
+        Unscaled it diverges where ``p`` lies beyond the centre of curvature, so ``c`` is
+        fitted by a secant on the tangential part: if a step with ``c`` left ``rho``
+        times the old tangential part, the ideal factor is ``c / (1 - rho)`` (clipped to
+        ``[1e-6, 100]``); a step that does not end on the zero set nearer to ``p`` is
+        undone and ``c`` quartered. Stops when the tangential part is below ``1e-12`` of
+        the scale (``p - q`` lies along the normal).
+        """
+        factor = np.ones(rows.size)
+        previous = np.zeros((rows.size, 3))  # the tangential part before the last step
+        have = np.zeros(rows.size, dtype=bool)  # the last step was taken
+        scale = self._scale(points)
+        for _ in range(iterations):
+            if rows.size == 0:
+                break
+            p, x = points[rows], q[rows]
+            n = _unit(self._gradient(x))
+            v = p - x
+            tangential = v - np.einsum("ij,ij->i", v, n)[:, None] * n
+            done = _norm(tangential) <= 1e-12 * scale[rows]
+            old = np.einsum("ij,ij->i", previous, previous)
+            fit = have & (old > 0)
+            rho = np.zeros(rows.size)
+            rho[fit] = np.einsum("ij,ij->i", tangential[fit], previous[fit]) / old[fit]
+            fit &= rho < 1.0
+            factor[fit] = np.clip(factor[fit] / (1.0 - rho[fit]), 1e-6, 100.0)
+            trial, ok = self._project(x + factor[:, None] * tangential)
+            better = ~done & ok & (_norm(p - trial) < _norm(v))
+            q[rows[better]] = trial[better]
+            previous = np.where(better[:, None], tangential, previous)
+            have = better
+            factor = np.where(better, factor, 0.25 * factor)
+            keep = ~done & (factor > 1e-6)
+            rows, factor, previous, have = rows[keep], factor[keep], previous[keep], have[keep]
+        return q
+
+    def _closest_block(self, points, f, grad, kinked):
+        """Closest points of ``points (n, 3)`` given ``f``, ``grad f`` and kink flags there.
+
+        Returns ``(q (n, 3), found (n,) bool)``; ``found`` where ``q`` is a verified
+        point of the zero set (a converged projection or a bracketed root).
+        """
+        q, found = self._project(points)
+        q = self._slide(points, q, np.nonzero(found)[0])
+        norm = _norm(grad)
+        # Newton's answer is not trusted where it failed, where the start had no usable
+        # gradient (a kink inside the stencil, a zero gradient), or where its direction
+        # is not the normal at q: search along rays too and keep the nearest root
+        v = points - q
+        normal_q = _unit(self._gradient(q))
+        across = _norm(v - np.einsum("ij,ij->i", v, normal_q)[:, None] * normal_q)
+        doubtful = ~found | kinked | ~(norm > 0) | (across > 1e-6 * _norm(v))
+        doubtful &= f != 0
+        if doubtful.any():
+            rows = np.nonzero(doubtful)[0]
+            q_rows, found_rows = self._ray_search(points[rows], f[rows], grad[rows],
+                                                  q[rows], found[rows])
+            q[rows], found[rows] = q_rows, found_rows
+        q = self._polish(q, found)
+        # never across the shape: the first root on the way from p to q replaces q. The
+        # way goes 1e-6 |p - q| past q, so that a q short of the zero set by rounding
+        # (Newton near a cone's apex, where the stencil is wider than the distance)
+        # becomes a bracketed root too
+        go = np.nonzero(found & (f != 0))[0]
+        if go.size:
+            ends = q[go] + 1e-6 * (q[go] - points[go])
+            hits = self._intersect_segments(points[go], ends)
+            # a crossing always; a tangent touch only when it is as near the zero set
+            hit = np.nonzero(hits.hit)[0]
+            take = np.abs(self._evaluate(hits.point[hit])) <= np.maximum(
+                np.abs(self._evaluate(q[go[hit]])), 1e-13 * self._scale(q[go[hit]]))
+            q[go[hit[take]]] = hits.point[hit[take]]
+        q[f == 0] = points[f == 0]
+        found |= f == 0
+        return q, found
+
+    def _polish(self, q, found, rounds=8):
+        """Newton steps with a stencil shrunk to ``1e-3 |f(q)| / |grad f|`` where ``q`` is
+        off the zero set by more than ``1e-13`` of its scale: near an isolated zero (a
+        cone's apex) the default stencil is wider than the distance. A step is kept
+        only when it lowers ``|f|``."""
+        q = q.copy()
+        rows = np.nonzero(found)[0]
+        for _ in range(rounds):
+            if rows.size == 0:
+                break
+            x = q[rows]
+            f = self._evaluate(x)
+            scale = self._scale(x)
+            loose = np.abs(f) > 1e-13 * scale
+            rows, x, f, scale = rows[loose], x[loose], f[loose], scale[loose]
+            if rows.size == 0:
+                break
+            h = np.maximum(1e-3 * np.abs(f), 1e-15 * scale)
+            _, grad, _ = self._stencil(x, np.minimum(h, self._steps(x)))
+            g2 = np.einsum("ij,ij->i", grad, grad)
+            move = g2 > 0
+            trial = x.copy()
+            trial[move] -= (f[move] / g2[move])[:, None] * grad[move]
+            better = move & (np.abs(self._evaluate(trial)) < np.abs(f))
+            q[rows[better]] = trial[better]
+            rows = rows[better]
+        return q
+
+    def _ray_search(self, points, f, grad, q, found):
+        """The nearest first root along rays from each point, compared with ``q``; the
+        winner slides to its foot point.
+
+        The rays go along ``RAY_DIRECTIONS`` and ``-sign(f) grad f``; points where all
+        of them miss and ``q`` is not verified try the 256 ``DENSE_RAY_DIRECTIONS`` with
+        twice the reach. Reach: ``|p - q|`` where ``q`` is verified (only a nearer root
+        is looked for), else the bounds' corner distance, else ``4 max(scale, |f| /
+        |grad f|)``. Roots are found as by ``intersect_segments`` (sampled: a part of
+        the zero set thinner than ``reach / samples`` across a ray can be missed).
+        """
+        m = points.shape[0]
+        downhill = -np.where(f < 0, -1.0, 1.0)[:, None] * grad
+        directions = np.concatenate([np.broadcast_to(RAY_DIRECTIONS, (m, 26, 3)),
+                                     _unit(downhill)[:, None]], axis=1)  # (m, 27, 3)
+        norm = _norm(grad)
+        estimate = np.abs(f)
+        np.divide(estimate, norm, out=estimate, where=norm > 0)
+        reach = np.where(found, _norm(points - q), self._corner_bound(points))
+        fallback = 4.0 * np.maximum(self._scale(points), np.where(norm > 0, estimate, 0.0))
+        reach = np.where(np.isfinite(reach) & (reach > 0), reach, fallback)
+        q = q.copy()
+        better = self._nearest_ray_root(points, directions, reach, q, found)
+        lost = np.nonzero(~found & ~better)[0]
+        if lost.size:
+            dense = np.broadcast_to(DENSE_RAY_DIRECTIONS, (lost.size,) + DENSE_RAY_DIRECTIONS.shape)
+            q_lost = q[lost]
+            better[lost] = self._nearest_ray_root(points[lost], dense, 2.0 * reach[lost], q_lost,
+                                                  found[lost])
+            q[lost] = q_lost
+        found = found | better
+        return self._slide(points, q, np.nonzero(better)[0]), found
+
+    def _nearest_ray_root(self, points, directions, reach, q, found):
+        """Replace ``q`` (in place) by the nearest first root on the rays ``points +
+        [0, reach] directions (m, r, 3)`` where it is nearer (or ``q`` not ``found``);
+        return where it was replaced."""
+        m, r = directions.shape[:2]
+        better = np.zeros(m, dtype=bool)
+        # rays of a few points at a time: (rows, r) segments stay a bounded batch
+        per = max(1, _POINT_BLOCK // r)
+        for lo in range(0, m, per):
+            hi = min(m, lo + per)
+            starts = np.repeat(points[lo:hi], r, axis=0)
+            ends = (points[lo:hi, None] + reach[lo:hi, None, None] * directions[lo:hi])
+            hits = self._intersect_segments(starts, ends.reshape(-1, 3))
+            distance = np.where(hits.hit, hits.t, np.inf).reshape(hi - lo, r)
+            distance *= reach[lo:hi, None]
+            best = np.argmin(distance, axis=1)
+            rows = np.arange(hi - lo)
+            current = np.where(found[lo:hi], _norm(points[lo:hi] - q[lo:hi]), np.inf)
+            wins = distance[rows, best] < current
+            q[lo:hi][wins] = hits.point.reshape(hi - lo, r, 3)[rows, best][wins]
+            better[lo:hi] = wins
+        return better
 
     # ---- segments ----------------------------------------------------------------------
 
@@ -518,6 +848,10 @@ class Implicit(Shape):
 
 # ---- constructive solid geometry ---------------------------------------------------------
 
+# A closest point of a combination lies on its surface when |signed_distance| is at most
+# this times max(1, max_i |x_i|).
+SURFACE_TOLERANCE = 1e-12
+
 
 def _as_shape(shape, name):
     if not isinstance(shape, Shape):
@@ -532,6 +866,32 @@ class _Combination(Shape):
     ``_decider(distances (k, n)) -> (operand (n,) intp, flip (n,) bool)``:
     which operand's distance is used (``flip``: its negative, as for the
     subtracted shape of a difference).
+
+    The boundary rule, the same for every combination: the combined solid is built
+    from the operands' open interiors (``contains`` is strict), with the subtracted
+    shape's surface removed too, so a point on an operand's surface is on the
+    combined surface wherever the combination's boundary passes there (on the
+    subtracted sphere's surface inside ``a``: boundary, not inside). Two operands
+    that share a face leave a crack of boundary there. ``signed_distance`` is
+    built from the operands' distances with the signs of their ``contains``, so
+    ``contains`` is exactly ``signed_distance < 0`` and a boundary point has
+    ``+0.0``.
+
+    ``closest_point`` returns a point on the combined surface
+    (``|signed_distance| <= SURFACE_TOLERANCE * max(1, |x|)``, SURFACE_TOLERANCE =
+    1e-12). Where the nearest of the operands' closest points lies on it, that is
+    the answer (exact when theirs are). Elsewhere the candidates are the operands'
+    closest points that lie on it, points of the pairwise intersection curves
+    (Gauss-Newton from several starts), the first crossings of the combined
+    surface along the way to each operand's closest point and along 26 rays (256
+    more where all miss); the best is refined by alternating the curve walk and a
+    compass search over ray directions, which reaches creases and corners (a box
+    edge through another operand), and the first crossing on the way to it
+    replaces it (never across the shape). The result is a local closest point,
+    measured against a dense sampling of the combined surface in the tests;
+    ``distance`` is an upper bound on the true distance. An empty combination (no
+    surface: disjoint operands of an intersection) gives the nearest operand
+    point. ``index`` is -1.
     """
 
     distance_is_exact = False
@@ -544,13 +904,26 @@ class _Combination(Shape):
         return self._combine(self._states(points))
 
     def _distances(self, points):
-        return np.stack([shape._signed_distance(points) for shape in self.shapes])
+        """Operand distances ``(k, n)`` with the signs of the operands' ``contains``.
+
+        The magnitude is each operand's ``|signed_distance|``, the sign its exact
+        ``contains`` (inside: negative, at least the smallest subnormal; outside or on
+        the surface: ``+0.0`` or more), so the combined sign below is the combined
+        ``contains`` wherever the operands' ``contains`` is exact.
+        """
+        out = np.empty((len(self.shapes), points.shape[0]))
+        for i, shape in enumerate(self.shapes):
+            magnitude = np.abs(shape._signed_distance(points))
+            inside = shape._contains(points)
+            out[i] = np.where(inside, -np.maximum(magnitude, _TINY), magnitude)
+        return out
 
     def _signed_distance(self, points):
         distances = self._distances(points)
         operand, flip = self._decider(distances)
         value = distances[operand, np.arange(points.shape[0])]
-        return np.where(flip, -value, value)
+        value = np.where(flip, -value, value)
+        return value + 0.0  # -0.0 (a point on the subtracted surface) becomes +0.0
 
     def _per_operand(self, points, method):
         """Call ``method(shape, subset)`` for each operand on the points it decides."""
@@ -562,15 +935,241 @@ class _Combination(Shape):
                 results.append((rows, method(shape, points[rows])))
         return results, flip
 
+    # ---- closest points on the combined surface ---------------------------------------
+
+    def _on_surface(self, points):
+        """``|signed_distance| <= SURFACE_TOLERANCE * max(1, max_i |x_i|)`` for ``(n, 3)``."""
+        scale = np.maximum(1.0, np.max(np.abs(points), axis=1))
+        return np.abs(self._signed_distance(points)) <= SURFACE_TOLERANCE * scale
+
     def _closest_point(self, points):
         n = points.shape[0]
-        point = np.empty((n, 3))
-        distance = np.empty(n)
-        parts, _ = self._per_operand(points, lambda shape, p: shape._closest_point(p))
-        for rows, closest in parts:
-            point[rows] = closest.point
-            distance[rows] = closest.distance
+        k = len(self.shapes)
+        rows = np.arange(n)
+        cand = np.empty((k, n, 3))
+        cand_distance = np.empty((k, n))
+        for i, shape in enumerate(self.shapes):
+            closest = shape._closest_point(points)
+            cand[i], cand_distance[i] = closest.point, closest.distance
+        valid = np.stack([self._on_surface(c) for c in cand])
+        masked = np.where(valid, cand_distance, np.inf)
+        best = np.argmin(masked, axis=0)
+        point = cand[best, rows].copy()
+        distance = masked[best, rows].copy()
+        # the combined surface lies on the operands' surfaces: where the nearest of all
+        # operand closest points is on it, nothing on it is nearer; elsewhere look further
+        open_rows = np.nonzero(~(distance <= cand_distance.min(axis=0)))[0]
+        if open_rows.size:
+            p = points[open_rows]
+            q, d = point[open_rows], distance[open_rows]
+            for x in self._more_candidates(p, cand[:, open_rows]):
+                self._offer(p, q, d, np.arange(len(p)), x)
+            for theta in (0.25, 1e-3):
+                # the intersection curves again from the best point so far, then the
+                # pattern search over ray directions from there
+                known = np.nonzero(np.isfinite(d) & (d > 0))[0]
+                for i in range(k):
+                    for j in range(i + 1, k):
+                        self._offer(p, q, d, known, self._curve_point(i, j, p[known], q[known]))
+                if known.size:
+                    q[known], d[known] = self._pattern_search(p[known], q[known], d[known],
+                                                              theta)
+            # never across the shape: the first crossing on the way to q replaces it
+            known = np.nonzero(np.isfinite(d) & (d > 0))[0]
+            hits = self._intersect_segments(p[known], q[known])
+            nearer = hits.hit & (hits.t < 1.0)
+            nearer[nearer] = self._on_surface(hits.point[nearer])
+            q[known[nearer]] = hits.point[nearer]
+            d[known[nearer]] = np.linalg.norm(q[known[nearer]] - p[known[nearer]], axis=1)
+            # nothing found (an empty combination): the nearest operand point
+            lost = ~np.isfinite(d)
+            nearest = np.argmin(cand_distance[:, open_rows], axis=0)
+            q[lost] = cand[nearest[lost], open_rows[lost]]
+            d[lost] = np.linalg.norm(q[lost] - p[lost], axis=1)
+            point[open_rows], distance[open_rows] = q, d
         return ClosestPoints(point, distance, np.full(n, -1, dtype=np.intp))
+
+    def _offer(self, p, q, d, rows, x):
+        """Keep candidate points ``x`` (``(len(rows), 3)``, NaN for none) of ``p[rows]``
+        where they are nearer than ``q[rows]`` (updated in place with ``d``) and on the
+        combined surface, after snapping: a candidate off it by rounding (Gauss-Newton
+        at a box's edge) becomes the first crossing of the way from ``p`` to ``1e-6``
+        past it."""
+        if rows.size == 0:
+            return
+        dx = np.linalg.norm(x - p[rows], axis=1)
+        better = np.nonzero(np.isfinite(dx) & (dx < d[rows]))[0]
+        if better.size == 0:
+            return
+        y = x[better]
+        off = np.nonzero(~self._on_surface(y))[0]
+        if off.size:
+            start = p[rows[better[off]]]
+            hits = self._intersect_segments(start, y[off] + 1e-6 * (y[off] - start))
+            y[off] = np.where(hits.hit[:, None], hits.point, np.nan)
+            good = np.isfinite(y[:, 0])
+            good[good] = self._on_surface(y[good])
+            better, y = better[good], y[good]
+        dy = np.linalg.norm(y - p[rows[better]], axis=1)
+        keep = dy < d[rows[better]]
+        q[rows[better[keep]]] = y[keep]
+        d[rows[better[keep]]] = dy[keep]
+
+    def _more_candidates(self, p, cand):
+        """Further points on or near the combined surface for points ``p (m, 3)`` whose
+        nearest operand point is not on it (``cand (k, m, 3)``: the operands' closest
+        points). Yields ``(m, 3)`` arrays (NaN where there is none):
+
+        - points of each pair's intersection curve, from each operand's closest point;
+        - the first crossing of the combined surface towards each operand's closest point;
+        - the first crossing along the 26 ``RAY_DIRECTIONS``, as far as the farthest
+          corner of ``bounds()`` (or 4 times the farthest operand point when unbounded).
+        """
+        k = len(self.shapes)
+        for i in range(k):
+            for j in range(k):
+                if i != j:
+                    yield self._curve_point(i, j, p, cand[i])
+        for i in range(k):
+            # towards the operand's closest point and three times as far (on into it)
+            hits = self._intersect_segments(p, p + 3.0 * (cand[i] - p))
+            yield np.where(hits.hit[:, None], hits.point, np.nan)
+        box = self.bounds()
+        far = np.maximum(np.abs(p - box[0]), np.abs(p - box[1]))
+        reach = np.linalg.norm(far, axis=1)
+        spread = 4.0 * np.max(np.linalg.norm(cand - p, axis=2), axis=0)
+        reach = np.where(np.isfinite(reach), reach, spread)
+        reach = np.where(reach > 0, reach, 1.0)
+        m = p.shape[0]
+        rows = np.arange(m)
+        for directions in (RAY_DIRECTIONS, DENSE_RAY_DIRECTIONS):
+            # the dense fan only for the points whose 26 rays all missed
+            r = directions.shape[0]
+            starts = np.repeat(p[rows], r, axis=0)
+            ends = (p[rows, None] + reach[rows, None, None] * directions[None]).reshape(-1, 3)
+            hits = self._intersect_segments(starts, ends)
+            points = np.where(hits.hit[:, None], hits.point, np.nan).reshape(rows.size, r, 3)
+            full = np.full((m, 3), np.nan)
+            # every hit, and the intersection curves from every hit
+            for c in range(r):
+                full[rows] = points[:, c]
+                yield full.copy()
+            seeds = points.reshape(-1, 3)
+            found = np.nonzero(np.isfinite(seeds[:, 0]))[0]
+            for i in range(k):
+                for j in range(i + 1, k):
+                    curve = np.full((rows.size * r, 3), np.nan)
+                    curve[found] = self._curve_point(i, j, starts[found], seeds[found])
+                    curve = curve.reshape(rows.size, r, 3)
+                    for c in range(r):
+                        full[rows] = curve[:, c]
+                        yield full.copy()
+            rows = rows[~np.isfinite(points[..., 0]).any(axis=1)]
+            if rows.size == 0:
+                break
+
+    def _pattern_search(self, p, q, d, theta=0.25, iterations=150):
+        """Improve the surface points ``q`` of ``p`` by a pattern search over directions.
+
+        ``h(u)`` = the distance to the first crossing of the combined surface along the
+        ray from ``p`` in direction ``u``: the closest point is always the first
+        crossing towards it, so minimising ``h`` near the direction of ``q`` finds the
+        local closest point also at the surface's creases and corners (where two
+        operands and a box's edge meet). Compass search (Kolda, Lewis and Torczon 2003,
+        "Optimization by direct search", SIAM Review 45): 8 directions 45 degrees apart
+        at angle ``theta`` around ``u``; a better one becomes ``u`` and ``theta``
+        doubles (at most its start: 0.25 rad, 1e-3 in the second round); after a failure
+        the compass turns by 15 degrees, and after three failures in a row ``theta``
+        halves, down to 1e-8 rad. The turns let
+        the search follow a crease of ``h`` (a curve where two operands meet), along
+        which only a narrow cone of directions descends.
+        """
+        q, d = q.copy(), d.copy()
+        u = (q - p) / d[:, None]
+        start = theta
+        theta = np.full(p.shape[0], start)
+        turn = np.zeros(p.shape[0], dtype=np.intp)
+        rows = np.arange(p.shape[0])
+        angles = np.arange(8) * (np.pi / 4)
+        for _ in range(iterations):
+            if rows.size == 0:
+                break
+            ur = u[rows]
+            # an orthonormal pair across u
+            helper = np.where(np.abs(ur[:, :1]) < 0.6, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+            e1 = _unit(np.cross(ur, helper))
+            e2 = np.cross(ur, e1)
+            phi = angles[None, :] + (turn[rows] * (np.pi / 12))[:, None]  # (m, 8)
+            across = np.cos(phi)[:, :, None] * e1[:, None] + np.sin(phi)[:, :, None] * e2[:, None]
+            t = theta[rows][:, None, None]
+            directions = np.cos(t) * ur[:, None] + np.sin(t) * across  # (m, 8, 3)
+            reach = 2.0 * d[rows]
+            starts = np.repeat(p[rows], 8, axis=0)
+            ends = (p[rows, None] + reach[:, None, None] * directions).reshape(-1, 3)
+            hits = self._intersect_segments(starts, ends)
+            dist = np.where(hits.hit, np.linalg.norm(hits.point - starts, axis=1), np.inf)
+            dist = dist.reshape(-1, 8)
+            best = np.argmin(dist, axis=1)
+            m = np.arange(rows.size)
+            better = dist[m, best] < d[rows]
+            # a crossing decided within 1e-10 of another operand's surface may lie a
+            # little off the combined surface: only points on it count
+            better[better] = self._on_surface(hits.point.reshape(-1, 8, 3)[m, best][better])
+            win, lose = rows[better], rows[~better]
+            q[win] = hits.point.reshape(-1, 8, 3)[m, best][better]
+            d[win] = dist[m, best][better]
+            u[win] = directions[m, best][better]
+            theta[win] = np.minimum(start, 2.0 * theta[win])
+            turn[lose] += 1
+            halve = lose[turn[lose] == 3]
+            turn[halve] = 0
+            theta[halve] *= 0.5
+            rows = rows[theta[rows] >= 1e-8]
+        return q, d
+
+    def _curve_point(self, i, j, p, start, iterations=40):
+        """A point of ``surface_i`` and ``surface_j`` near the foot point of ``p``.
+
+        Gauss-Newton on the two distances (the least-norm step ``x <- x - J^T (J
+        J^T)^{-1} d`` with ``J`` the two unit normals) lands on the intersection curve;
+        between landings the point moves along the curve's tangent ``t = n_i x n_j``
+        towards the projection of ``p``, by ``c t t^T (p - x)``: ``c`` grows by 1.5 after
+        a landing nearer to ``p`` and halves (the move undone) after one farther away,
+        so a move cannot jump to another piece of the curve. NaN where the normals are
+        (nearly) parallel or Gauss-Newton does not settle.
+        """
+        a, b = self.shapes[i], self.shapes[j]
+
+        def land(x, steps=3):
+            for _ in range(steps):
+                da, db = a._signed_distance(x), b._signed_distance(x)
+                na, nb = a._normal(x), b._normal(x)
+                c = np.einsum("ij,ij->i", na, nb)
+                det = 1.0 - c * c
+                good = det > 1e-12
+                det = np.where(good, det, 1.0)
+                alpha = (da - c * db) / det
+                beta = (db - c * da) / det
+                x = np.where(good[:, None], x - alpha[:, None] * na - beta[:, None] * nb, np.nan)
+            return x, na, nb
+
+        x, na, nb = land(start.copy())
+        best, best_d = x.copy(), np.linalg.norm(p - x, axis=1)
+        factor = np.full(p.shape[0], 0.5)
+        for _ in range(iterations):
+            tangent = _unit(np.cross(na, nb))
+            moved = x + (factor * np.einsum("ij,ij->i", tangent, p - x))[:, None] * tangent
+            x, na, nb = land(moved)
+            d = np.linalg.norm(p - x, axis=1)
+            nearer = d < best_d
+            best[nearer], best_d[nearer] = x[nearer], d[nearer]
+            factor = np.where(nearer, np.minimum(1.0, 1.5 * factor), 0.5 * factor)
+            # after a worse landing go on from the best point (normals recomputed there)
+            x = np.where(nearer[:, None], x, best)
+            if not nearer.all():
+                x, na, nb = land(x, 1)
+        x, _, _ = land(best)
+        return x
 
     def _normal(self, points):
         normal = np.empty((points.shape[0], 3))
@@ -666,9 +1265,8 @@ class Union(_Combination):
     -----
     ``signed_distance`` is ``min_i d_i``: exact outside the union (when the
     operands' distances are), inside it ``|min_i d_i| <=`` the true depth (a
-    lower bound). ``closest_point`` and ``normal`` come from the operand with the
-    smallest distance (exact outside the union; inside, the point may lie inside
-    another operand: approximate). ``index`` is -1.
+    lower bound). ``normal`` comes from the operand with the smallest distance.
+    ``closest_point`` lies on the union's surface (see :class:`_Combination`).
 
     ``intersect_segments`` collects each operand's crossings in order along the
     segment (calling the operand again from just past a crossing, at most
@@ -705,8 +1303,9 @@ class Intersection(_Combination):
     -----
     ``signed_distance`` is ``max_i d_i``: exact inside the intersection (when
     the operands' are), outside it a lower bound on the true distance.
-    ``closest_point`` and ``normal`` come from the operand with the largest
-    distance (approximate outside). ``index`` is -1. Crossings as for
+    ``normal`` comes from the operand with the largest distance;
+    ``closest_point`` lies on the intersection's surface (see
+    :class:`_Combination`). Crossings as for
     :class:`Union`, with "matters" meaning every other operand contains the point.
     ``bounds()`` is the overlap of the operands' boxes (lower > upper on some
     axis when they do not overlap: the intersection is empty).
@@ -734,8 +1333,10 @@ class Difference(_Combination):
     Notes
     -----
     ``signed_distance`` is ``max(d_a, -d_b)``: exact inside (when the operands'
-    are), a lower bound outside. ``closest_point`` and ``normal`` come from the
-    operand that decides (``b``'s normal reversed). ``index`` is -1. Crossings as
+    are), a lower bound outside. ``normal`` comes from the operand that decides
+    (``b``'s normal reversed); ``closest_point`` lies on the difference's surface
+    (see :class:`_Combination`). ``contains``: inside ``a`` and strictly outside
+    ``b`` (not on its surface). Crossings as
     for :class:`Union`: a crossing of ``a`` matters outside ``b``, a crossing of
     ``b`` inside ``a``. ``bounds()`` are ``a``'s.
     """
@@ -745,6 +1346,17 @@ class Difference(_Combination):
 
     def _combine(self, states):
         return states[0] & ~states[1]
+
+    def _contains(self, points):
+        # inside a and strictly outside b: a point on b's surface is on the boundary of
+        # the difference, as the sign of max(d_a, -d_b) says
+        inside = self.shapes[0]._contains(points)
+        rows = np.nonzero(inside)[0]
+        if rows.size:
+            b = self.shapes[1]
+            subset = points[rows]
+            inside[rows] = ~b._contains(subset) & (b._signed_distance(subset) != 0)
+        return inside
 
     def _decider(self, distances):
         flip = -distances[1] > distances[0]
