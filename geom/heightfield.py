@@ -267,6 +267,18 @@ class Heightfield(Shape):
 
         return TriangleMesh(*self.mesh_arrays())
 
+    def to_pyvista(self):
+        """The top surface as a ``pyvista.PolyData`` of the triangles of :meth:`to_mesh`.
+
+        PyVista is optional (``pip install pyvista``); without it this raises ImportError.
+        For trimesh or Open3D use ``to_mesh().to_trimesh()`` or ``to_mesh().to_open3d()``.
+
+        Returns
+        -------
+        pyvista.PolyData
+        """
+        return self.to_mesh().to_pyvista()
+
     # ---- the Shape protocol ---------------------------------------------------------------
 
     def _tree(self):

@@ -64,6 +64,25 @@ def _merge_vertices(vertices, faces, tolerance):
     return np.ascontiguousarray(vertices[kept]), np.ascontiguousarray(rank.reshape(-1)[faces])
 
 
+class _Arrays:
+    """``vertices`` and ``faces`` of another library's mesh, for ``from_trimesh``."""
+
+    def __init__(self, vertices, faces):
+        self.vertices = vertices
+        self.faces = faces
+
+
+def _optional(module, caller, package):
+    """Import an optional dependency, or raise ImportError saying what to install."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as error:
+        raise ImportError(f"{caller} needs the optional package {package!r}, which is not "
+                          f"installed: pip install {package}") from error
+
+
 class TriangleMesh(Shape):
     """A triangle mesh, closed or open, with exact inside tests and exact segment crossings.
 
@@ -210,6 +229,75 @@ class TriangleMesh(Shape):
             raise ValueError(f"path {str(path)!r} holds no triangles")
         return cls.from_trimesh(mesh, merge_vertices=merge_vertices,
                                 merge_tolerance=merge_tolerance)
+
+    @classmethod
+    def from_open3d(cls, mesh, merge_vertices=True, merge_tolerance=None):
+        """A TriangleMesh from an ``open3d.geometry.TriangleMesh`` (its ``vertices`` and
+        ``triangles``), merged as in :meth:`from_trimesh`.
+
+        Parameters
+        ----------
+        mesh : open3d.geometry.TriangleMesh
+        merge_vertices : bool
+        merge_tolerance : float, optional
+            See :meth:`from_trimesh`.
+
+        Examples
+        --------
+        >>> import open3d as o3d  # doctest: +SKIP
+        >>> TriangleMesh.from_open3d(o3d.geometry.TriangleMesh.create_box())  # doctest: +SKIP
+        TriangleMesh(vertices=8, faces=12, is_closed=True)
+        """
+        return cls.from_trimesh(_Arrays(np.asarray(mesh.vertices), np.asarray(mesh.triangles)),
+                                merge_vertices=merge_vertices, merge_tolerance=merge_tolerance)
+
+    def to_trimesh(self):
+        """The same vertices and faces as a ``trimesh.Trimesh`` (copies; ``process=False``,
+        so nothing is merged, reordered or repaired).
+
+        Returns
+        -------
+        trimesh.Trimesh
+
+        Examples
+        --------
+        >>> import geom
+        >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+        >>> mesh.to_trimesh().faces.tolist()
+        [[0, 1, 2]]
+        """
+        import trimesh
+
+        return trimesh.Trimesh(vertices=self.vertices.copy(), faces=self.faces.copy(),
+                               process=False)
+
+    def to_open3d(self):
+        """The same vertices and faces as an ``open3d.geometry.TriangleMesh``.
+
+        Open3D is optional (``pip install open3d``); without it this raises ImportError.
+
+        Returns
+        -------
+        open3d.geometry.TriangleMesh
+        """
+        o3d = _optional("open3d", "TriangleMesh.to_open3d", "open3d")
+        return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(self.vertices.copy()),
+                                         o3d.utility.Vector3iVector(self.faces.astype(np.int32)))
+
+    def to_pyvista(self):
+        """The same vertices and faces as a ``pyvista.PolyData`` of triangles.
+
+        PyVista is optional (``pip install pyvista``); without it this raises ImportError.
+
+        Returns
+        -------
+        pyvista.PolyData
+        """
+        pv = _optional("pyvista", "TriangleMesh.to_pyvista", "pyvista")
+        cells = np.empty((self.n_faces, 4), dtype=np.int64)
+        cells[:, 0] = 3  # VTK's cell array: the vertex count, then the vertex ids
+        cells[:, 1:] = self.faces
+        return pv.PolyData(self.vertices.copy(), cells.ravel())
 
     def _build(self):
         from ._kernels import mesh as _k

@@ -18,6 +18,7 @@ from importlib import metadata as _metadata
 from .collide import Collider, avoid
 from .forces import Drag, Gravity, ParticleContacts, Repulsion, Springs
 from .integrators import METHODS, step
+from .io import write_series
 from .state import FirstOrder, SecondOrder, State
 
 try:
@@ -38,4 +39,5 @@ __all__ = [
     "ParticleContacts",
     "Collider",
     "avoid",
+    "write_series",
 ]
