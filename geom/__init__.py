@@ -11,7 +11,7 @@ Names are imported on first use, so ``import geom`` is quick and optional parts
 import importlib
 from importlib import metadata as _metadata
 
-from .results import ClosestPoints, SegmentHits
+from .results import ClosestPoints, SegmentCrossings, SegmentHits
 from .shape import Shape
 
 # public name -> module that defines it
@@ -40,7 +40,8 @@ except _metadata.PackageNotFoundError:  # run from a source tree that was never 
 
 # geom.dask stays reachable as an attribute but is not in __all__: `from geom import *`
 # must work without the optional dask extra.
-__all__ = ["Shape", "ClosestPoints", "SegmentHits", *_NAMES, "predicates", "triangle"]
+__all__ = ["Shape", "ClosestPoints", "SegmentHits", "SegmentCrossings", *_NAMES, "predicates",
+           "triangle"]
 
 
 def __getattr__(name):

@@ -289,6 +289,13 @@ class Heightfield(Shape):
         return np.array([[self.xs[0], self.ys.min(), self.zs[0]],
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 
+    def _reach_bounds(self):
+        # the vertical walls along the footprint's border go down without end (DESIGN.md,
+        # heightfield policy): a ray may meet them below the lowest height
+        box = self.bounds()
+        box[0, 1] = -np.inf
+        return box
+
     def _contains(self, points):
         return kernels.contains_points(self.xs, self.zs, self.ys, points)
 
@@ -327,6 +334,58 @@ class Heightfield(Shape):
         in_order = empty_segment_hits(starts.shape[0])
         kernels.first_hits(*self._tree(), starts[rows], ends[rows], *in_order)
         return SegmentHits(*unpermute_segment_hits(rows, *in_order))
+
+    def closed_mesh(self, bottom):
+        """The boundary of the solid cut off at height ``bottom``, as a closed mesh.
+
+        Parameters
+        ----------
+        bottom : float
+            Below every height (``bottom < ys.min()``).
+
+        Returns
+        -------
+        TriangleMesh
+            The faces of :meth:`to_mesh` first (same indices), then the vertical walls along
+            the footprint's border and a bottom fan, all oriented outward; the walls and the
+            bottom use the border vertices of the surface itself, so the mesh is closed.
+        """
+        from .mesh import TriangleMesh
+
+        bottom = float(bottom)
+        if not bottom < float(self.ys.min()):
+            raise ValueError(f"bottom must be below every height ({self.ys.min()}), got {bottom}")
+        vertices, faces = self.mesh_arrays()
+        v = vertices.shape[0]
+        # directed border edges a -> b: those of the top faces whose reverse is no face's
+        a = faces.ravel()
+        b = faces[:, [1, 2, 0]].ravel()
+        border = ~np.isin(a * v + b, b * v + a)
+        a, b = a[border], b[border]
+        ids = np.unique(np.concatenate([a, b]))
+        below = np.full(v, -1, dtype=np.intp)
+        below[ids] = v + np.arange(ids.size)  # the bottom copy of each border vertex
+        low = vertices[ids].copy()
+        low[:, 1] = bottom
+        centre = np.array([[0.5 * (self.xs[0] + self.xs[-1]), bottom,
+                            0.5 * (self.zs[0] + self.zs[-1])]])
+        c = v + ids.size
+        # the wall under a -> b runs b -> a (the edge's other side); the bottom fan reverses
+        # the walls' lower edges
+        walls = np.concatenate([np.stack([b, a, below[a]], axis=1),
+                                np.stack([b, below[a], below[b]], axis=1),
+                                np.stack([np.full(a.size, c), below[b], below[a]], axis=1)])
+        return TriangleMesh(np.concatenate([vertices, low, centre]),
+                            np.concatenate([faces, walls]))
+
+    def _segment_crossings(self, starts, ends):
+        # the crossings of the closed boundary of the solid cut off below every segment
+        lowest = min(float(self.ys.min()), float(starts[:, 1].min()), float(ends[:, 1].min()))
+        mesh = self.closed_mesh(lowest - (1.0 + abs(lowest)))
+        crossings = mesh._segment_crossings(starts, ends)
+        walls = crossings.index >= 2 * (self.heights.shape[0] - 1) * (self.heights.shape[1] - 1)
+        index = np.where(walls, -1, crossings.index)
+        return crossings._replace(index=index)
 
     def __repr__(self):
         nx, nz = self.heights.shape

@@ -544,3 +544,28 @@ class TriangleMesh(Shape):
         if self.n_faces < _SORT_SEGMENTS_FROM_FACES:
             return SegmentHits(*kernel(starts, ends))
         return SegmentHits(*self._in_spatial_order(kernel, starts, ends))
+
+    def _segment_crossings(self, starts, ends):
+        # Every face the box search cannot rule out, with the symbolic crossing test of
+        # contains (Simulation of Simplicity): exact decisions, shared edges and vertices
+        # counted once, entries and exits alternating on closed meshes.
+        from ._crossings import assemble
+        from ._kernels.crossings import crossing_arrays, pair_crossings
+
+        pairs = self.tree.query_segments(starts, ends)
+        segment = np.ascontiguousarray(pairs[:, 0])
+        face = np.ascontiguousarray(pairs[:, 1])
+        sign, t = crossing_arrays(segment.size)
+        if segment.size:
+            pair_crossings(segment, face, starts, ends, self.vertices, self.faces, sign, t)
+        keep = sign != 0
+        segment, face, t = segment[keep], face[keep], t[keep]
+        normal = self.face_normals[face]
+        flat = ~np.any(normal != 0.0, axis=1)  # zero-area face: its last-resort normal
+        normal[flat] = self.fallback_normals[face[flat]]
+        # +1: from the side the face's own normal (b - a) x (c - a) points to, which is the
+        # outside for orientation +1
+        entering = sign[keep] * self.orientation > 0
+        start_inside = self._contains(starts) if self.is_closed else None
+        return assemble(starts, ends, segment, t, normal, face, entering,
+                        alternate=self.is_closed, start_inside=start_inside, shape=self)

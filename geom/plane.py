@@ -54,6 +54,16 @@ class Plane(Primitive):
         return (self.point, self.unit_normal)
 
 
+    def _ray_reach(self, origins, unit):
+        # the plane is unbounded: the ray meets it at -d / (u . n) (d the origin's signed
+        # distance) when it heads toward it; else it can only touch it at its origin
+        distance = (origins - self.point) @ self.unit_normal
+        cosine = unit @ self.unit_normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            toward = np.where(distance * cosine < 0.0, -distance / cosine, 0.0)
+        scale = float(np.abs(origins).max()) + float(np.abs(self.point).max()) + 1.0
+        return toward * (1.0 + 2.0**-20) + 2.0**-20 * scale + 1.0
+
     def bounds(self):
         lower = np.full(3, -np.inf)
         upper = np.full(3, np.inf)

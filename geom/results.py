@@ -4,7 +4,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["ClosestPoints", "SegmentHits"]
+__all__ = ["ClosestPoints", "SegmentHits", "SegmentCrossings"]
 
 
 class ClosestPoints(NamedTuple):
@@ -59,3 +59,50 @@ class SegmentHits(NamedTuple):
             np.full((n, 3), np.nan),
             np.full(n, -1, dtype=np.intp),
         )
+
+
+class SegmentCrossings(NamedTuple):
+    """Every crossing of segments with a surface, in order along each segment.
+
+    The crossings of segment ``i`` are the rows ``offsets[i]:offsets[i + 1]`` of the
+    per-crossing arrays (compressed sparse rows, as in ``scipy.sparse.csr_matrix``), sorted
+    by ``t``.
+
+    Attributes
+    ----------
+    offsets : (n + 1,) intp
+        ``offsets[0] == 0``, non-decreasing, ``offsets[n] == m`` (the number of crossings).
+    t : (m,) float64
+        Segment parameter of each crossing in [0, 1].
+    point : (m, 3) float64
+        ``start + t * (end - start)`` (exactly ``end`` at ``t = 1``).
+    normal : (m, 3) float64
+        Unit outward surface normal at the crossing.
+    index : (m,) intp
+        Triangle or cell crossed; -1 where an index means nothing.
+    entering : (m,) bool
+        True where the segment goes from outside to inside the solid there.
+    inside_length : (n,) float64
+        Length of each segment that lies inside the solid.
+    """
+
+    offsets: np.ndarray
+    t: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    index: np.ndarray
+    entering: np.ndarray
+    inside_length: np.ndarray
+
+    @property
+    def segment(self):
+        """``(m,) intp``: the segment each crossing belongs to."""
+        counts = np.diff(self.offsets)
+        return np.repeat(np.arange(counts.shape[0], dtype=np.intp), counts)
+
+    @classmethod
+    def empty(cls, n):
+        """``n`` segments without crossings (``inside_length`` 0)."""
+        return cls(np.zeros(n + 1, dtype=np.intp), np.zeros(0), np.zeros((0, 3)),
+                   np.zeros((0, 3)), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool),
+                   np.zeros(n))

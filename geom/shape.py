@@ -15,9 +15,43 @@ import numpy as np
 
 from ._array import as_points, as_segments, unbatch
 from ._notice import compile_notice
-from .results import ClosestPoints, SegmentHits
+from .results import ClosestPoints, SegmentCrossings, SegmentHits
 
 __all__ = ["Shape"]
+
+
+def _as_rays(origins, directions):
+    """Validated ``(n, 3)`` origins and directions (one of them may be a single row), and
+    whether both were single rows; a zero direction raises ValueError."""
+    o, single_o = as_points(origins, "origins")
+    d, single_d = as_points(directions, "directions")
+    if o.shape[0] != d.shape[0]:
+        if single_o:
+            o = np.ascontiguousarray(np.broadcast_to(o, d.shape))
+        elif single_d:
+            d = np.ascontiguousarray(np.broadcast_to(d, o.shape))
+        else:
+            raise ValueError(f"origins and directions must have the same number of rows, got "
+                             f"{o.shape[0]} and {d.shape[0]}")
+    zero = ~np.any(d != 0.0, axis=1)
+    if zero.any():
+        raise ValueError(f"directions must be nonzero, row {int(np.argmax(zero))} is zero")
+    return o, d, single_o and single_d
+
+
+def _slab_exit(origins, unit, box):
+    """``(n,)`` distance along each unit ray at which it leaves the box for good: 0 when it
+    never enters it, inf when the box does not bound it."""
+    lower, upper = np.asarray(box, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        exit_ = np.where(unit > 0, (upper - origins) / unit,
+                         np.where(unit < 0, (lower - origins) / unit, np.inf))
+        # the far-side bound is infinite, or the ray is parallel inside the slab: inf above;
+        # parallel outside the slab: never inside the box
+        outside = (unit == 0) & ((origins < lower) | (origins > upper))
+    exit_ = np.where(np.isnan(exit_), np.inf, exit_)
+    reach = exit_.min(axis=1)
+    return np.where(outside.any(axis=1), 0.0, np.maximum(reach, 0.0))
 
 
 class Shape:
@@ -134,6 +168,189 @@ class Shape:
             return SegmentHits.misses(0)
         with compile_notice(f"{type(self).__name__}.intersect_segments"):
             return unbatch(self._intersect_segments(s, e), single)
+
+    def intersect_rays(self, origins, directions, max_distance=np.inf):
+        """First crossing of the surface along each ray, ``t`` a distance along the ray.
+
+        The ray from ``origin`` along ``unit(direction)`` up to ``max_distance`` is the
+        segment ``origin -> origin + unit(direction) * L`` with ``L = max_distance``, or for
+        an infinite ``max_distance`` a length past which the ray cannot meet the surface
+        (it has left :meth:`bounds` for good, plus ``2**-20`` relative). The answer is
+        :meth:`intersect_segments` on that segment with ``t`` scaled to a distance
+        (``t * L``), so every rule of ``intersect_segments`` holds: edges and vertices hit,
+        a ray in a face's plane does not hit that face, an origin on the surface hits at 0.
+        The convention of Open3D's ``RaycastingScene.cast_rays`` (``t_hit`` a distance for
+        unit directions) and trimesh's ``intersects_location``.
+
+        Parameters
+        ----------
+        origins : array_like, (n, 3) or (3,) float64
+        directions : array_like, (n, 3) or (3,) float64
+            Nonzero; only their direction matters. One of ``origins`` and ``directions`` may
+            be a single row, broadcast against the other.
+        max_distance : float or array_like (n,) float64
+            Non-negative, ``inf`` allowed (the default): hits farther away are misses.
+
+        Returns
+        -------
+        SegmentHits
+            ``hit (n,) bool``, ``t (n,) float64`` the distance from the origin (``inf`` on a
+            miss), ``point (n, 3)``, ``normal (n, 3)`` (NaN on a miss), ``index (n,) intp``.
+
+        Raises
+        ------
+        ValueError
+            A zero or non-finite direction, a NaN or negative ``max_distance``, or arrays of
+            wrong shapes.
+
+        Examples
+        --------
+        >>> import geom
+        >>> hits = geom.Sphere([0, 0, 0], 1.0).intersect_rays([[-5, 0, 0]], [[2, 0, 0]])
+        >>> float(hits.t[0])
+        4.0
+        """
+        o, d, single = _as_rays(origins, directions)
+        n = o.shape[0]
+        limit = np.asarray(max_distance, dtype=np.float64)
+        if limit.ndim > 1 or (limit.ndim == 1 and limit.shape[0] != n):
+            raise ValueError(f"max_distance must be a scalar or have shape ({n},), got shape "
+                             f"{limit.shape}")
+        if np.any(np.isnan(limit)) or np.any(limit < 0):
+            raise ValueError("max_distance must be non-negative (inf allowed), got NaN or < 0")
+        if n == 0:
+            return SegmentHits.misses(0)
+        norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+        unit = d / norm[:, None]
+        # a finite max_distance is the segment's length itself, so that the answer is that of
+        # intersect_segments on exactly that segment; else a length past every hit
+        limit = np.broadcast_to(limit, (n,))
+        length = limit.copy()
+        unbounded = np.isinf(limit)
+        if unbounded.any():
+            length[unbounded] = self._ray_reach(o[unbounded], unit[unbounded])
+        ends = o + unit * length[:, None]
+        with compile_notice(f"{type(self).__name__}.intersect_rays"):
+            hits = self._intersect_segments(o, ends)
+        t = np.where(hits.hit, hits.t * length, np.inf)
+        return unbatch(SegmentHits(hits.hit, t, hits.point, hits.normal, hits.index), single)
+
+    def segment_crossings(self, starts, ends):
+        """Every crossing of every segment with the surface, in order along the segment.
+
+        A crossing is a passage of the segment between the outside and the inside of the
+        solid. Exact for triangle meshes and heightfields in the sense of
+        :meth:`intersect_segments` (the decisions are exact; ``t`` is rounded): a passage
+        through an edge or a vertex counts once, and on a closed surface entries and exits
+        alternate. Ties (a segment through a shared edge or vertex, lying in a face's plane,
+        starting or ending on the surface) are broken by the symbolic perturbation of
+        ``contains`` (Simulation of Simplicity): a segment that only touches the surface
+        crosses it twice at the same ``t`` (in, then out) or not at all, and a segment that
+        starts on the surface either enters there (a crossing at ``t = 0``) or starts inside;
+        ``inside_length`` is the same either way. A zero-length segment crosses nothing.
+
+        Parameters
+        ----------
+        starts, ends : array_like, (n, 3) or (3,) float64
+            One of them may be a single point, broadcast against the other. A single
+            segment gives ``n = 1`` (the result keeps its batch axis).
+
+        Returns
+        -------
+        SegmentCrossings
+            ``offsets (n + 1,) intp``: the crossings of segment ``i`` are rows
+            ``offsets[i]:offsets[i + 1]`` of ``t (m,) float64`` (non-decreasing in [0, 1]),
+            ``point (m, 3)``, ``normal (m, 3)`` (unit, outward), ``index (m,) intp`` (face
+            or cell, -1 where it means nothing) and ``entering (m,) bool``; and
+            ``inside_length (n,) float64``, the length of each segment inside the solid.
+
+        Notes
+        -----
+        Triangle meshes: every face a segment's box search cannot rule out is tested with
+        the symbolic crossing of ``contains``; ``entering`` is exact. On an open mesh
+        entries and exits need not alternate, and ``inside_length`` sums the pieces between
+        crossings whose middle ``contains`` puts inside. Primitives (all convex): the
+        entry and exit of the interior come from :meth:`intersect_segments` from both ends
+        (exact up to its rounding; a segment that only touches or slides along the surface
+        does not cross it). Heightfields: the crossings of the closed triangle mesh of the
+        surface, its vertical walls and a bottom below every segment (``index`` -1 on the
+        walls). Other shapes (implicit functions, level sets, their combinations): repeated
+        first crossings, each search starting ``2**-30`` of the segment past the previous
+        crossing, so two crossings closer than that can be missed and a tangent touch may
+        count as a crossing: approximate, like their :meth:`intersect_segments`.
+
+        Examples
+        --------
+        >>> import geom
+        >>> c = geom.Sphere([0, 0, 0], 1.0).segment_crossings([[-2, 0, 0]], [[2, 0, 0]])
+        >>> c.offsets.tolist(), c.t.tolist(), c.entering.tolist(), c.inside_length.tolist()
+        ([0, 2], [0.25, 0.75], [True, False], [2.0])
+        """
+        s, e, _ = as_segments(starts, ends)
+        if s.shape[0] == 0:
+            return SegmentCrossings.empty(0)
+        with compile_notice(f"{type(self).__name__}.segment_crossings"):
+            return self._segment_crossings(s, e)
+
+    def _segment_crossings(self, starts, ends, step=2.0**-30, max_rounds=10_000):
+        # Approximate default (see segment_crossings' Notes): first crossings, repeated from
+        # just past the previous one; entering where the segment runs against the normal.
+        from ._crossings import assemble
+
+        n = starts.shape[0]
+        d = ends - starts
+        found = []
+        active = np.flatnonzero(np.any(d != 0.0, axis=1))
+        t_from = np.zeros(n)
+        for _ in range(max_rounds):
+            if active.size == 0:
+                break
+            begin = starts[active] + t_from[active, None] * d[active]
+            hits = self._intersect_segments(np.ascontiguousarray(begin), ends[active])
+            rows = active[hits.hit]
+            t = t_from[rows] + hits.t[hits.hit] * (1.0 - t_from[rows])
+            normal = hits.normal[hits.hit]
+            entering = np.einsum("ij,ij->i", normal, d[rows]) < 0.0
+            found.append((rows, t, normal, hits.index[hits.hit], entering))
+            t_from[rows] = t + step
+            active = rows[t_from[rows] < 1.0]
+        if found:
+            segment, t, normal, index, entering = (np.concatenate(a) for a in zip(*found,
+                                                                                 strict=True))
+        else:
+            segment, t, normal, index, entering = (np.zeros(0, np.intp), np.zeros(0),
+                                                   np.zeros((0, 3)), np.zeros(0, np.intp),
+                                                   np.zeros(0, bool))
+        return assemble(starts, ends, segment, np.minimum(t, 1.0), normal, index, entering,
+                        shape=self)
+
+    def _reach_bounds(self):
+        """A box, ``(2, 3)``, holding the whole surface (may be infinite); default
+        :meth:`bounds`."""
+        return self.bounds()
+
+    def _ray_reach(self, origins, unit):
+        """``(n,)`` float64: a distance along each unit ray past which it meets no surface.
+
+        The ray leaves the box of :meth:`_reach_bounds` for good at the smallest exit
+        distance of the three slabs (Kay & Kajiya 1986); where that box does not bound the
+        ray (infinite sides), :meth:`bounds`; where neither does, a distance beyond every
+        finite bound and origin (subclasses with unbounded surfaces override this).
+        Lengthened by ``2**-20`` relative (and the same fraction of the scale): every hit
+        lies inside the box, so the segment's end lies past it despite rounding.
+        """
+        reach = _slab_exit(origins, unit, self._reach_bounds())
+        open_ = ~np.isfinite(reach)
+        if open_.any():
+            reach[open_] = _slab_exit(origins[open_], unit[open_], self.bounds())
+        box = np.asarray(self.bounds(), dtype=np.float64)
+        finite = box[np.isfinite(box)]
+        scale = max(float(np.abs(finite).max()) if finite.size else 0.0,
+                    float(np.abs(origins).max()))
+        open_ = ~np.isfinite(reach)
+        if open_.any():
+            reach[open_] = 4.0 * scale + 1.0
+        return reach * (1.0 + 2.0**-20) + 2.0**-20 * (scale + 1.0)
 
     def bounds(self):
         """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""
