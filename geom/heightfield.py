@@ -290,7 +290,7 @@ class Heightfield(Shape):
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 
     def _reach_bounds(self):
-        # the vertical walls along the footprint's border go down without end (DESIGN.md,
+        # the vertical walls along the footprint's border go down without end (the
         # heightfield policy): a ray may meet them below the lowest height
         box = self.bounds()
         box[0, 1] = -np.inf
@@ -349,6 +349,13 @@ class Heightfield(Shape):
             The faces of :meth:`to_mesh` first (same indices), then the vertical walls along
             the footprint's border and a bottom fan, all oriented outward; the walls and the
             bottom use the border vertices of the surface itself, so the mesh is closed.
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> solid = geom.Heightfield(np.ones((3, 3))).closed_mesh(bottom=-1.0)
+        >>> solid.is_closed, solid.n_faces, round(float(solid.to_trimesh().volume), 12)
+        (True, 32, 8.0)
         """
         from .mesh import TriangleMesh
 

@@ -279,6 +279,13 @@ class TriangleMesh(Shape):
         Returns
         -------
         open3d.geometry.TriangleMesh
+
+        Examples
+        --------
+        >>> import geom
+        >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+        >>> len(mesh.to_open3d().triangles)  # doctest: +SKIP
+        1
         """
         o3d = _optional("open3d", "TriangleMesh.to_open3d", "open3d")
         return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(self.vertices.copy()),
@@ -292,6 +299,13 @@ class TriangleMesh(Shape):
         Returns
         -------
         pyvista.PolyData
+
+        Examples
+        --------
+        >>> import geom
+        >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+        >>> mesh.to_pyvista().n_cells  # doctest: +SKIP
+        1
         """
         pv = _optional("pyvista", "TriangleMesh.to_pyvista", "pyvista")
         cells = np.empty((self.n_faces, 4), dtype=np.int64)

@@ -62,7 +62,7 @@ class Plane(Primitive):
         with np.errstate(divide="ignore", invalid="ignore"):
             toward = np.where(distance * cosine < 0.0, -distance / cosine, 0.0)
         scale = float(np.abs(origins).max()) + float(np.abs(self.point).max()) + 1.0
-        return toward * (1.0 + 2.0**-20) + 2.0**-20 * scale + 1.0
+        return np.exp2(np.ceil(np.log2(toward * (1.0 + 2.0**-20) + 2.0**-20 * scale + 1.0)))
 
     def bounds(self):
         lower = np.full(3, -np.inf)

@@ -175,7 +175,7 @@ class Shape:
         The ray from ``origin`` along ``unit(direction)`` up to ``max_distance`` is the
         segment ``origin -> origin + unit(direction) * L`` with ``L = max_distance``, or for
         an infinite ``max_distance`` a length past which the ray cannot meet the surface
-        (it has left :meth:`bounds` for good, plus ``2**-20`` relative). The answer is
+        (it has left :meth:`bounds` for good; rounded up to a power of two). The answer is
         :meth:`intersect_segments` on that segment with ``t`` scaled to a distance
         (``t * L``), so every rule of ``intersect_segments`` holds: edges and vertices hit,
         a ray in a face's plane does not hit that face, an origin on the surface hits at 0.
@@ -207,8 +207,8 @@ class Shape:
         --------
         >>> import geom
         >>> hits = geom.Sphere([0, 0, 0], 1.0).intersect_rays([[-5, 0, 0]], [[2, 0, 0]])
-        >>> float(hits.t[0])
-        4.0
+        >>> round(float(hits.t[0]), 12), hits.point[0].tolist()
+        (4.0, [-1.0, 0.0, 0.0])
         """
         o, d, single = _as_rays(origins, directions)
         n = o.shape[0]
@@ -336,8 +336,9 @@ class Shape:
         distance of the three slabs (Kay & Kajiya 1986); where that box does not bound the
         ray (infinite sides), :meth:`bounds`; where neither does, a distance beyond every
         finite bound and origin (subclasses with unbounded surfaces override this).
-        Lengthened by ``2**-20`` relative (and the same fraction of the scale): every hit
-        lies inside the box, so the segment's end lies past it despite rounding.
+        Lengthened by ``2**-20`` relative (and the same fraction of the scale; every hit
+        lies inside the box, so the segment's end lies past it despite rounding), then
+        rounded up to a power of two.
         """
         reach = _slab_exit(origins, unit, self._reach_bounds())
         open_ = ~np.isfinite(reach)
@@ -350,7 +351,10 @@ class Shape:
         open_ = ~np.isfinite(reach)
         if open_.any():
             reach[open_] = 4.0 * scale + 1.0
-        return reach * (1.0 + 2.0**-20) + 2.0**-20 * (scale + 1.0)
+        reach = reach * (1.0 + 2.0**-20) + 2.0**-20 * (scale + 1.0)
+        # rounded up to a power of two: the segment's direction is then the unit vector
+        # scaled exactly, and t * length is exact
+        return np.exp2(np.ceil(np.log2(reach)))
 
     def bounds(self):
         """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""
