@@ -359,7 +359,7 @@ class Heightfield(Shape):
         """
         from .mesh import TriangleMesh
 
-        bottom = float(bottom)
+        bottom = as_finite_scalar(bottom, "bottom")
         if not bottom < float(self.ys.min()):
             raise ValueError(f"bottom must be below every height ({self.ys.min()}), got {bottom}")
         vertices, faces = self.mesh_arrays()

@@ -274,10 +274,11 @@ class Shape:
         (exact up to its rounding; a segment that only touches or slides along the surface
         does not cross it). Heightfields: the crossings of the closed triangle mesh of the
         surface, its vertical walls and a bottom below every segment (``index`` -1 on the
-        walls). Other shapes (implicit functions, level sets, their combinations): repeated
-        first crossings, each search starting ``2**-30`` of the segment past the previous
-        crossing, so two crossings closer than that can be missed and a tangent touch may
-        count as a crossing: approximate, like their :meth:`intersect_segments`.
+        walls; that mesh and its tree are built on each call). Other shapes (implicit
+        functions, level sets, their combinations): repeated first crossings, each search
+        starting ``2**-30`` of the segment past the previous crossing, so two crossings
+        closer than that can be missed and a tangent touch may count as a crossing:
+        approximate, like their :meth:`intersect_segments`.
 
         Examples
         --------

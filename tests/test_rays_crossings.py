@@ -436,6 +436,11 @@ def test_heightfield_crossings_surface_and_walls():
     fraction = field.contains(points.reshape(-1, 3)).reshape(500, -1).mean(axis=1)
     length = np.linalg.norm(ends - starts, axis=1)
     np.testing.assert_allclose(c.inside_length, fraction * length, atol=length.max() / 1000)
+    solid = field.closed_mesh(lower[1] - 1.0)
+    assert solid.is_closed and solid.orientation == 1
+    for bad in (upper[1], np.nan, -np.inf):
+        with pytest.raises(ValueError, match="bottom"):
+            field.closed_mesh(bad)
     # the top faces crossed are those of to_mesh
     top = field.to_mesh().segment_crossings(starts, ends)
     assert sorted(top.index.tolist()) == sorted(c.index[surface].tolist())
