@@ -97,10 +97,18 @@ def inside_by_labels(starts, ends, offsets, t, entering):
     return np.maximum(total, 0.0) * _lengths(starts, ends)
 
 
-def inside_by_midpoints(shape, starts, ends, offsets, t):
-    """``(n,)`` length of each segment inside the solid, from ``contains`` at the middle of
-    every piece between consecutive crossings (and the ends); pieces of zero length count
-    nothing."""
+def inside_by_midpoints(shape, starts, ends, offsets, t, samples=1, bisections=40):
+    """``(n,)`` length of each segment inside the solid, from ``shape.contains`` on every
+    piece between consecutive crossings (and the ends).
+
+    ``samples = 1``: the piece's middle decides for all of it (a piece between crossings of
+    a surface that bounds the solid lies in one region). ``samples > 1`` is for inside tests
+    that can change away from the surface (an open mesh's winding number changes across
+    its holes): the piece is sampled at the middles of ``samples`` equal parts and every
+    change between neighbouring samples is located by ``bisections`` bisection steps, so
+    only changes that happen and undo themselves between two samples are missed. Pieces
+    of zero length count nothing.
+    """
     n = starts.shape[0]
     counts = np.diff(offsets)
     pieces = counts + 1
@@ -114,13 +122,37 @@ def inside_by_midpoints(shape, starts, ends, offsets, t):
     position = np.arange(t.size) - offsets[crossing_segment]  # crossing's rank in its segment
     upper[first_piece[crossing_segment] + position] = t
     lower[first_piece[crossing_segment] + position + 1] = t
-    width = upper - lower
-    keep = width > 0.0
-    inside = np.zeros(piece_segment.size, dtype=bool)
-    if keep.any():
+    keep = np.flatnonzero(upper > lower)
+    inside_t = np.zeros(piece_segment.size)
+    if keep.size:
         seg = piece_segment[keep]
-        middle = 0.5 * (lower[keep] + upper[keep])
-        points = starts[seg] + middle[:, None] * (ends[seg] - starts[seg])
-        inside[keep] = shape._contains(np.ascontiguousarray(points))
-    total = np.bincount(piece_segment, weights=np.where(inside, width, 0.0), minlength=n)
-    return total * _lengths(starts, ends)
+        a, width = lower[keep], upper[keep] - lower[keep]
+        s, d = starts[seg], ends[seg] - starts[seg]
+
+        def inside(rows, u):  # contains at parameters u (k,) of the pieces rows (k,)
+            p = s[rows] + u[:, None] * d[rows]
+            return np.asarray(shape._contains(np.ascontiguousarray(p)), dtype=bool)
+
+        k = samples
+        u = a[:, None] + (np.arange(k) + 0.5)[None, :] / k * width[:, None]  # (pieces, k)
+        rows = np.repeat(np.arange(keep.size), k)
+        state = inside(rows, u.ravel()).reshape(-1, k)
+        # the outer halves of the end parts take the state of their sample
+        total = 0.5 * width / k * (state[:, 0].astype(float) + state[:, -1])
+        if k > 1:
+            same = state[:, 1:] == state[:, :-1]
+            total += (width / k) * np.sum(same & state[:, 1:], axis=1)
+            piece, j = np.nonzero(~same)
+            lo, hi = u[piece, j].copy(), u[piece, j + 1].copy()
+            at_lo = state[piece, j]
+            for _ in range(bisections):
+                middle = 0.5 * (lo + hi)
+                here = inside(piece, middle)
+                moved = here == at_lo
+                lo = np.where(moved, middle, lo)
+                hi = np.where(moved, hi, middle)
+            change = 0.5 * (lo + hi)
+            part = np.where(at_lo, change - u[piece, j], u[piece, j + 1] - change)
+            np.add.at(total, piece, part)
+        inside_t[keep] = total
+    return np.bincount(piece_segment, weights=inside_t, minlength=n) * _lengths(starts, ends)

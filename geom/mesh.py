@@ -27,6 +27,9 @@ _SORT_QUERIES_FROM = 1024
 # 0.69 s unsorted, 0.46 / 0.53 / 0.69 s sorted; 1M segments on the 2.09M-face surface of
 # bench_heightfield: 2.2 s unsorted, 1.4 s sorted)
 _SORT_SEGMENTS_FROM_FACES = 2**19
+# samples per piece between crossings for the inside length of open meshes (changes of
+# the winding number across holes are located by bisection between samples)
+_OPEN_INSIDE_SAMPLES = 8
 # default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
 _MERGE_TOLERANCE = 2.0**-40
 
@@ -563,7 +566,7 @@ class TriangleMesh(Shape):
         # Every face the box search cannot rule out, with the symbolic crossing test of
         # contains (Simulation of Simplicity): exact decisions, shared edges and vertices
         # counted once, entries and exits alternating on closed meshes.
-        from ._crossings import assemble
+        from ._crossings import assemble, inside_by_midpoints
         from ._kernels.crossings import crossing_arrays, pair_crossings
 
         pairs = self.tree.query_segments(starts, ends)
@@ -581,5 +584,12 @@ class TriangleMesh(Shape):
         # outside for orientation +1
         entering = sign[keep] * self.orientation > 0
         start_inside = self._contains(starts) if self.is_closed else None
-        return assemble(starts, ends, segment, t, normal, face, entering,
-                        alternate=self.is_closed, start_inside=start_inside, shape=self)
+        if self.is_closed:
+            return assemble(starts, ends, segment, t, normal, face, entering, alternate=True,
+                            start_inside=start_inside, shape=self)
+        # open: the winding number also changes across holes, away from every face
+        crossings = assemble(starts, ends, segment, t, normal, face, entering,
+                             inside_length=np.zeros(starts.shape[0]))
+        inside = inside_by_midpoints(self, starts, ends, crossings.offsets, crossings.t,
+                                     samples=_OPEN_INSIDE_SAMPLES)
+        return crossings._replace(inside_length=inside)

@@ -268,8 +268,10 @@ class Shape:
         -----
         Triangle meshes: every face a segment's box search cannot rule out is tested with
         the symbolic crossing of ``contains``; ``entering`` is exact. On an open mesh
-        entries and exits need not alternate, and ``inside_length`` sums the pieces between
-        crossings whose middle ``contains`` puts inside. Primitives (all convex): the
+        entries and exits need not alternate, and ``inside_length`` measures where
+        ``contains`` (winding number >= 1/2) holds, which also changes across holes, away
+        from every face: approximate, from 8 samples on each piece between crossings and
+        bisection between samples that disagree. Primitives (all convex): the
         entry and exit of the interior come from :meth:`intersect_segments` from both ends
         (exact up to its rounding; a segment that only touches or slides along the surface
         does not cross it). Heightfields: the crossings of the closed triangle mesh of the

@@ -406,6 +406,28 @@ def test_open_mesh_crossings_and_inside_length():
     np.testing.assert_allclose(c.t, [0.5, 0.5])
 
 
+def test_open_mesh_with_a_hole_against_its_closed_mesh_and_sampled_contains():
+    tm = trimesh.creation.icosphere(subdivisions=2)
+    closed = geom.TriangleMesh(tm.vertices, tm.faces)
+    opened = geom.TriangleMesh(tm.vertices, tm.faces[1:])  # face 0 removed: a hole
+    assert closed.is_closed and not opened.is_closed
+    rng = np.random.default_rng(21)
+    starts = rng.uniform(-1.5, 1.5, (150, 3))
+    ends = rng.uniform(-1.5, 1.5, (150, 3))
+    c = opened.segment_crossings(starts, ends)
+    ref = closed.segment_crossings(starts, ends)
+    _check_layout(c, 150)
+    keep = ref.index != 0
+    np.testing.assert_array_equal(c.index, ref.index[keep] - 1)
+    np.testing.assert_array_equal(c.entering, ref.entering[keep])
+    np.testing.assert_array_equal(c.t, ref.t[keep])
+    samples = np.linspace(0, 1, 2001)[1:-1]
+    points = starts[:, None] + samples[None, :, None] * (ends - starts)[:, None]
+    fraction = opened.contains(points.reshape(-1, 3)).reshape(150, -1).mean(axis=1)
+    length = np.linalg.norm(ends - starts, axis=1)
+    np.testing.assert_allclose(c.inside_length, fraction * length, atol=length.max() / 500)
+
+
 # ---- segment_crossings: heightfields and the other shapes ---------------------------------
 
 
