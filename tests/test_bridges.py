@@ -1,5 +1,6 @@
 """Bridges to trimesh, Open3D, PyVista and meshio (issue 15, item 5)."""
 
+import importlib
 import importlib.util
 import os
 import sys
@@ -71,10 +72,19 @@ def test_heightfield_to_mesh_is_the_heightfields_own_triangulation():
     np.testing.assert_array_equal(np.asarray(again.faces), mesh.faces)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("open3d") is None,
-                    reason="Open3D is not installed (optional: pip install open3d)")
+def _optional(name, install):
+    """The optional package, or skip saying why (not installed, or it fails to load, e.g.
+    Open3D without its system libraries)."""
+    if importlib.util.find_spec(name) is None:
+        pytest.skip(f"{name} is not installed (optional: {install})")
+    try:
+        return importlib.import_module(name)
+    except ImportError as error:
+        pytest.skip(f"{name} is installed but does not import: {error}")
+
+
 def test_open3d_round_trip():
-    import open3d as o3d
+    o3d = _optional("open3d", "pip install open3d")
 
     mesh = _box_mesh()
     o = mesh.to_open3d()
@@ -86,10 +96,8 @@ def test_open3d_round_trip():
     assert box.is_closed and box.contains([0.5, 1.0, 1.5]) and not box.contains([2, 2, 2])
 
 
-@pytest.mark.skipif(importlib.util.find_spec("pyvista") is None,
-                    reason="PyVista is not installed (optional: pip install pyvista)")
 def test_pyvista_mesh_and_heightfield():
-    import pyvista as pv
+    pv = _optional("pyvista", "pip install pyvista")
 
     for mesh in (_box_mesh(), _heightfield().to_mesh()):
         poly = mesh.to_pyvista()
