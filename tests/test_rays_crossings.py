@@ -544,3 +544,32 @@ def test_alternating_order_repairs_ties_and_rounding_swaps():
     order2 = np.empty(2, dtype=np.intp)
     alternating_order(np.array([0, 2]), t2, np.array([True, True]), np.zeros(1, bool), order2)
     np.testing.assert_array_equal(order2, [0, 1])
+
+
+def test_rays_and_crossings_against_open3d_when_installed():
+    import importlib.util
+
+    if importlib.util.find_spec("open3d") is None:
+        pytest.skip("Open3D is not installed (optional: pip install open3d)")
+    try:
+        import open3d as o3d
+    except ImportError as error:
+        pytest.skip(f"Open3D is installed but does not import: {error}")
+    tm = trimesh.creation.torus(major_radius=1.0, minor_radius=0.4, major_sections=24,
+                                minor_sections=12)
+    mesh = geom.TriangleMesh.from_trimesh(tm)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh.to_open3d()))
+    rng = np.random.default_rng(17)
+    origins = rng.uniform(-2, 2, (300, 3))
+    directions = _unit(rng.normal(size=(300, 3)))
+    rays = o3d.core.Tensor(np.hstack([origins, directions]).astype(np.float32))
+    answer = scene.cast_rays(rays)
+    t_hit = answer["t_hit"].numpy()  # float32, inf on a miss
+    ours = mesh.intersect_rays(origins, directions)
+    np.testing.assert_array_equal(ours.hit, np.isfinite(t_hit))
+    np.testing.assert_allclose(ours.t[ours.hit], t_hit[ours.hit], rtol=1e-5, atol=1e-5)
+    # Open3D's own count of all intersections along each ray
+    count = scene.count_intersections(rays).numpy()
+    crossings = mesh.segment_crossings(origins, origins + 10.0 * directions)
+    np.testing.assert_array_equal(np.diff(crossings.offsets), count)
