@@ -46,8 +46,9 @@ def write_series(states, directory, format="vtu", name="particles"):
         Created if missing. Existing files of the same names are overwritten.
     format : {"vtu", "ply"}
         ``"vtu"``: VTK unstructured grids (one vertex cell per particle) with point data
-        ``velocity (n, 3)`` and ``mass (n,)``; the index ``<name>.pvd`` lists every frame
-        with its time ``state.t``, and ParaView opens it as a time series.
+        ``position (n, 3)`` (the points again), ``velocity (n, 3)`` and ``mass (n,)``;
+        the index ``<name>.pvd`` lists every frame with its time ``state.t``, and ParaView
+        opens it as a time series.
         ``"ply"``: binary PLY vertex clouds (no faces) with the scalar vertex properties
         ``vx, vy, vz`` and ``mass`` (PLY has no vector properties), for Blender's and
         ParaView's PLY readers; ParaView groups the numbered files into a series itself
@@ -108,7 +109,10 @@ def write_series(states, directory, format="vtu", name="particles"):
         path = os.path.join(directory, file_name)
         if format == "vtu":
             cells = [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))]
-            point_data = {"velocity": velocity, "mass": state.mass.copy()}
+            # positions also as point data: ParaView's filters (glyphs, calculators) and
+            # scripts read arrays, not only the points' coordinates
+            point_data = {"position": _padded(state.x), "velocity": velocity,
+                          "mass": state.mass.copy()}
         else:
             cells = []
             point_data = {"vx": velocity[:, 0].copy(), "vy": velocity[:, 1].copy(),

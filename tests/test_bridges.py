@@ -158,6 +158,7 @@ def test_write_series_vtu_reads_back_with_meshio(tmp_path, d):
     for state, path in zip(states, paths[:-1], strict=True):
         read = meshio.read(path)
         np.testing.assert_array_equal(read.points, _pad(state.x))
+        np.testing.assert_array_equal(read.point_data["position"], _pad(state.x))
         np.testing.assert_array_equal(read.point_data["velocity"], _pad(state.v))
         np.testing.assert_array_equal(read.point_data["mass"], state.mass)
         (block,) = read.cells
