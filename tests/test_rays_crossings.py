@@ -267,6 +267,23 @@ def test_mesh_crossings_equal_brute_force_in_general_position():
         np.testing.assert_array_equal(c.normal[rows], mesh.face_normals[c.index[rows]])
 
 
+def test_inside_out_mesh_crosses_like_the_outward_one():
+    tm = trimesh.creation.icosphere(subdivisions=1)
+    outward = geom.TriangleMesh(tm.vertices, tm.faces)
+    inward = geom.TriangleMesh(tm.vertices, tm.faces[:, ::-1])
+    assert inward.orientation == -1
+    rng = np.random.default_rng(23)
+    starts = rng.uniform(-1.5, 1.5, (100, 3))
+    ends = rng.uniform(-1.5, 1.5, (100, 3))
+    a = outward.segment_crossings(starts, ends)
+    b = inward.segment_crossings(starts, ends)
+    for field in ("offsets", "index", "entering"):  # exact decisions
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    # t rounds differently with the corners in another order
+    for field in ("t", "inside_length", "normal"):
+        np.testing.assert_allclose(getattr(a, field), getattr(b, field), atol=1e-14)
+
+
 def _voxel_mesh(cells):
     """The boundary of a union of unit cubes (integer cells), as a closed outward mesh."""
     cells = set(map(tuple, cells))
