@@ -27,6 +27,9 @@ _SORT_QUERIES_FROM = 1024
 # 0.69 s unsorted, 0.46 / 0.53 / 0.69 s sorted; 1M segments on the 2.09M-face surface of
 # bench_heightfield: 2.2 s unsorted, 1.4 s sorted)
 _SORT_SEGMENTS_FROM_FACES = 2**19
+# samples per piece between crossings for the inside length of open meshes (changes of
+# the winding number across holes are located by bisection between samples)
+_OPEN_INSIDE_SAMPLES = 8
 # default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
 _MERGE_TOLERANCE = 2.0**-40
 
@@ -62,6 +65,25 @@ def _merge_vertices(vertices, faces, tolerance):
             representative = remap[representative]
     kept, rank = np.unique(representative, return_inverse=True)
     return np.ascontiguousarray(vertices[kept]), np.ascontiguousarray(rank.reshape(-1)[faces])
+
+
+class _Arrays:
+    """``vertices`` and ``faces`` of another library's mesh, for ``from_trimesh``."""
+
+    def __init__(self, vertices, faces):
+        self.vertices = vertices
+        self.faces = faces
+
+
+def _optional(module, caller, package):
+    """Import an optional dependency, or raise ImportError saying what to install."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as error:
+        raise ImportError(f"{caller} needs the optional package {package!r}, which is not "
+                          f"installed: pip install {package}") from error
 
 
 class TriangleMesh(Shape):
@@ -218,6 +240,89 @@ class TriangleMesh(Shape):
             raise ValueError(f"path {str(path)!r} holds no triangles")
         return cls.from_trimesh(mesh, merge_vertices=merge_vertices,
                                 merge_tolerance=merge_tolerance)
+
+    @classmethod
+    def from_open3d(cls, mesh, merge_vertices=True, merge_tolerance=None):
+        """A TriangleMesh from an ``open3d.geometry.TriangleMesh`` (its ``vertices`` and
+        ``triangles``), merged as in :meth:`from_trimesh`.
+
+        Parameters
+        ----------
+        mesh : open3d.geometry.TriangleMesh
+        merge_vertices : bool
+        merge_tolerance : float, optional
+            See :meth:`from_trimesh`.
+
+        Examples
+        --------
+        >>> import open3d as o3d  # doctest: +SKIP
+        >>> TriangleMesh.from_open3d(o3d.geometry.TriangleMesh.create_box())  # doctest: +SKIP
+        TriangleMesh(vertices=8, faces=12, is_closed=True)
+        """
+        return cls.from_trimesh(_Arrays(np.asarray(mesh.vertices), np.asarray(mesh.triangles)),
+                                merge_vertices=merge_vertices, merge_tolerance=merge_tolerance)
+
+    def to_trimesh(self):
+        """The same vertices and faces as a ``trimesh.Trimesh`` (copies; ``process=False``,
+        so nothing is merged, reordered or repaired).
+
+        Returns
+        -------
+        trimesh.Trimesh
+
+        Examples
+        --------
+        >>> import geom
+        >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+        >>> mesh.to_trimesh().faces.tolist()
+        [[0, 1, 2]]
+        """
+        import trimesh
+
+        return trimesh.Trimesh(vertices=self.vertices.copy(), faces=self.faces.copy(),
+                               process=False)
+
+    def to_open3d(self):
+        """The same vertices and faces as an ``open3d.geometry.TriangleMesh``.
+
+        Open3D is optional (``pip install open3d``); without it this raises ImportError.
+
+        Returns
+        -------
+        open3d.geometry.TriangleMesh
+
+        Examples
+        --------
+        >>> import geom
+        >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+        >>> len(mesh.to_open3d().triangles)  # doctest: +SKIP
+        1
+        """
+        o3d = _optional("open3d", "TriangleMesh.to_open3d", "open3d")
+        return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(self.vertices.copy()),
+                                         o3d.utility.Vector3iVector(self.faces.astype(np.int32)))
+
+    def to_pyvista(self):
+        """The same vertices and faces as a ``pyvista.PolyData`` of triangles.
+
+        PyVista is optional (``pip install pyvista``); without it this raises ImportError.
+
+        Returns
+        -------
+        pyvista.PolyData
+
+        Examples
+        --------
+        >>> import geom
+        >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+        >>> mesh.to_pyvista().n_cells  # doctest: +SKIP
+        1
+        """
+        pv = _optional("pyvista", "TriangleMesh.to_pyvista", "pyvista")
+        cells = np.empty((self.n_faces, 4), dtype=np.int64)
+        cells[:, 0] = 3  # VTK's cell array: the vertex count, then the vertex ids
+        cells[:, 1:] = self.faces
+        return pv.PolyData(self.vertices.copy(), cells.ravel())
 
     def _build(self):
         from ._kernels import mesh as _k
@@ -474,3 +579,35 @@ class TriangleMesh(Shape):
         if self.n_faces < _SORT_SEGMENTS_FROM_FACES:
             return SegmentHits(*kernel(starts, ends))
         return SegmentHits(*self._in_spatial_order(kernel, starts, ends))
+
+    def _segment_crossings(self, starts, ends):
+        # Every face the box search cannot rule out, with the symbolic crossing test of
+        # contains (Simulation of Simplicity): exact decisions, shared edges and vertices
+        # counted once, entries and exits alternating on closed meshes.
+        from ._crossings import assemble, inside_by_midpoints
+        from ._kernels.crossings import crossing_arrays, pair_crossings
+
+        pairs = self.tree.query_segments(starts, ends)
+        segment = np.ascontiguousarray(pairs[:, 0])
+        face = np.ascontiguousarray(pairs[:, 1])
+        sign, t = crossing_arrays(segment.size)
+        if segment.size:
+            pair_crossings(segment, face, starts, ends, self.vertices, self.faces, sign, t)
+        keep = sign != 0
+        segment, face, t = segment[keep], face[keep], t[keep]
+        normal = self.face_normals[face]
+        flat = ~np.any(normal != 0.0, axis=1)  # zero-area face: its last-resort normal
+        normal[flat] = self.fallback_normals[face[flat]]
+        # +1: from the side the face's own normal (b - a) x (c - a) points to, which is the
+        # outside for orientation +1
+        entering = sign[keep] * self.orientation > 0
+        start_inside = self._contains(starts) if self.is_closed else None
+        if self.is_closed:
+            return assemble(starts, ends, segment, t, normal, face, entering, alternate=True,
+                            start_inside=start_inside, shape=self)
+        # open: the winding number also changes across holes, away from every face
+        crossings = assemble(starts, ends, segment, t, normal, face, entering,
+                             inside_length=np.zeros(starts.shape[0]))
+        inside = inside_by_midpoints(self, starts, ends, crossings.offsets, crossings.t,
+                                     samples=_OPEN_INSIDE_SAMPLES)
+        return crossings._replace(inside_length=inside)
