@@ -133,6 +133,18 @@ class Heightfield(Shape):
 
     Coordinates must be such that ``origin + i * spacing`` is strictly increasing in floats
     (a spacing below the resolution of the origin raises ``ValueError``).
+
+    Examples
+    --------
+    >>> import geom
+    >>> field = geom.Heightfield([[0, 0, 0], [0, 1, 0], [0, 0, 0]], spacing=(1, 1))
+    >>> field.contains([[1, 0.5, 1], [1, 1.5, 1]])
+    array([ True, False])
+    >>> field.height([1.0, 0.5], [1.0, 1.0])
+    array([1. , 0.5])
+    >>> hits = field.intersect_segments([-1, 0.5, 1], [1, 0.5, 1])
+    >>> bool(hits.hit), float(hits.t)
+    (True, 0.75)
     """
 
     def __init__(self, heights, spacing=(1.0, 1.0), origin=(0.0, 0.0, 0.0)):

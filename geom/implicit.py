@@ -293,6 +293,16 @@ class Implicit(Shape):
     a NaN/inf raises ``ValueError``. The function is probed once at
     construction, at the centre of ``bounds`` (or the origin). An ``Implicit``
     pickles when its functions do (module-level functions, not lambdas).
+
+    Examples
+    --------
+    >>> import numpy as np, geom
+    >>> ball = geom.Implicit(lambda p: np.linalg.norm(p, axis=-1) - 1.0,
+    ...                      bounds=([-2] * 3, [2] * 3))
+    >>> ball.contains([[0, 0, 0], [0, 0, 1.5]])
+    array([ True, False])
+    >>> round(float(ball.signed_distance([0, 0, 3])), 9), ball.distance_is_exact
+    (2.0, False)
     """
 
     distance_is_exact = False
@@ -1370,15 +1380,39 @@ class Difference(_Combination):
 
 
 def union(*shapes):
-    """The union of any number of shapes (points inside any of them): a :class:`Union`."""
+    """The union of any number of shapes (points inside any of them): a :class:`Union`.
+
+    Examples
+    --------
+    >>> import geom
+    >>> pair = geom.union(geom.Sphere([0, 0, 0], 1.0), geom.Sphere([3, 0, 0], 1.0))
+    >>> float(pair.signed_distance([1.5, 0, 0]))
+    0.5
+    """
     return Union(*shapes)
 
 
 def intersection(*shapes):
-    """The intersection of shapes (points inside all of them): an :class:`Intersection`."""
+    """The intersection of shapes (points inside all of them): an :class:`Intersection`.
+
+    Examples
+    --------
+    >>> import geom
+    >>> lens = geom.intersection(geom.Sphere([0, 0, 0], 1.0), geom.Sphere([1, 0, 0], 1.0))
+    >>> lens.contains([[0.5, 0, 0], [-0.5, 0, 0]])
+    array([ True, False])
+    """
     return Intersection(*shapes)
 
 
 def difference(a, b):
-    """Points inside ``a`` but not inside ``b``: a :class:`Difference`."""
+    """Points inside ``a`` but not inside ``b``: a :class:`Difference`.
+
+    Examples
+    --------
+    >>> import geom
+    >>> cut = geom.difference(geom.Box([0, 0, 0], [1, 1, 1]), geom.Sphere([1, 1, 1], 1.0))
+    >>> cut.contains([[-0.5, -0.5, -0.5], [0.9, 0.9, 0.9]])
+    array([ True, False])
+    """
     return Difference(a, b)

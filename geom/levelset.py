@@ -99,6 +99,18 @@ class LevelSet(Shape):
     approximation (second order for a smooth distance), not the derivative of
     ``normal`` (the interpolant's own second derivatives are not continuous
     across cells).
+
+    Examples
+    --------
+    >>> import geom
+    >>> grid = geom.LevelSet.from_shape(geom.Sphere([0, 0, 0], 1.0), ([-1.5] * 3, [1.5] * 3),
+    ...                                 0.1)
+    >>> grid.values.shape
+    (31, 31, 31)
+    >>> grid.contains([[0, 0, 0], [0, 0, 1.2]])
+    array([ True, False])
+    >>> round(float(grid.signed_distance([0, 0, 0.5])), 3)
+    -0.5
     """
 
     distance_is_exact = False

@@ -110,6 +110,16 @@ class Collider:
         ``not shape.distance_is_exact``: on for implicit functions and level
         sets (whose crossing search samples and may step over a thin
         feature), off otherwise.
+
+    Examples
+    --------
+    >>> import numpy as np, geom, sim
+    >>> floor = sim.Collider(geom.Plane([0, 0, 0], [0, 1, 0]))
+    >>> falling = sim.SecondOrder([sim.Gravity([0, -10, 0])])
+    >>> state = sim.State(np.array([[0.0, 0.05, 0.0]]), v=[[0.0, -1.0, 0.0]])
+    >>> after = sim.step(falling, state, 0.1, colliders=[floor])
+    >>> bool(geom.Plane([0, 0, 0], [0, 1, 0]).contains(after.x)[0]), after.v[0, 1]
+    (False, np.float64(0.0))
     """
 
     def __init__(self, shape, restitution=0.0, friction=0.0, margin=0.0, *, verify=None):

@@ -75,6 +75,13 @@ class State:
     next step can skip the "starts inside" test; the read-only arrays keep that
     record true. To move particles by hand, make a new ``State`` (e.g.
     ``State(state.x + offset, state.v, state.mass, state.t)``).
+
+    Examples
+    --------
+    >>> import numpy as np, sim
+    >>> state = sim.State(np.zeros((2, 3)), v=[[1, 0, 0], [0, 1, 0]], mass=[1.0, np.inf])
+    >>> state.x.shape, state.x.flags.writeable
+    ((2, 3), False)
     """
 
     def __init__(self, x, v=None, mass=1.0, t=0.0):
@@ -241,6 +248,13 @@ class FirstOrder:
     ``h = eps**(1/3) * max(1, |x_ia|)``. The error is O(h^2) for smooth fields
     (exact to rounding for linear ones). Fields that couple particles need an
     explicit ``jacobian``.
+
+    Examples
+    --------
+    >>> import numpy as np, sim
+    >>> decay = sim.FirstOrder(lambda x, t: -x)
+    >>> sim.step(decay, sim.State(np.array([[1.0, 2.0]])), 0.5, method="backward_euler").x
+    array([[0.66666667, 1.33333333]])
     """
 
     order = 1
@@ -287,6 +301,14 @@ class SecondOrder:
         :class:`sim.Springs`. A force with the attribute ``per_unit_mass = True``
         (gravity) returns the force on a unit mass; the system multiplies it by
         each particle's mass.
+
+    Examples
+    --------
+    >>> import numpy as np, sim
+    >>> falling = sim.SecondOrder([sim.Gravity([0, -10, 0])])
+    >>> state = sim.step(falling, sim.State(np.array([[0.0, 1.0, 0.0]])), 0.1)
+    >>> state.x, state.v, state.t
+    (array([[0. , 0.9, 0. ]]), array([[ 0., -1.,  0.]]), 0.1)
     """
 
     order = 2
