@@ -19,6 +19,7 @@ nav:
       - LevelSet: shapes/levelset.md
   - Simulator: simulator.md
   - Scaling with Dask: dask.md
+  - Testing other code: testing.md
   - API reference: api.md
   - Changelog: changelog.md
 exclude_docs: |
