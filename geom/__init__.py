@@ -31,7 +31,7 @@ _NAMES = {
     "AABBTree": "bvh",
     "KDTree": "kdtree",
 }
-_SUBMODULES = ("predicates", "triangle", "dask")
+_SUBMODULES = ("predicates", "triangle", "validation", "dask")
 
 try:
     __version__ = _metadata.version("geomsim")
@@ -40,7 +40,9 @@ except _metadata.PackageNotFoundError:  # run from a source tree that was never 
 
 # geom.dask stays reachable as an attribute but is not in __all__: `from geom import *`
 # must work without the optional dask extra.
-__all__ = ["Shape", "ClosestPoints", "SegmentHits", *_NAMES, "predicates", "triangle"]
+__all__ = [
+    "Shape", "ClosestPoints", "SegmentHits", *_NAMES, "predicates", "triangle", "validation",
+]
 
 
 def __getattr__(name):

@@ -3,11 +3,7 @@
 import numpy as np
 
 from ._array import as_array, as_vector
-from ._kernels.primitives import (
-    orthonormal_rotation,
-    pad_bounds,
-)
-from ._primitive import Primitive
+from ._primitive import Primitive, orthonormal_rotation, pad_bounds
 
 __all__ = ["Box"]
 
@@ -24,7 +20,7 @@ class Box(Primitive):
         Columns are the box's axes in world coordinates: ``world = center + rotation @
         local``. It must be orthonormal to 1e-9 with determinant +1; the nearest exactly
         orthonormal matrix is stored (see
-        :func:`geom._kernels.primitives.orthonormal_rotation`). Default: identity.
+        :func:`geom._primitive.orthonormal_rotation`). Default: identity.
 
     Attributes
     ----------

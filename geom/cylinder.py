@@ -3,11 +3,7 @@
 import numpy as np
 
 from ._array import as_positive, as_vector
-from ._kernels.primitives import (
-    pad_bounds,
-    perpendicular_frame,
-)
-from ._primitive import Primitive
+from ._primitive import Primitive, pad_bounds, perpendicular_frame
 
 __all__ = ["Cylinder", "axis_frame"]
 
@@ -27,7 +23,7 @@ def axis_frame(start, end, allow_point=False):
         The axis' midpoint, the origin of the local coordinates.
     frame : (3, 3) float64
         Columns ``(v1, v2, axis)``: ``axis`` the unit direction start -> end, ``v1``
-        and ``v2`` from :func:`geom._kernels.primitives.perpendicular_frame`.
+        and ``v2`` from :func:`geom._primitive.perpendicular_frame`.
     half_length : float
         Half the distance from start to end.
     """

@@ -3,8 +3,7 @@
 import numpy as np
 
 from ._array import as_vector
-from ._kernels.primitives import unit_vector
-from ._primitive import Primitive
+from ._primitive import Primitive, unit_vector
 
 __all__ = ["Plane"]
 

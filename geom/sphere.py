@@ -3,10 +3,7 @@
 import numpy as np
 
 from ._array import as_positive, as_vector
-from ._kernels.primitives import (
-    pad_bounds,
-)
-from ._primitive import Primitive
+from ._primitive import Primitive, pad_bounds
 
 __all__ = ["Sphere"]
 

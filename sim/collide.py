@@ -67,8 +67,8 @@ is left alone.
 
 import numpy as np
 
-from geom._array import as_finite_scalar, as_nonnegative
-from geom.shape import Shape
+from geom import Shape
+from geom.validation import as_finite_scalar, as_nonnegative
 
 from .state import particle_list
 
@@ -249,7 +249,7 @@ def _respond_rows(rows, normals, c, velocities, displacements):
         displacements[rows] = _respond(displacements[rows], normals, c.restitution, c.friction)
 
 
-def push_out_of_union(colliders, points, velocities, rows, displacements=None):
+def push_out_of_union(colliders, points, velocities, rows, displacements=None):  # noqa: PLR0912
     """Move ``points[rows]`` out of every collider; update the arrays in place.
 
     A point inside some colliders is first pushed out of the one it penetrates

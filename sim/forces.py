@@ -9,8 +9,8 @@ energy also have ``energy(x, mass) -> float`` (used by the demos).
 import numpy as np
 import scipy.sparse as sparse
 
-from geom._array import as_array, as_indices, as_nonnegative, as_positive, as_vector
-from geom.shape import Shape
+from geom import Shape
+from geom.validation import as_array, as_indices, as_nonnegative, as_positive, as_vector
 
 __all__ = ["Gravity", "Springs", "Drag", "Repulsion", "ParticleContacts", "neighbour_pairs"]
 
@@ -344,7 +344,7 @@ def neighbour_pairs(points, radius):
     3-D points use ``geom.KDTree.query_pairs``; other dimensions scipy's cKDTree.
     """
     if points.shape[1] == 3:
-        from geom.kdtree import KDTree
+        from geom import KDTree
 
         pairs = KDTree(points).query_pairs(radius)
     else:

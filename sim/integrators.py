@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sparse
 from scipy.sparse.linalg import MatrixRankWarning, spsolve
 
-from geom._array import as_positive
+from geom.validation import as_positive
 
 from .collide import Collider, resolve_collisions
 from .state import FirstOrder, SecondOrder, State, nonfinite_particles, particle_list
@@ -188,7 +188,7 @@ def _check_finite(system, state, dt, x1, v1, stage):
     )
 
 
-def step(system, state, dt, method="symplectic_euler", colliders=(), *, tolerance=1e-12,
+def step(system, state, dt, method="symplectic_euler", colliders=(), *, tolerance=1e-12,  # noqa: PLR0912
          max_iterations=25):
     """Advance ``state`` by one time step; the input is never mutated.
 

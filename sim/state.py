@@ -11,7 +11,7 @@
 import numpy as np
 import scipy.sparse as sparse
 
-from geom._array import as_array, as_finite_scalar
+from geom.validation import as_array, as_finite_scalar
 
 __all__ = ["State", "FirstOrder", "SecondOrder"]
 

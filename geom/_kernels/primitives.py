@@ -17,16 +17,17 @@ A *line interval* ``(entry, leave)`` is the range of segment parameters ``t`` (t
 ``start + t * (end - start)``, unbounded in ``t``) where the line lies in a closed convex
 solid; an empty interval is ``entry = inf, leave = -inf``.
 
-``KERNELS[name]`` holds each batched kernel compiled twice, ``(serial, parallel)``;
-:func:`point_query` and :func:`segment_query` pick the serial one below
-``PARALLEL_MIN_ROWS`` rows (the thread pool's start-up costs more than small batches).
+``KERNELS[name]`` holds each batched kernel compiled twice, ``(serial, parallel)``; the
+NumPy drivers in ``geom/_primitive.py`` pick the serial one below ``PARALLEL_MIN_ROWS``
+rows (the thread pool's start-up costs more than small batches).
 The module-level names (``box_points``, ...) are the parallel dispatchers.
 
 The point kernels write ``distances[i]`` always, ``closest[i]`` when ``want_closest`` and
 ``normals[i]`` when ``want_normal`` (pass ``(0, 3)`` arrays for the unwanted ones). The
 segment kernels write ``hit, t, point, normal`` with the miss sentinels (False, inf, NaN).
 
-Also here: the small NumPy set-up helpers the classes use in their constructors.
+The small NumPy set-up helpers the classes use in their constructors and the drivers that
+allocate the result arrays live in ``geom/_primitive.py``: kernels import no result type.
 
 Notes
 -----
@@ -60,10 +61,6 @@ __all__ = [
     "cylinder_segments",
     "capsule_points",
     "capsule_segments",
-    "unit_vector",
-    "perpendicular_frame",
-    "orthonormal_rotation",
-    "pad_bounds",
 ]
 
 # kinds of first crossing returned by first_hit
@@ -665,138 +662,3 @@ cylinder_points = KERNELS["cylinder_points"][1]
 cylinder_segments = KERNELS["cylinder_segments"][1]
 capsule_points = KERNELS["capsule_points"][1]
 capsule_segments = KERNELS["capsule_segments"][1]
-
-
-# ---- NumPy set-up helpers used by the classes -----------------------------------------
-
-
-def unit_vector(vector, name):
-    """A ``(3,)`` vector scaled to unit length; ``ValueError`` naming ``name`` if it is zero."""
-    scale = np.max(np.abs(vector))
-    if not scale > 0:
-        raise ValueError(f"{name} must be a nonzero vector, got {vector.tolist()}")
-    scaled = vector / scale  # scaling first avoids underflow of tiny vectors
-    return scaled / np.sqrt(scaled @ scaled)
-
-
-def perpendicular_frame(axis):
-    """A deterministic right-handed orthonormal frame whose third column is ``axis``.
-
-    The first column is ``axis x e_k`` normalised, with ``e_k`` the coordinate axis least
-    aligned with ``axis`` (the first such one on ties), the second completes the frame.
-
-    Parameters
-    ----------
-    axis : (3,) float64, unit length
-
-    Returns
-    -------
-    (3, 3) float64: columns ``(v1, v2, axis)``.
-    """
-    least = int(np.argmin(np.abs(axis)))
-    basis = np.zeros(3)
-    basis[least] = 1.0
-    first = np.cross(axis, basis)
-    first /= np.sqrt(first @ first)
-    second = np.cross(axis, first)
-    second /= np.sqrt(second @ second)
-    return np.ascontiguousarray(np.column_stack([first, second, axis]))
-
-
-def orthonormal_rotation(rotation, name, tolerance=1e-9):
-    """Validate a rotation matrix and return the nearest exactly orthonormal one.
-
-    Parameters
-    ----------
-    rotation : (3, 3) float64
-        Checked to be orthonormal (``|R^T R - I| <= tolerance`` entrywise) with
-        determinant +1.
-
-    Returns
-    -------
-    (3, 3) float64
-        The input itself when it is orthonormal to rounding (``|R^T R - I| <= 8 eps``),
-        else the orthogonal polar factor ``U V^T`` of the SVD ``R = U S V^T`` (the closest
-        rotation in the Frobenius norm; Higham, Accuracy and Stability of Numerical
-        Algorithms, 2nd ed., section 8.1), which differs from the input by at most about
-        ``tolerance`` and is orthonormal to rounding.
-    """
-    error = np.max(np.abs(rotation.T @ rotation - np.eye(3)))
-    if not error <= tolerance:
-        raise ValueError(
-            f"{name} must be orthonormal (columns are the box's axes), |R^T R - I| = {error:.3g}"
-        )
-    if not np.linalg.det(rotation) > 0:
-        raise ValueError(f"{name} must be a proper rotation (determinant +1), got a reflection")
-    if error <= 8 * np.finfo(np.float64).eps:
-        return np.ascontiguousarray(rotation)  # orthonormal to rounding already: keep it
-    u, _, vt = np.linalg.svd(rotation)
-    return np.ascontiguousarray(u @ vt)
-
-
-def pad_bounds(lower, upper):
-    """Widen ``(3,)`` bounds by a few ulps of their magnitude so rounding stays inside.
-
-    Returns
-    -------
-    (2, 3) float64
-    """
-    scale = np.maximum(np.abs(lower), np.abs(upper))
-    pad = 8.0 * np.finfo(np.float64).eps * scale
-    return np.array([lower - pad, upper + pad])
-
-
-# ---- NumPy drivers of the kernels -----------------------------------------------------
-
-_NO_ROWS = np.empty((0, 3))
-
-
-def point_query(kernel, points, parameters, what):
-    """Run a point kernel for one query.
-
-    Parameters
-    ----------
-    kernel : {"plane_points", "box_points", "cylinder_points", "capsule_points"}
-        Name of the kernel (serial below ``PARALLEL_MIN_ROWS`` rows, else parallel).
-    points : (n, 3) float64, C-contiguous
-    parameters : tuple
-        The shape's arguments of ``kernel`` between ``points`` and the flags.
-    what : {"distance", "closest", "normal"}
-
-    Returns
-    -------
-    (n,) float64 signed distances, a ``ClosestPoints`` (distance ``|signed distance|``,
-    index -1) or ``(n, 3)`` float64 unit normals.
-    """
-    from ..results import ClosestPoints
-
-    n = points.shape[0]
-    distances = np.empty(n)
-    closest = np.empty((n, 3)) if what == "closest" else _NO_ROWS
-    normals = np.empty((n, 3)) if what == "normal" else _NO_ROWS
-    serial, parallel = KERNELS[kernel]
-    run = serial if n < PARALLEL_MIN_ROWS else parallel
-    run(points, *parameters, what == "closest", what == "normal", distances, closest, normals)
-    if what == "closest":
-        return ClosestPoints(closest, np.abs(distances), np.full(n, -1, dtype=np.intp))
-    if what == "normal":
-        return normals
-    return distances
-
-
-def segment_query(kernel, starts, ends, parameters):
-    """Run the segment kernel named ``kernel``; returns ``SegmentHits`` (index -1)."""
-    from ..results import SegmentHits
-
-    n = starts.shape[0]
-    hits = SegmentHits(
-        np.empty(n, dtype=np.bool_),
-        np.empty(n),
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-        np.full(n, -1, dtype=np.intp),
-    )
-    serial, parallel = KERNELS[kernel]
-    run = serial if n < PARALLEL_MIN_ROWS else parallel
-    run(starts, ends, *parameters, hits.hit, hits.t, hits.point, hits.normal)
-    return hits
