@@ -17,7 +17,7 @@ def _points(starts, ends, segment, t):
     return point
 
 
-def assemble(starts, ends, segment, t, normal, index, entering, alternate=False,
+def assemble(starts, ends, segment, t, normal, index, entering, alternate=False,  # noqa: PLR0913
              start_inside=None, inside_length=None, shape=None):
     """Sort crossings by segment and ``t``, optionally into alternating order, and fill in
     the points and the inside lengths.

@@ -92,7 +92,7 @@ class CrosscheckReport(str):
         No disagreements.
     """
 
-    def __new__(cls, name, query, shape, n, disagreements, ignored, worst, minimal,
+    def __new__(cls, name, query, shape, n, disagreements, ignored, worst, minimal,  # noqa: PLR0913
                 tolerance, sign, flaky=False):
         text = _report_text(name, query, shape, n, disagreements, ignored, worst, minimal,
                             tolerance, sign, flaky)
@@ -126,7 +126,7 @@ class CrosscheckReport(str):
     __hash__ = object.__hash__
 
 
-def _report_text(name, query, shape, n, disagreements, ignored, worst, minimal, tolerance,
+def _report_text(name, query, shape, n, disagreements, ignored, worst, minimal, tolerance,  # noqa: PLR0913
                  sign, flaky):
     lines = [f"crosscheck {name} ({query!r}) on {shape}: {disagreements} of {n} disagree with "
              f"the exact answer (tolerance {tolerance:g}"
@@ -399,7 +399,7 @@ def _check_arguments(function, query, shape, tolerance, sign):
     return tolerance
 
 
-def crosscheck(function, query, shape, inputs, tolerance=0.0, sign=1, worst=5, shrink=True,
+def crosscheck(function, query, shape, inputs, tolerance=0.0, sign=1, worst=5, shrink=True,  # noqa: PLR0913
                name=None, max_examples=100):
     """Compare ``function`` with the exact answer of ``query`` on ``shape``.
 
@@ -493,7 +493,7 @@ def _compare_one(function, query, shape, kind, value, tolerance, sign):
     return arrays, got, expected, error, bool(wrong[0])
 
 
-def _minimal(function, query, shape, kind, arrays, wrong, strategy, tolerance, sign):
+def _minimal(function, query, shape, kind, arrays, wrong, strategy, tolerance, sign):  # noqa: PLR0913
     failing = [_row(kind, arrays, i) for i in np.flatnonzero(wrong)]
     failing.sort(key=_simplicity)
     flaky = False
