@@ -1151,16 +1151,29 @@ class _Combination(Shape):
         a, b = self.shapes[i], self.shapes[j]
 
         def land(x, steps=3):
+            # Only finite rows reach the operands: their private queries skip validation,
+            # and a mesh kernel given NaN coordinates indexes out of its arrays.
+            na = np.full(x.shape, np.nan)
+            nb = np.full(x.shape, np.nan)
             for _ in range(steps):
-                da, db = a._signed_distance(x), b._signed_distance(x)
-                na, nb = a._normal(x), b._normal(x)
-                c = np.einsum("ij,ij->i", na, nb)
+                rows = np.flatnonzero(np.isfinite(x).all(axis=1))
+                if rows.size == 0:
+                    break
+                y = np.ascontiguousarray(x[rows])
+                da, db = a._signed_distance(y), b._signed_distance(y)
+                ma, mb = a._normal(y), b._normal(y)
+                c = np.einsum("ij,ij->i", ma, mb)
                 det = 1.0 - c * c
                 good = det > 1e-12
                 det = np.where(good, det, 1.0)
                 alpha = (da - c * db) / det
                 beta = (db - c * da) / det
-                x = np.where(good[:, None], x - alpha[:, None] * na - beta[:, None] * nb, np.nan)
+                x = np.full(x.shape, np.nan)
+                x[rows] = np.where(good[:, None], y - alpha[:, None] * ma - beta[:, None] * mb,
+                                   np.nan)
+                na = np.full(x.shape, np.nan)
+                nb = np.full(x.shape, np.nan)
+                na[rows], nb[rows] = ma, mb
             return x, na, nb
 
         x, na, nb = land(start.copy())
