@@ -58,6 +58,15 @@ def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True):
                 pass
             else:
                 raise ValueError(f"{name} must hold integers, got dtype {raw.dtype}")
+        if raw.size and raw.dtype.kind in "uf":
+            # values beyond the target type would wrap (uint64 2**63 becomes negative) or
+            # overflow in the cast: report them as the values they are
+            info = np.iinfo(dtype)
+            high, low = raw.max(), raw.min()
+            if high > info.max or low < info.min:
+                bad = high if high > info.max else low
+                raise ValueError(f"{name} holds {int(bad)}, out of range for {np.dtype(dtype)} "
+                                 f"(at most {info.max})")
     if ndim is not None and raw.ndim != ndim:
         raise ValueError(f"{name} must have {ndim} dimension(s), got shape {raw.shape}")
     if width is not None and (raw.ndim == 0 or raw.shape[-1] != width):
@@ -91,7 +100,8 @@ def as_points(points, name="points", dim=3):
     if array.ndim == 2 and array.shape[1] == dim:
         return array, False
     if array.ndim == 2 and array.shape[0] == 0:
-        return np.empty((0, dim)), False
+        # an empty batch must still have the right width: (0, 2) is a mistake, not (0, 3)
+        raise ValueError(f"{name} must have shape (n, {dim}) or ({dim},), got {array.shape}")
     if array.ndim == 1 and array.shape[0] == 0:
         return np.empty((0, dim)), False
     raise ValueError(f"{name} must have shape (n, {dim}) or ({dim},), got {array.shape}")
@@ -133,6 +143,9 @@ def as_finite_scalar(value, name):
     """A finite Python float."""
     if isinstance(value, (str, bytes)) or not isinstance(value, (numbers.Real, np.ndarray)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "biuf":
+        # complex would lose its imaginary part with only a warning, strings be parsed
+        raise ValueError(f"{name} must be a real number, got dtype {value.dtype}")
     array = np.asarray(value, dtype=np.float64)
     if array.ndim != 0:
         raise ValueError(f"{name} must be a scalar, got shape {array.shape}")

@@ -15,11 +15,15 @@ from .shape import Shape
 
 __all__ = ["TriangleMesh"]
 
-# Points closer to the surface than this fraction of the coordinate scale get the surface's
-# (pseudo)normal instead of the direction (p - q) / |p - q|, which rounding dominates there.
-_SURFACE_TOLERANCE = 2.0**-33
+# Points whose offset from their closest feature is below this fraction of their distance to
+# the feature's nearest corner get the surface's (pseudo)normal: there rounding (a few ulps of
+# that distance) dominates the offset's direction (see TriangleMesh._feature_offset).
+_SURFACE_TOLERANCE = 2.0**-40
 # normal returned where no surface normal is defined (every face near the point has zero area)
 _FALLBACK_AXIS = np.array([0.0, 0.0, 1.0])
+# the smallest positive float64 (subnormal): the magnitude of signed_distance at points inside
+# whose distance rounds to 0
+_TINIEST = float(np.nextafter(0.0, 1.0))
 # batches at least this large are queried in Morton order (cache locality)
 _SORT_QUERIES_FROM = 1024
 # Segments are sorted spatially only on meshes this large: below, the sort and the copies
@@ -64,6 +68,13 @@ def _merge_vertices(vertices, faces, tolerance):
     return np.ascontiguousarray(vertices[kept]), np.ascontiguousarray(rank.reshape(-1)[faces])
 
 
+def _signed(distance, inside):
+    """``-distance`` inside, ``distance`` elsewhere; inside, a distance that rounded to 0 (a
+    point a few ulps from a face) becomes the smallest subnormal, ``-5e-324``, so that the
+    sign agrees with ``contains`` (``-0.0 < 0`` is False)."""
+    return np.where(inside, -np.maximum(distance, _TINIEST), distance)
+
+
 class TriangleMesh(Shape):
     """A triangle mesh, closed or open, with exact inside tests and exact segment crossings.
 
@@ -80,18 +91,32 @@ class TriangleMesh(Shape):
     vertices : (v, 3) float64
     faces : (m, 3) intp
     is_closed : bool
-        Every edge is shared by exactly two faces of opposite orientation (the mesh bounds a
-        solid and is consistently oriented). Faces with a repeated vertex index (e.g.
-        ``(i, i, j)``) are left out of this count and out of the inside test: they have zero
-        area, and under the symbolic perturbation that breaks ties their vertices stay
-        coincident, so a ray never crosses them. Faces with zero area but distinct indices
-        (coincident or collinear vertices) do count.
+        Every edge is used by an even number of faces (the faces are a cycle mod 2: they
+        bound a solid, whatever their orientation), so the exact parity test below applies.
+        Faces with a repeated vertex index (e.g. ``(i, i, j)``) are left out of this count
+        and out of the inside test: they have zero area, and under the symbolic perturbation
+        that breaks ties their vertices stay coincident, so a ray never crosses them. Faces
+        with zero area but distinct indices (coincident or collinear vertices) do count.
+    is_consistently_oriented : bool
+        The faces as given are consistently oriented: every edge used by two or more faces
+        runs as often in one direction as in the other.
+    is_orientable : bool
+        Every piece (faces linked through edges used exactly twice) could be oriented
+        consistently (False for a Moebius strip).
+    face_orientation : (m,) int8
+        +1 for a face whose normal is reported as given, -1 for one reported reversed. Each
+        piece is oriented consistently by a walk over its edges used twice, then as a whole
+        outward: a piece that is closed by itself gets a positive signed volume, or a
+        negative one where it bounds a cavity of a closed mesh (its points inside the rest
+        by exact parity: the inner shell of a hollow ball faces the hollow); any other piece
+        keeps the caller's orientation on the larger part of its area. The faces themselves
+        are never changed.
     orientation : int
-        +1, or -1 for a closed mesh whose signed volume is negative (inside out): its face
-        normals are then flipped so that reported normals point out of the solid.
+        +1 when no face is reversed, -1 when every face is (an inside-out mesh), 0 otherwise.
     face_normals : (m, 3) float64
-        Unit outward normals (for open meshes: the faces' own ``(b - a) x (c - a)``
-        direction); zero rows for zero-area faces.
+        Unit normals ``face_orientation * (b - a) x (c - a) / |...|``: outward for a closed
+        mesh; zero rows for zero-area faces. Vertex and edge pseudonormals, the winding number
+        and segment hits use these orientations.
     vertex_normals : (v, 3) float64
         Angle-weighted pseudonormals (Baerentzen & Aanaes 2005); zero where undefined.
     edge_normals : (m, 3, 3) float64
@@ -114,10 +139,12 @@ class TriangleMesh(Shape):
     Simulation of Simplicity (every shared edge or vertex is counted once, never twice), and
     a point exactly on the surface (decided by exact ``orient3d`` and ``orient2d``) is not
     inside. The answer is the exact answer for the float64 input, with no tolerance. It
-    assumes the mesh is what ``is_closed`` checks: combinatorially closed and consistently
-    oriented; self-intersecting closed meshes get the parity answer (a point inside two
-    overlapping shells is outside), and an inside-out closed mesh the same answer as the
-    outward one. For a mesh that is not closed, ``contains`` is
+    needs only what ``is_closed`` checks (every edge used an even number of times: then
+    every ray from a point crosses the faces with the same parity), not the orientation: a
+    closed mesh with flipped faces gets the same answer as the consistent one.
+    Self-intersecting closed meshes get the parity answer (a point inside two overlapping
+    shells is outside; faces given twice cancel), and an inside-out closed mesh the same
+    answer as the outward one. For a mesh that is not closed, ``contains`` is
     ``winding_number >= 0.5`` (Jacobson et al. 2013), evaluated hierarchically (Barill et al.
     2018, ``beta = 4``) and re-evaluated exactly (to rounding) wherever the hierarchical
     error bound of :mod:`geom._kernels.winding` cannot decide the comparison
@@ -128,15 +155,22 @@ class TriangleMesh(Shape):
     nearer child first, with the barycentric closest-point kernel; each query is seeded
     with the previous one's face, which bounds the search without changing the answer);
     zero-area faces count as their segment or point.
-    ``signed_distance`` carries the sign of ``contains`` (0 on the surface).
+    ``signed_distance`` carries the sign of ``contains`` (0 on the surface); inside, where
+    the distance rounds to 0 (a point a few ulps from a face), it is ``-5e-324`` (the
+    smallest subnormal), never ``-0.0``: ``signed_distance < 0`` is ``contains`` everywhere.
 
     *Normals.* ``normal`` is ``sign * (p - q) / |p - q|`` (``q`` the closest point, ``sign``
-    -1 inside), the gradient of the signed distance. Within ``2**-33`` times the coordinate
-    scale of the surface (where rounding dominates ``p - q``) it is the surface's normal
-    instead: the face normal inside a face, the edge or vertex pseudonormal where the closest
-    point's barycentric coordinates have exact zeros. Where that is undefined (zero-area
-    faces, opposite faces cancelling) the face's vertex pseudonormals are averaged, and as a
-    last resort ``(0, 0, 1)`` is returned: never NaN.
+    -1 inside), the gradient of the signed distance, with ``p - q`` recomputed from the
+    closest feature's own corners (``((p - a) . n) n`` in a face's region, the part of
+    ``p - a`` across the edge near an edge, ``p - a`` at a vertex; ``a`` the feature's
+    corner nearest to ``q``): its rounding error is a few ulps of ``|p - a|``, the local
+    feature size, not of the coordinates, so a mesh far from the origin or a small part of a
+    mesh with far vertices gets the same normals as at the origin. Where that offset is
+    below ``2**-40 |p - a|`` (rounding could dominate its direction) the surface's normal is
+    returned instead: the face normal inside a face, the edge or vertex pseudonormal where
+    the closest point's barycentric coordinates have exact zeros. Where that is undefined
+    (zero-area faces, opposite faces cancelling) the face's vertex pseudonormals are
+    averaged, and as a last resort ``(0, 0, 1)`` is returned: never NaN.
 
     *Segments.* ``intersect_segments`` reports the smallest ``t`` over the faces the segment
     meets (closed triangles: edges and vertices count; a segment lying in a face's plane does
@@ -202,14 +236,55 @@ class TriangleMesh(Shape):
         concatenated, nothing is repaired), then coincident vertices are merged as in
         :meth:`from_trimesh` (STL stores every triangle apart: without merging no STL file
         would be closed).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        merge_vertices, merge_tolerance
+            As in :meth:`from_trimesh`.
+
+        Raises
+        ------
+        FileNotFoundError
+            No file at ``path``.
+        ValueError
+            ``path`` is a directory, has a format trimesh does not read, or the file is
+            corrupt, truncated or holds no valid triangles (NaN coordinates, indices out of
+            range); the message names the file and the reason. Whatever the reader raised
+            (``IndexError``, ``NotImplementedError``, ...) is chained as the cause.
         """
+        import os
+
+        if not isinstance(path, (str, os.PathLike)):
+            raise ValueError(f"path must be a file name (str or os.PathLike), got {path!r}")
+        name = os.fspath(path)
+        if isinstance(name, bytes):
+            name = os.fsdecode(name)
+        if not os.path.exists(name):
+            raise FileNotFoundError(2, "no such mesh file", name)
+        if os.path.isdir(name):
+            raise ValueError(f"mesh file {name!r} is a directory")
         import trimesh
 
-        mesh = trimesh.load(path, force="mesh", process=False)
+        try:
+            mesh = trimesh.load(name, force="mesh", process=False)
+        except (PermissionError, MemoryError):
+            raise
+        except Exception as error:  # any reader failure is a bad file, reported as such
+            reason = str(error) or type(error).__name__
+            raise ValueError(f"mesh file {name!r} could not be read ({type(error).__name__}: "
+                             f"{reason}): corrupt, truncated or of an unsupported format"
+                             ) from error
         if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
-            raise ValueError(f"path {str(path)!r} holds no triangles")
-        return cls.from_trimesh(mesh, merge_vertices=merge_vertices,
-                                merge_tolerance=merge_tolerance)
+            raise ValueError(f"mesh file {name!r} holds no triangles (empty, truncated, of an "
+                             "unsupported format, or points or lines only)")
+        try:
+            return cls.from_trimesh(mesh, merge_vertices=merge_vertices,
+                                    merge_tolerance=merge_tolerance)
+        except ValueError as error:
+            if "merge_tolerance" in str(error):
+                raise
+            raise ValueError(f"mesh file {name!r} holds an invalid mesh: {error}") from error
 
     def _build(self):
         from ._kernels import mesh as _k
@@ -222,15 +297,17 @@ class TriangleMesh(Shape):
         for name, value in vars(AABBTree(lower, upper)).items():
             setattr(self, "tree_" + name, value)
 
-        # closed: over faces without a repeated index (degenerate by connectivity), each
-        # undirected edge appears exactly twice, once in each direction
+        # closed for parity: every edge used an even number of times; faces oriented
+        # outward per piece (the caller's faces and their order are kept: only normals turn)
         edge_id, n_edges = _k.match_edges(f, v.shape[0])
-        self.is_closed = bool(_k.is_closed_oriented(f, self.repeated_index, edge_id, n_edges))
-        self.orientation = 1
-        # signed volume (divergence theorem): sum of a . (b x c) / 6
-        if self.is_closed and volume_terms.sum() < 0.0:
-            self.orientation = -1
-            unit = -unit
+        flip, closed, consistent, orientable = _k.orient_faces(
+            v, f, self.repeated_index, edge_id, n_edges, *self._tree_arrays())
+        self.is_closed = bool(closed)
+        self.is_consistently_oriented = bool(consistent)
+        self.is_orientable = bool(orientable)
+        self.face_orientation = flip
+        self.orientation = int(1 if np.all(flip > 0) else -1 if np.all(flip < 0) else 0)
+        unit = unit * flip[:, None]
         self.face_normals = unit
         # winding data (open meshes) is built on first use: see _winding
         self.winding_parts = 0
@@ -334,13 +411,25 @@ class TriangleMesh(Shape):
             return np.zeros(0)
         return _array.unbatch(self._winding_number(p, beta), single)
 
+    def _oriented_faces(self):
+        """``faces (m, 3) intp`` with the last two corners of every face of
+        ``face_orientation`` -1 swapped (the orientation the winding number uses); made on
+        first use and kept as the attribute ``oriented_faces`` unless no face is turned."""
+        if self.orientation == 1:
+            return self.faces
+        if not hasattr(self, "oriented_faces"):
+            flipped = self.face_orientation < 0
+            self.oriented_faces = np.ascontiguousarray(
+                np.where(flipped[:, None], self.faces[:, [0, 2, 1]], self.faces))
+        return self.oriented_faces
+
     def _winding(self):
         # per-node data of the hierarchical winding number, built on first use and kept as
         # plain attributes winding_<k> (so it travels with a pickle once built)
         if self.winding_parts == 0:
             from ._kernels.winding import build_winding_data
 
-            data = build_winding_data(self.vertices, self.faces, self.tree)
+            data = build_winding_data(self.vertices, self._oriented_faces(), self.tree)
             for k, part in enumerate(data):
                 setattr(self, f"winding_{k}", part)
             self.winding_parts = len(data)
@@ -349,7 +438,8 @@ class TriangleMesh(Shape):
     def _winding_number(self, points, beta=2.0, return_bound=False):
         from ._kernels.winding import evaluate_winding
 
-        return evaluate_winding(points, self.vertices, self.faces, self.tree, self._winding(),
+        return evaluate_winding(points, self.vertices, self._oriented_faces(), self.tree,
+                                self._winding(),
                                 beta=beta, return_bound=return_bound)
 
     def _contains_open(self, points):
@@ -358,7 +448,8 @@ class TriangleMesh(Shape):
         from ._kernels.winding import winding_at_least
 
         def kernel(p):
-            return (winding_at_least(p, self.vertices, self.faces, self.tree, self._winding()),)
+            return (winding_at_least(p, self.vertices, self._oriented_faces(), self.tree,
+                                     self._winding()),)
 
         return self._in_spatial_order(kernel, points)[0]
 
@@ -376,24 +467,25 @@ class TriangleMesh(Shape):
     def _signed_distance(self, points):
         if not self.is_closed:
             distance = self._closest_point(points).distance
-            return np.where(self._contains_open(points), -distance, distance)
+            return _signed(distance, self._contains_open(points))
         from ._kernels import mesh as _k
 
         def kernel(p):  # both queries on one spatial order of the points
             distance = np.sqrt(_k.closest_points(p, self.vertices, self.faces,
                                                  *self._tree_arrays(), n_chunks(p.shape[0]))[1])
-            return (np.where(self._contains_closed(p), -distance, distance),)
+            return (_signed(distance, self._contains_closed(p)),)
 
         return self._in_spatial_order(kernel, points)[0]
 
     def _normal(self, points):
-        q, d2, face, bary = self._closest(points)
-        distance = np.sqrt(d2)
-        inside = self._contains(points)
-        sign = np.where(inside, -1.0, 1.0)
+        q, _, face, bary = self._closest(points)
+        sign = np.where(self._contains(points), -1.0, 1.0)
+        offset = self._feature_offset(points, q, face, bary)
+        length = np.sqrt(np.einsum("ij,ij->i", offset[0], offset[0]))
+        anchor = np.sqrt(np.einsum("ij,ij->i", offset[1], offset[1]))
         n = np.empty_like(points)
-        far = distance > _SURFACE_TOLERANCE * self.scale
-        n[far] = (points[far] - q[far]) * (sign[far] / distance[far])[:, None]
+        far = length > _SURFACE_TOLERANCE * anchor
+        n[far] = offset[0][far] * (sign[far] / length[far])[:, None]
 
         near = ~far
         if near.any():
@@ -414,6 +506,46 @@ class TriangleMesh(Shape):
             surface[missing] = self.fallback_normals[f[missing]]
             n[near] = surface
         return n
+
+    def _feature_offset(self, points, q, face, bary):
+        """``p - q`` recomputed from the closest feature's own corners, and ``p - anchor``.
+
+        The rounding error of ``q`` grows with the coordinates' magnitude, that of these
+        offsets only with the feature's size and the distance: in a face's region the
+        offset is ``((p - a) . n) n``, near an edge the part of ``p - a`` perpendicular to
+        it (``a`` its corner nearer to ``q``), at a vertex ``p - a``. Their error is a few
+        ulps of ``|p - a|``, so the direction is sound where ``|offset|`` exceeds
+        ``_SURFACE_TOLERANCE |p - a|``. Faces without a normal (zero area) keep ``p - q``.
+
+        Returns
+        -------
+        offset, to_anchor : (n, 3) float64
+        """
+        rows = np.arange(points.shape[0])
+        corners = self.vertices[self.faces[face]]  # (n, 3 corners, 3)
+        zero = bary == 0.0
+        n_zero = zero.sum(axis=1)
+        anchor = np.argmax(bary, axis=1)  # the corner of the largest weight: nearest to q
+        to_anchor = points - corners[rows, anchor]
+        offset = points - q
+        normal = self.face_normals[face]
+        flat = np.any(normal != 0.0, axis=1)
+        inside = (n_zero == 0) & flat
+        if inside.any():
+            height = np.einsum("ij,ij->i", to_anchor[inside], normal[inside])
+            offset[inside] = height[:, None] * normal[inside]
+        edge = n_zero == 1
+        if edge.any():
+            # the edge's other end: the corner that is neither the anchor nor the zero one
+            other = 3 - anchor[edge] - np.argmax(zero[edge], axis=1)
+            along = corners[rows[edge], other] - corners[rows[edge], anchor[edge]]
+            length2 = np.einsum("ij,ij->i", along, along)
+            t = np.einsum("ij,ij->i", to_anchor[edge], along) / np.where(length2 > 0, length2,
+                                                                        1.0)
+            offset[edge] = to_anchor[edge] - t[:, None] * along
+        corner = n_zero == 2
+        offset[corner] = to_anchor[corner]
+        return offset, to_anchor
 
     def _first_hit_arrays(self):
         """The arguments of the segment kernel ``geom._kernels.mesh.first_hits`` after the

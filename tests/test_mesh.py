@@ -17,9 +17,12 @@ import geom
 from geom import _reference as ref
 from geom.mesh import TriangleMesh
 
+# closed: every edge on an even number of faces (the last three have edges on four: a
+# double-sided chair, two solids sharing an edge, a tetrahedron in a cube's corner)
 CLOSED = ["unit_cube.STL", "unit_sphere.STL", "featuretype.STL", "fandisk.obj", "torus.STL",
-          "capsule.obj", "origin_inside.STL", "tet.ply", "large_block.STL"]
-OPEN = ["soup.stl", "bunny.ply", "chair_model.obj", "shared.STL", "two_objects.obj"]
+          "capsule.obj", "origin_inside.STL", "tet.ply", "large_block.STL", "chair_model.obj",
+          "shared.STL", "two_objects.obj"]
+OPEN = ["soup.stl", "bunny.ply"]
 
 
 # ---------------------------------------------------------------------------------------
@@ -147,13 +150,16 @@ def test_is_closed_on_fixtures(meshes):
         assert not meshes[name].is_closed, name
 
 
-def test_is_closed_needs_opposite_orientation_and_two_faces_per_edge():
+def test_is_closed_needs_an_even_number_of_faces_per_edge():
     v, f = grid_cube()
     assert TriangleMesh(v, f).is_closed
     assert not TriangleMesh(v, f[1:]).is_closed  # a hole
     flipped = f.copy()
     flipped[0] = flipped[0, ::-1]
-    assert not TriangleMesh(v, flipped).is_closed  # inconsistent orientation
+    # inconsistent orientation: still closed (parity needs no orientation), and repaired
+    mesh = TriangleMesh(v, flipped)
+    assert mesh.is_closed and not mesh.is_consistently_oriented
+    assert mesh.face_orientation[0] == -1 and np.all(mesh.face_orientation[1:] == 1)
     assert not TriangleMesh(v, np.vstack([f, f[:1]])).is_closed  # an edge on three faces
     # a face with a repeated vertex index is left out of the count
     assert TriangleMesh(v, np.vstack([f, [[0, 0, 1]]])).is_closed
@@ -548,11 +554,19 @@ def test_open_meshes_winding_number_and_contains(meshes, name):
     rng = np.random.default_rng(6)
     lo, hi = mesh.bounds()
     p = rng.uniform(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo), (200, 3))
-    exact = ref.winding_numbers(p, mesh.vertices, mesh.faces)
+    # the winding number of the faces as reported (face_orientation -1: reversed)
+    oriented = np.where(mesh.face_orientation[:, None] < 0, mesh.faces[:, ::-1], mesh.faces)
+    exact = ref.winding_numbers(p, mesh.vertices, oriented)
     np.testing.assert_allclose(mesh.winding_number(p, beta=None), exact, atol=1e-10)
     np.testing.assert_allclose(mesh.winding_number(p), exact, atol=0.02)
-    decided = np.abs(exact - 0.5) > 1e-9
-    np.testing.assert_array_equal(mesh.contains(p)[decided], (exact >= 0.5)[decided])
+    if mesh.is_closed:  # edges on four faces: parity, the winding number's parity there
+        decided = np.abs(exact - np.round(exact)) < 1e-6
+        expected = np.round(exact) % 2 == 1
+    else:
+        decided = np.abs(exact - 0.5) > 1e-9
+        expected = exact >= 0.5
+    assert decided.mean() > 0.9
+    np.testing.assert_array_equal(mesh.contains(p)[decided], expected[decided])
     sd = mesh.signed_distance(p)
     np.testing.assert_array_equal(sd < 0, mesh.contains(p))
     assert np.all(np.isfinite(mesh.normal(p)))

@@ -70,24 +70,23 @@ def test_match_edges_fan_hub():
 
 
 def _reference_closed(faces):
+    # closed for parity: every edge used an even number of times by faces without a
+    # repeated index (and at least one such face)
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (
         faces[:, 2] == faces[:, 0])
-    edge_id, tails, heads = _reference_edges(faces)
+    edge_id, _, _ = _reference_edges(faces)
     usable = np.repeat(~repeated, 3)
     if not usable.any():
         return False
     uses = np.bincount(edge_id[usable], minlength=edge_id.max() + 1)
-    forward = np.bincount(edge_id[usable], weights=(tails < heads)[usable],
-                          minlength=edge_id.max() + 1)
-    present = uses > 0
-    return bool(np.all(uses[present] == 2) and np.all(forward[present] == 1))
+    return bool(np.all(uses % 2 == 0))
 
 
 @pytest.mark.parametrize("case", ["closed", "flipped", "open", "doubled", "with_degenerate",
                                   "degenerate_only"])
 def test_closedness(case):
     vertices, faces = _icosahedron()
-    expected = {"closed": True, "flipped": True, "open": False, "doubled": False,
+    expected = {"closed": True, "flipped": True, "open": False, "doubled": True,
                 "with_degenerate": True, "degenerate_only": False}[case]
     if case == "flipped":
         faces = faces[:, ::-1].copy()
@@ -119,8 +118,8 @@ def test_geometry_and_pseudonormals_match_numpy(seed, n_vertices, n_faces):
     mesh = TriangleMesh(vertices, faces)
     a, b, c = (vertices[faces[:, k]] for k in range(3))
     np.testing.assert_array_equal(mesh.tree.node_lower[0], np.minimum(np.minimum(a, b), c).min(0))
-    # a random closed face set may be inside out: reported normals then point the other way
-    unit = mesh.orientation * _unit_rows(np.cross(b - a, c - a))
+    # faces may be reported reversed (face_orientation: consistent per piece, outward)
+    unit = mesh.face_orientation[:, None] * _unit_rows(np.cross(b - a, c - a))
     np.testing.assert_allclose(mesh.face_normals, unit, rtol=0, atol=1e-15)
 
     corners = (a, b, c)
