@@ -17,6 +17,7 @@ __all__ = [
     "as_nonnegative",
     "as_finite_scalar",
     "as_indices",
+    "check_magnitudes",
     "unbatch",
 ]
 
@@ -75,6 +76,37 @@ def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True):
     if finite and array.dtype.kind == "f" and array.size and not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0]
         raise ValueError(f"{name} must be finite, found {array[tuple(bad)]} at index {tuple(bad)}")
+    return array
+
+
+# Coordinates accepted by TriangleMesh (vertices, query points, segment ends). Its float64
+# kernels multiply coordinate differences: up to four in the closest-point and segment
+# kernels, up to eight in the winding number's far field (second and third moments times
+# powers of the offset). Every nonzero |x| within [2**-100, 2**100] keeps each nonzero
+# difference within [2**-152, 2**101] (2**-152 is an ulp of 2**-100) and those products
+# normal floats: eighth powers up to 2**808, fourth powers down to 2**-608. Outside about
+# 1e-77 .. 1e77 the closest points and crossings were measured wrong (wrong features, inf
+# distances, NaN normals), the winding number from about 2**146.
+MIN_COORDINATE = 2.0**-100
+MAX_COORDINATE = 2.0**100
+
+
+def check_magnitudes(array, name):
+    """Raise ``ValueError`` naming ``name`` unless every entry of the float ``array`` is 0 or
+    has ``MIN_COORDINATE <= |x| <= MAX_COORDINATE`` (the supported coordinate range).
+
+    Returns ``array`` unchanged.
+    """
+    if array.size == 0:
+        return array
+    magnitude = np.abs(array)
+    bad = (magnitude > MAX_COORDINATE) | ((magnitude < MIN_COORDINATE) & (magnitude != 0.0))
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(
+            f"{name} holds {array[where]!r} at index {where}, outside the supported coordinate "
+            f"range: 0 or 2**-100 <= |x| <= 2**100 (about 7.9e-31 to 1.3e30); rescale the "
+            "input (a power of two scales exactly)")
     return array
 
 

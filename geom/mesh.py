@@ -81,7 +81,8 @@ class TriangleMesh(Shape):
     Parameters
     ----------
     vertices : (v, 3) array_like of float
-        Vertex coordinates, finite. Unused vertices are allowed.
+        Vertex coordinates, each 0 or of magnitude within ``[2**-100, 2**100]`` (about
+        7.9e-31 to 1.3e30; see *Range* below). Unused vertices are allowed.
     faces : (m, 3) array_like of int
         Vertex indices of each triangle, ``0 <= index < v``; ``m >= 1``. The face normal is
         ``(b - a) x (c - a)`` for a face ``(a, b, c)``.
@@ -179,6 +180,16 @@ class TriangleMesh(Shape):
     search's own eight-wide tree and a copy of the faces' corners in its order (about 120
     bytes a face, 0.15 s for 328k faces), kept for the next ones.
 
+    *Range.* Every coordinate of the vertices and of query points and segment ends must be
+    0 or of magnitude within ``[2**-100, 2**100]`` (about 7.9e-31 to 1.3e30:
+    ``geom._array.MIN_COORDINATE`` and ``MAX_COORDINATE``); others raise ``ValueError``
+    naming the argument. The kernels multiply coordinate differences (up to four for closest
+    points and crossings, up to eight in the winding number's far field), which this keeps
+    normal floats: outside about 1e-77 .. 1e77 closest points and crossings were wrong
+    (wrong features, inf distances, NaN normals, NaN crossing parameters), the winding
+    number from about 1e44. Inside the range the answers scale exactly with a power of two.
+    A power-of-two rescaling of the input is exact and brings any mesh into range.
+
     *Loading.* :meth:`load` and :meth:`from_trimesh` merge coincident vertices (STL stores
     every triangle separately; without merging no STL would be closed): bit-identical ones,
     and by default those within ``2**-40`` times the largest coordinate (exporter rounding
@@ -190,6 +201,7 @@ class TriangleMesh(Shape):
         vertices = _array.as_array(vertices, "vertices")
         if vertices.ndim != 2 or vertices.shape[1] != 3:
             raise ValueError(f"vertices must have shape (v, 3), got {vertices.shape}")
+        _array.check_magnitudes(vertices, "vertices")
         faces = _array.as_array(faces, "faces", dtype=np.intp)
         if faces.ndim != 2 or faces.shape[1] != 3:
             raise ValueError(f"faces must have shape (m, 3) (triangles), got {faces.shape}")
@@ -380,6 +392,7 @@ class TriangleMesh(Shape):
         return self._in_spatial_order(kernel, points)
 
     def _closest_point(self, points):
+        _array.check_magnitudes(points, "points")
         q, d2, face, _ = self._closest(points)
         return ClosestPoints(q, np.sqrt(d2), face)
 
@@ -409,6 +422,7 @@ class TriangleMesh(Shape):
                 raise ValueError(f"beta must be greater than 1 (or None for exact), got {beta}")
         if p.shape[0] == 0:
             return np.zeros(0)
+        _array.check_magnitudes(p, "points")
         return _array.unbatch(self._winding_number(p, beta), single)
 
     def _oriented_faces(self):
@@ -460,11 +474,13 @@ class TriangleMesh(Shape):
                                   *self._tree_arrays(), n_chunks(p.shape[0]))
 
     def _contains(self, points):
+        _array.check_magnitudes(points, "points")
         if not self.is_closed:
             return self._contains_open(points)
         return self._in_spatial_order(lambda p: (self._contains_closed(p),), points)[0]
 
     def _signed_distance(self, points):
+        _array.check_magnitudes(points, "points")
         if not self.is_closed:
             distance = self._closest_point(points).distance
             return _signed(distance, self._contains_open(points))
@@ -478,6 +494,7 @@ class TriangleMesh(Shape):
         return self._in_spatial_order(kernel, points)[0]
 
     def _normal(self, points):
+        _array.check_magnitudes(points, "points")
         q, _, face, bary = self._closest(points)
         sign = np.where(self._contains(points), -1.0, 1.0)
         offset = self._feature_offset(points, q, face, bary)
@@ -580,6 +597,8 @@ class TriangleMesh(Shape):
                 self.wide_depth)
 
     def _intersect_segments(self, starts, ends):
+        _array.check_magnitudes(starts, "starts")
+        _array.check_magnitudes(ends, "ends")
         from ._kernels import mesh as _k
 
         def kernel(s, e):

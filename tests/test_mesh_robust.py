@@ -390,3 +390,62 @@ def test_normals_of_a_small_part_in_a_mesh_with_a_far_vertex():
         smooth = alone.signed_distance(p) > 4 * h  # outside the convex part: smooth there
         assert smooth.sum() > 50
         assert _degrees(n[smooth], _gradient(mesh, p[smooth], h)).max() < 3.0
+
+
+# ---------------------------------------------------------------------------------------
+# item 6: a supported coordinate range, exact scaling inside it, ValueError outside
+
+
+@settings(max_examples=20)
+@given(exponent=st.integers(-76, 98))
+def test_power_of_two_scaling_inside_the_range_is_exact(exponent):
+    vertices, faces = _sphere(1)
+    rng = np.random.default_rng(exponent & 0xFFFF)
+    points = rng.uniform(-1.5, 1.5, (300, 3))
+    points[:60] = _near_features(vertices, faces, rng, 60, 1e-6)
+    # nonzero coordinates at least 2**-24: scaled by 2**-76 they stay in range
+    points = np.where(np.abs(points) < 2.0**-24, np.copysign(2.0**-24, points), points)
+    ends = points[::-1]
+    s = 2.0**exponent
+    unit = TriangleMesh(vertices, faces)
+    scaled = TriangleMesh(vertices * s, faces)
+    np.testing.assert_array_equal(scaled.contains(points * s), unit.contains(points))
+    np.testing.assert_array_equal(scaled.signed_distance(points * s),
+                                  unit.signed_distance(points) * s)
+    cp, cp_unit = scaled.closest_point(points * s), unit.closest_point(points)
+    np.testing.assert_array_equal(cp.point, cp_unit.point * s)
+    np.testing.assert_array_equal(cp.index, cp_unit.index)
+    np.testing.assert_array_equal(scaled.normal(points * s), unit.normal(points))
+    hits, hits_unit = scaled.intersect_segments(points * s, ends * s), \
+        unit.intersect_segments(points, ends)
+    np.testing.assert_array_equal(hits.hit, hits_unit.hit)
+    np.testing.assert_array_equal(hits.t, hits_unit.t)
+    np.testing.assert_array_equal(hits.normal, hits_unit.normal)
+    np.testing.assert_allclose(scaled.winding_number(points[60:] * s),
+                               unit.winding_number(points[60:]), atol=1e-12)
+    # an open mesh: contains by the winding number
+    open_unit, open_scaled = TriangleMesh(vertices, faces[2:]), TriangleMesh(vertices * s,
+                                                                             faces[2:])
+    np.testing.assert_array_equal(open_scaled.contains(points * s), open_unit.contains(points))
+
+
+@pytest.mark.parametrize("value", [1e31, -1e300, 1e-31, -5e-324])
+def test_coordinates_outside_the_range_are_rejected(value):
+    vertices, faces = _sphere(1)
+    bad = vertices.copy()
+    bad[3, 1] = value
+    with pytest.raises(ValueError, match=r"vertices holds .* outside the supported"):
+        TriangleMesh(bad, faces)
+    mesh = TriangleMesh(vertices, faces)
+    point = np.array([[0.1, value, 0.2]])
+    for query in (mesh.contains, mesh.signed_distance, mesh.closest_point, mesh.normal,
+                  mesh.winding_number):
+        with pytest.raises(ValueError, match=r"points holds .* outside the supported"):
+            query(point)
+    with pytest.raises(ValueError, match="ends holds"):
+        mesh.intersect_segments(np.zeros((1, 3)), point)
+    with pytest.raises(ValueError, match="starts holds"):
+        mesh.intersect_segments(point, np.zeros((1, 3)))
+    # zero and the range's ends are accepted
+    edge = np.array([[0.0, 2.0**-100, -(2.0**100)]])
+    assert mesh.signed_distance(edge)[0] > 0
