@@ -81,6 +81,12 @@ class KDTree:
     (``p = 2``) and computed as ``sqrt(sum((x - y)**2))`` like scipy, so results agree to the
     last bits apart from ties, which may pick a different (equally near) index.
     Pickles as its arrays; nothing is rebuilt on unpickling.
+
+    *Range.* Every coordinate of ``data`` and of query points must be 0 or of magnitude
+    within ``[2**-100, 2**100]`` (about 7.9e-31 to 1.3e30, the range of
+    :class:`geom.TriangleMesh`); others raise ``ValueError`` naming the argument. Squared
+    distances are then normal floats (nonzero ones from 2**-304, all below 2**204 times
+    ``m``): beyond about 1e154 they overflowed to inf and gave wrong neighbours.
     """
 
     def __init__(self, data, leafsize=16):
@@ -95,6 +101,7 @@ class KDTree:
             raise ValueError(f"data must have shape (n, m), got {array.shape}")
         if array.shape[1] < 1:
             raise ValueError(f"data must have at least one column, got shape {array.shape}")
+        _array.check_magnitudes(array, "data")
         self.data = array
         self.leafsize = int(leafsize)
         (
@@ -161,6 +168,7 @@ class KDTree:
     def _queries(self, x, name="x"):
         """(q, m) float64 queries and the leading shape of the input (``()`` for one point)."""
         array = _array.as_array(x, name)
+        _array.check_magnitudes(array, name)
         m = self.m
         if array.ndim == 0 or array.shape[-1] != m:
             if array.size == 0 and array.ndim >= 1:
@@ -221,6 +229,10 @@ class KDTree:
             idx = np.full((q, kmax), self.n, np.intp)
         else:
             bound2 = bound * bound
+            if bound > 0.0 and bound2 == 0.0:
+                # bound**2 underflowed: keep "strictly closer" true for exact duplicates (d2 =
+                # 0); every other squared distance is at least 2**-304 (supported range)
+                bound2 = 5e-324
             perm = self._spatial_order(queries)
             if perm is not None:
                 queries = queries[perm]

@@ -449,3 +449,30 @@ def test_coordinates_outside_the_range_are_rejected(value):
     # zero and the range's ends are accepted
     edge = np.array([[0.0, 2.0**-100, -(2.0**100)]])
     assert mesh.signed_distance(edge)[0] > 0
+
+
+def test_kdtree_coordinate_range():
+    from geom import KDTree
+
+    rng = np.random.default_rng(4)
+    data = rng.uniform(-1, 1, (200, 3))
+    for value in (1e31, 1e155, 1e-31):
+        bad = data.copy()
+        bad[7, 2] = value
+        with pytest.raises(ValueError, match=r"data holds .* outside the supported"):
+            KDTree(bad)
+        with pytest.raises(ValueError, match=r"x holds .* outside the supported"):
+            KDTree(data).query(bad[7])
+    # at the top of the range the neighbours are those of the unscaled points
+    s = 2.0**99
+    tree, scaled = KDTree(data), KDTree(data * s)
+    queries = rng.uniform(-1, 1, (50, 3))
+    d, i = tree.query(queries, k=3)
+    d_s, i_s = scaled.query(queries * s, k=3)
+    np.testing.assert_array_equal(i_s, i)
+    np.testing.assert_allclose(d_s, d * s, rtol=1e-15)
+    np.testing.assert_array_equal(scaled.query_pairs(0.3 * s), tree.query_pairs(0.3))
+    # a tiny upper bound whose square underflows still finds an exact duplicate
+    d, i = tree.query(data[:5], distance_upper_bound=1e-200)
+    np.testing.assert_array_equal(i, np.arange(5))
+    np.testing.assert_array_equal(d, 0.0)
