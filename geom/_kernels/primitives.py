@@ -31,10 +31,10 @@ Also here: the small NumPy set-up helpers the classes use in their constructors.
 Notes
 -----
 Distances use ``norm3``, which rescales, so tiny and huge scenes (1e-300 to 1e300) get
-accurate distances. The quadratics of ``ball_interval`` rescale a scene whose largest
-coordinate offset is beyond [1e-100, 1e100]; a single segment mixing magnitudes more than
-about 1e150 apart (a 1e-100 long segment 1e100 from the centre) may lose its crossing to
-underflow.
+accurate distances. The quadratics of ``ball_interval`` rescale (by a power of two) a scene
+whose largest coordinate offset is beyond [2**-64, 2**64]; a single segment mixing
+magnitudes more than about 1e150 apart (a 1e-100 long segment 1e100 from the centre) may
+lose its crossing to underflow.
 """
 
 import math
@@ -88,6 +88,11 @@ def norm3(x, y, z):
     return scale * math.sqrt(x * x + y * y + z * z)
 
 
+# ball_interval rescales scenes whose largest offset lies outside [_SCALE_BELOW, _SCALE_ABOVE]
+_SCALE_ABOVE = 2.0**64
+_SCALE_BELOW = 2.0**-64
+
+
 @njit
 def ball_interval(mx, my, mz, dx, dy, dz, radius):
     """Line interval of the closed ball ``|x| <= radius``; the line is ``m + t d``.
@@ -110,13 +115,17 @@ def ball_interval(mx, my, mz, dx, dy, dz, radius):
         when the line misses.
     """
     # t does not change when the whole problem is scaled: bring huge or tiny scenes to
-    # magnitude 1 so that the squares below neither overflow nor underflow
+    # magnitude 1 so that the products below neither overflow nor underflow. ``disc`` is a
+    # fourth power of the scale, so anything beyond 2**+-64 is scaled (the former 1e+-100
+    # left 1e77 .. 1e100 and 1e-100 .. 1e-77 to overflow and underflow: missed crossings and
+    # NaN t); by a power of two, so the scaling itself is exact
     scale = max(max(abs(mx), abs(my)), max(abs(mz), abs(dx)))
     scale = max(max(scale, abs(dy)), max(abs(dz), radius))
-    if scale > 1e100 or scale < 1e-100:
-        mx, my, mz = mx / scale, my / scale, mz / scale
-        dx, dy, dz = dx / scale, dy / scale, dz / scale
-        radius = radius / scale
+    if scale > _SCALE_ABOVE or (0.0 < scale < _SCALE_BELOW):
+        factor = math.ldexp(1.0, -math.frexp(scale)[1])
+        mx, my, mz = mx * factor, my * factor, mz * factor
+        dx, dy, dz = dx * factor, dy * factor, dz * factor
+        radius = radius * factor
     a = dx * dx + dy * dy + dz * dz
     b = mx * dx + my * dy + mz * dz
     offset = norm3(mx, my, mz)
