@@ -91,22 +91,36 @@ MIN_COORDINATE = 2.0**-100
 MAX_COORDINATE = 2.0**100
 
 
-def check_magnitudes(array, name):
+# Coordinates accepted by the analytic primitives (Sphere, Box, Cylinder, Capsule): their
+# kernels rescale products (norm3, ball_interval) but subtract and add coordinates; with
+# every |x| <= 2**1022 (about 4.5e307) differences, sums of two and vector lengths stay
+# finite (beyond, e.g. a cylinder from -1e308 to 1e308, they overflowed to NaN answers).
+MAX_PRIMITIVE_COORDINATE = 2.0**1022
+
+
+def check_magnitudes(array, name, high=MAX_COORDINATE, low=MIN_COORDINATE):
     """Raise ``ValueError`` naming ``name`` unless every entry of the float ``array`` is 0 or
-    has ``MIN_COORDINATE <= |x| <= MAX_COORDINATE`` (the supported coordinate range).
+    has ``low <= |x| <= high`` (the supported coordinate range; by default
+    ``MIN_COORDINATE`` and ``MAX_COORDINATE``, TriangleMesh's and KDTree's).
 
     Returns ``array`` unchanged.
     """
+    array = np.asarray(array)
     if array.size == 0:
         return array
     magnitude = np.abs(array)
-    bad = (magnitude > MAX_COORDINATE) | ((magnitude < MIN_COORDINATE) & (magnitude != 0.0))
+    bad = magnitude > high
+    if low > 0.0:
+        bad |= (magnitude < low) & (magnitude != 0.0)
     if bad.any():
         where = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(
-            f"{name} holds {array[where]!r} at index {where}, outside the supported coordinate "
-            f"range: 0 or 2**-100 <= |x| <= 2**100 (about 7.9e-31 to 1.3e30); rescale the "
-            "input (a power of two scales exactly)")
+        value = float(array[where]) if array.ndim else float(array)
+        top = f"2**{int(np.log2(high))}"
+        span = (f"0 or 2**{int(np.log2(low))} <= |x| <= {top} (about {low:.2g} to {high:.2g})"
+                if low > 0.0 else f"|x| <= {top} (about {high:.2g})")
+        at = f" at index {where}" if array.ndim else ""
+        raise ValueError(f"{name} holds {value!r}{at}, outside the supported coordinate "
+                         f"range: {span}; rescale the input (a power of two scales exactly)")
     return array
 
 

@@ -62,6 +62,8 @@ class Box(Primitive):
     def __init__(self, center, half_extents, rotation=None):
         self.center = as_vector(center, "center")
         self.half_extents = as_vector(half_extents, "half_extents")
+        for name in ("center", "half_extents"):
+            self._check_range(getattr(self, name), name)
         if not np.all(self.half_extents > 0):
             raise ValueError(f"half_extents must be positive, got {self.half_extents.tolist()}")
         if rotation is None:

@@ -54,6 +54,8 @@ class Capsule(Primitive):
         self.start = as_vector(start, "start")
         self.end = as_vector(end, "end")
         self.radius = as_positive(radius, "radius")
+        for name in ("start", "end", "radius"):
+            self._check_range(getattr(self, name), name)
         self.middle, self.frame, self.half_length = axis_frame(
             self.start, self.end, allow_point=True
         )

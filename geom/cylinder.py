@@ -94,6 +94,8 @@ class Cylinder(Primitive):
         self.start = as_vector(start, "start")
         self.end = as_vector(end, "end")
         self.radius = as_positive(radius, "radius")
+        for name in ("start", "end", "radius"):
+            self._check_range(getattr(self, name), name)
         self.middle, self.frame, self.half_length = axis_frame(self.start, self.end)
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------

@@ -44,6 +44,8 @@ class Sphere(Primitive):
     def __init__(self, center, radius):
         self.center = as_vector(center, "center")
         self.radius = as_positive(radius, "radius")
+        for name in ("center", "radius"):
+            self._check_range(getattr(self, name), name)
 
     # ---- queries: a sphere is a capsule whose axis is a point (identity frame, half
     # length 0), so it runs the capsule kernels of geom/_kernels/primitives.py; the

@@ -46,3 +46,37 @@ def test_segments_in_the_former_overflow_band(kind, exponent):
     # 1e77 .. 1e100 and 1e-100 .. 1e-77: the radial quadratic overflowed or underflowed
     # there (missed crossings, t = NaN) before ball_interval rescaled beyond 2**+-64
     test_segments_of_scaled_scenes.hypothesis.inner_test(kind, exponent)
+
+
+@pytest.mark.parametrize("kind", ["cylinder", "capsule"])
+def test_parameters_and_queries_beyond_the_range_are_rejected(kind):
+    make = {"cylinder": geom.Cylinder, "capsule": geom.Capsule}[kind]
+    with pytest.raises(ValueError, match=r"start holds -1e\+308 at index \(0,\), outside"):
+        make([-1e308, 0, 0], [1e308, 0, 0], 1.0)  # the axis length overflowed: NaN answers
+    with pytest.raises(ValueError, match=r"end holds 1e\+308"):
+        make([1.0, 0, 0], [1e308, 1, 0], 1.0)
+    with pytest.raises(ValueError, match=r"radius holds 1e\+308"):
+        make([0.0, 0, 0], [1.0, 0, 0], 1e308)
+    shape = make([-4e307, 0, 0], [4e307, 0, 0], 4e307)  # the largest accepted magnitudes
+    p = np.array([[0.0, 0.5, 0.0], [-4e307, 4e307, 0.0], [4e307, -4e307, 4e307]])
+    for query in (shape.signed_distance, shape.normal):
+        assert np.all(np.isfinite(query(p)))
+    assert np.all(np.isfinite(shape.closest_point(p).point))
+    assert np.all(np.isfinite(shape.bounds()))
+    with pytest.raises(ValueError, match=r"points holds -1e\+308"):
+        shape.signed_distance([[0.0, -1e308, 0.0]])
+    with pytest.raises(ValueError, match=r"points holds"):
+        shape.contains([[0.0, -1e308, 0.0]])
+    with pytest.raises(ValueError, match=r"ends holds"):
+        shape.intersect_segments([0.0, 0, 0], [1e308, 0, 0])
+
+
+def test_sphere_and_box_parameters_beyond_the_range_are_rejected():
+    with pytest.raises(ValueError, match="center holds"):
+        geom.Sphere([1e308, 0, 0], 1.0)
+    with pytest.raises(ValueError, match="half_extents holds"):
+        geom.Box([0, 0, 0], [1e308, 1, 1])
+    # tiny magnitudes are exact for the primitives: no lower limit
+    r = 2.0**-990
+    tiny = geom.Sphere([0, 0, 0], r)
+    assert tiny.contains([r / 2, 0, 0]) and tiny.signed_distance([3 * r, 0, 0]) == 2 * r
