@@ -4,7 +4,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ._array import as_array, as_finite_scalar, as_points, as_positive, as_vector, unbatch
+from ._array import (
+    as_array,
+    as_finite_scalar,
+    as_points,
+    as_positive,
+    as_vector,
+    check_magnitudes,
+    unbatch,
+)
 from ._kernels import heightfield as kernels
 from ._kernels.results import empty_segment_hits, unpermute_segment_hits
 from .results import ClosestPoints, SegmentHits
@@ -67,6 +75,12 @@ class Heightfield(Shape):
     ``contains`` is True; ``intersect_segments`` reports crossings of the patch only, never of
     the vertical sides of the footprint; :meth:`height` is NaN off the footprint.
 
+    Range. The grid's coordinates (``origin + i * spacing``, ``heights + origin[1]``) and
+    every query point and segment end must be 0 or of magnitude within ``[2**-100, 2**100]``
+    (about 7.9e-31 to 1.3e30), the range of :class:`geom.TriangleMesh` (its triangle
+    kernels multiply up to four coordinate differences); others raise ``ValueError``.
+    ``contains`` (exact predicates only) takes any finite point.
+
     Exactness. ``contains`` is exact: the triangle over ``(x, z)`` is found with exact
     comparisons against the grid lines and the exact sign of ``orient2d`` against the
     diagonal, then the point is tested with the exact sign of ``orient3d`` against that
@@ -121,6 +135,10 @@ class Heightfield(Shape):
         self.ys = self.origin[1] + heights
         if not np.all(np.isfinite(self.ys)):
             raise ValueError("heights + origin[1] overflows to inf")
+        # the triangle kernels' supported range, as TriangleMesh's (geom._array)
+        check_magnitudes(self.xs, "origin[0] + i * spacing[0] (the grid's x coordinates)")
+        check_magnitudes(self.zs, "origin[2] + j * spacing[1] (the grid's z coordinates)")
+        check_magnitudes(self.ys, "heights + origin[1]")
         self.level_bounds, self.level_offset, self.level_dims = kernels.build_pyramid(self.ys)
 
     # ---- construction from an image ---------------------------------------------------
@@ -278,6 +296,7 @@ class Heightfield(Shape):
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 
     def _contains(self, points):
+        # exact predicates only: any finite point (no range check)
         return kernels.contains_points(self.xs, self.zs, self.ys, points)
 
     def _run(self, kernel, points):
@@ -296,15 +315,20 @@ class Heightfield(Shape):
         return tuple(restored) if isinstance(result, tuple) else restored[0]
 
     def _signed_distance(self, points):
+        check_magnitudes(points, "points")
         return self._run(kernels.signed_distances, points)
 
     def _closest_point(self, points):
+        check_magnitudes(points, "points")
         return ClosestPoints(*self._run(kernels.closest_points, points))
 
     def _normal(self, points):
+        check_magnitudes(points, "points")
         return self._run(kernels.normals, points)
 
     def _intersect_segments(self, starts, ends):
+        check_magnitudes(starts, "starts")
+        check_magnitudes(ends, "ends")
         if starts.shape[0] < _COHERENT_BATCH:
             out = empty_segment_hits(starts.shape[0])
             kernels.first_hits(*self._tree(), starts, ends, *out)

@@ -183,12 +183,14 @@ class TriangleMesh(Shape):
     *Range.* Every coordinate of the vertices and of query points and segment ends must be
     0 or of magnitude within ``[2**-100, 2**100]`` (about 7.9e-31 to 1.3e30:
     ``geom._array.MIN_COORDINATE`` and ``MAX_COORDINATE``); others raise ``ValueError``
-    naming the argument. The kernels multiply coordinate differences (up to four for closest
-    points and crossings, up to eight in the winding number's far field), which this keeps
-    normal floats: outside about 1e-77 .. 1e77 closest points and crossings were wrong
-    (wrong features, inf distances, NaN normals, NaN crossing parameters), the winding
-    number from about 1e44. Inside the range the answers scale exactly with a power of two.
-    A power-of-two rescaling of the input is exact and brings any mesh into range.
+    naming the argument. The one exception: ``contains`` of a closed mesh (exact parity,
+    exact predicates only) takes any finite point. The kernels multiply coordinate
+    differences (up to four for closest points and crossings, up to eight in the winding
+    number's far field), which this keeps normal floats: outside about 1e-77 .. 1e77
+    closest points and crossings were wrong (wrong features, inf distances, NaN normals,
+    NaN crossing parameters), the winding number from about 1e44. Inside the range the
+    answers scale exactly with a power of two. A power-of-two rescaling of the input is
+    exact and brings any mesh into range.
 
     *Loading.* :meth:`load` and :meth:`from_trimesh` merge coincident vertices (STL stores
     every triangle separately; without merging no STL would be closed): bit-identical ones,
@@ -474,9 +476,10 @@ class TriangleMesh(Shape):
                                   *self._tree_arrays(), n_chunks(p.shape[0]))
 
     def _contains(self, points):
-        _array.check_magnitudes(points, "points")
-        if not self.is_closed:
+        if not self.is_closed:  # the winding number: the range applies
+            _array.check_magnitudes(points, "points")
             return self._contains_open(points)
+        # exact parity (exact predicates only): any finite point
         return self._in_spatial_order(lambda p: (self._contains_closed(p),), points)[0]
 
     def _signed_distance(self, points):

@@ -438,10 +438,12 @@ def test_coordinates_outside_the_range_are_rejected(value):
         TriangleMesh(bad, faces)
     mesh = TriangleMesh(vertices, faces)
     point = np.array([[0.1, value, 0.2]])
-    for query in (mesh.contains, mesh.signed_distance, mesh.closest_point, mesh.normal,
-                  mesh.winding_number):
+    for query in (mesh.signed_distance, mesh.closest_point, mesh.normal, mesh.winding_number,
+                  TriangleMesh(vertices, faces[1:]).contains):  # open: the winding number
         with pytest.raises(ValueError, match=r"points holds .* outside the supported"):
             query(point)
+    # the exact parity test of a closed mesh takes any finite point
+    assert mesh.contains(point)[0] == (abs(value) < 0.9)
     with pytest.raises(ValueError, match="ends holds"):
         mesh.intersect_segments(np.zeros((1, 3)), point)
     with pytest.raises(ValueError, match="starts holds"):

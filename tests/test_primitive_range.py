@@ -80,3 +80,46 @@ def test_sphere_and_box_parameters_beyond_the_range_are_rejected():
     r = 2.0**-990
     tiny = geom.Sphere([0, 0, 0], r)
     assert tiny.contains([r / 2, 0, 0]) and tiny.signed_distance([3 * r, 0, 0]) == 2 * r
+
+
+# ---------------------------------------------------------------------------------------
+# heightfields: the TriangleMesh range, exact power-of-two scaling inside it
+
+
+def _terrain():
+    x, z = np.meshgrid(np.arange(9.0), np.arange(7.0), indexing="ij")
+    return np.sin(0.7 * x) * np.cos(0.5 * z) + 0.1 * x
+
+
+@pytest.mark.parametrize("exponent", [-70, -40, 40, 90])
+def test_heightfield_scaled_by_a_power_of_two(exponent):
+    s = 2.0**exponent
+    heights = _terrain()
+    unit = geom.Heightfield(heights, spacing=(0.5, 0.75), origin=(-1.0, 0.25, -2.0))
+    scaled = geom.Heightfield(heights * s, spacing=(0.5 * s, 0.75 * s),
+                              origin=(-1.0 * s, 0.25 * s, -2.0 * s))
+    rng = np.random.default_rng(5)
+    points = rng.uniform([-1.5, -1.5, -2.5], [4.5, 2.5, 3.5], (300, 3))
+    points = np.where(np.abs(points) < 2.0**-20, 2.0**-20, points)
+    ends = points[::-1]
+    np.testing.assert_array_equal(scaled.contains(points * s), unit.contains(points))
+    np.testing.assert_allclose(scaled.signed_distance(points * s) / s,
+                               unit.signed_distance(points), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(scaled.normal(points * s), unit.normal(points), atol=1e-9)
+    got, expected = scaled.intersect_segments(points * s, ends * s), \
+        unit.intersect_segments(points, ends)
+    np.testing.assert_array_equal(got.hit, expected.hit)
+    np.testing.assert_allclose(got.t[got.hit], expected.t[got.hit], rtol=1e-12, atol=1e-15)
+
+
+def test_heightfield_beyond_the_range_is_rejected():
+    heights = _terrain()
+    with pytest.raises(ValueError, match=r"heights \+ origin\[1\] holds"):
+        geom.Heightfield(heights * 1e40)
+    with pytest.raises(ValueError, match="grid's x coordinates"):
+        geom.Heightfield(heights, spacing=(1e31, 1.0))
+    field = geom.Heightfield(heights)
+    with pytest.raises(ValueError, match="points holds"):
+        field.signed_distance([1.0, 1e-35, 1.0])
+    with pytest.raises(ValueError, match="ends holds"):
+        field.intersect_segments([1.0, 5.0, 1.0], [1.0, -1e200, 1.0])
