@@ -17,6 +17,7 @@ __all__ = [
     "as_nonnegative",
     "as_finite_scalar",
     "as_indices",
+    "check_magnitudes",
     "unbatch",
 ]
 
@@ -58,6 +59,15 @@ def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True):
                 pass
             else:
                 raise ValueError(f"{name} must hold integers, got dtype {raw.dtype}")
+        if raw.size and raw.dtype.kind in "uf":
+            # values beyond the target type would wrap (uint64 2**63 becomes negative) or
+            # overflow in the cast: report them as the values they are
+            info = np.iinfo(dtype)
+            high, low = raw.max(), raw.min()
+            if high > info.max or low < info.min:
+                bad = high if high > info.max else low
+                raise ValueError(f"{name} holds {int(bad)}, out of range for {np.dtype(dtype)} "
+                                 f"(at most {info.max})")
     if ndim is not None and raw.ndim != ndim:
         raise ValueError(f"{name} must have {ndim} dimension(s), got shape {raw.shape}")
     if width is not None and (raw.ndim == 0 or raw.shape[-1] != width):
@@ -66,6 +76,51 @@ def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True):
     if finite and array.dtype.kind == "f" and array.size and not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0]
         raise ValueError(f"{name} must be finite, found {array[tuple(bad)]} at index {tuple(bad)}")
+    return array
+
+
+# Coordinates accepted by TriangleMesh (vertices, query points, segment ends). Its float64
+# kernels multiply coordinate differences: up to four in the closest-point and segment
+# kernels, up to eight in the winding number's far field (second and third moments times
+# powers of the offset). Every nonzero |x| within [2**-100, 2**100] keeps each nonzero
+# difference within [2**-152, 2**101] (2**-152 is an ulp of 2**-100) and those products
+# normal floats: eighth powers up to 2**808, fourth powers down to 2**-608. Outside about
+# 1e-77 .. 1e77 the closest points and crossings were measured wrong (wrong features, inf
+# distances, NaN normals), the winding number from about 2**146.
+MIN_COORDINATE = 2.0**-100
+MAX_COORDINATE = 2.0**100
+
+
+# Coordinates accepted by the analytic primitives (Sphere, Box, Cylinder, Capsule): their
+# kernels rescale products (norm3, ball_interval) but subtract and add coordinates; with
+# every |x| <= 2**1022 (about 4.5e307) differences, sums of two and vector lengths stay
+# finite (beyond, e.g. a cylinder from -1e308 to 1e308, they overflowed to NaN answers).
+MAX_PRIMITIVE_COORDINATE = 2.0**1022
+
+
+def check_magnitudes(array, name, high=MAX_COORDINATE, low=MIN_COORDINATE):
+    """Raise ``ValueError`` naming ``name`` unless every entry of the float ``array`` is 0 or
+    has ``low <= |x| <= high`` (the supported coordinate range; by default
+    ``MIN_COORDINATE`` and ``MAX_COORDINATE``, TriangleMesh's and KDTree's).
+
+    Returns ``array`` unchanged.
+    """
+    array = np.asarray(array)
+    if array.size == 0:
+        return array
+    magnitude = np.abs(array)
+    bad = magnitude > high
+    if low > 0.0:
+        bad |= (magnitude < low) & (magnitude != 0.0)
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        value = float(array[where]) if array.ndim else float(array)
+        top = f"2**{int(np.log2(high))}"
+        span = (f"0 or 2**{int(np.log2(low))} <= |x| <= {top} (about {low:.2g} to {high:.2g})"
+                if low > 0.0 else f"|x| <= {top} (about {high:.2g})")
+        at = f" at index {where}" if array.ndim else ""
+        raise ValueError(f"{name} holds {value!r}{at}, outside the supported coordinate "
+                         f"range: {span}; rescale the input (a power of two scales exactly)")
     return array
 
 
@@ -91,7 +146,8 @@ def as_points(points, name="points", dim=3):
     if array.ndim == 2 and array.shape[1] == dim:
         return array, False
     if array.ndim == 2 and array.shape[0] == 0:
-        return np.empty((0, dim)), False
+        # an empty batch must still have the right width: (0, 2) is a mistake, not (0, 3)
+        raise ValueError(f"{name} must have shape (n, {dim}) or ({dim},), got {array.shape}")
     if array.ndim == 1 and array.shape[0] == 0:
         return np.empty((0, dim)), False
     raise ValueError(f"{name} must have shape (n, {dim}) or ({dim},), got {array.shape}")
@@ -133,6 +189,9 @@ def as_finite_scalar(value, name):
     """A finite Python float."""
     if isinstance(value, (str, bytes)) or not isinstance(value, (numbers.Real, np.ndarray)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "biuf":
+        # complex would lose its imaginary part with only a warning, strings be parsed
+        raise ValueError(f"{name} must be a real number, got dtype {value.dtype}")
     array = np.asarray(value, dtype=np.float64)
     if array.ndim != 0:
         raise ValueError(f"{name} must be a scalar, got shape {array.shape}")
