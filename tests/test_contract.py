@@ -24,18 +24,11 @@ N = 48  # points and segments per query batch: modest, the machine's CPU is shar
 
 # (test name, case id) -> reason, for checks a shape fails because of a known bug; strict,
 # so the mark goes once the bug is fixed.
-KNOWN_FAILURES: dict[tuple[str, str], str] = {
-    ("test_closest_point_distance", case): "issue 16 item 3: a CSG closest point is the "
-    "deciding operand's, which need not lie on the combined surface"
-    for case in ("intersection", "difference")
-} | {
-    ("test_segment_between_inside_and_outside_hits", "heightfield"): "issue 16 item 1: a "
-    "segment entering a heightfield's solid through the side of its footprint does not hit",
-} | {
-    ("test_empty_batch_of_wrong_width_raises", case.id): "issue 16 item 14: an empty (0, 2) "
-    "batch is accepted as (0, 3)"
-    for case in CASES
-}
+# (test, case id) -> reason, for contract breaks that are known bugs: each is marked as a
+# strict xfail, so that its fix shows up as an unexpected pass. None are open now (the
+# CSG closest points, the heightfield's walls and the empty batches of the wrong width
+# were fixed in issue 16).
+KNOWN_FAILURES: dict[tuple[str, str], str] = {}
 
 
 def _cases(test):
@@ -45,6 +38,12 @@ def _cases(test):
         marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
         params.append(pytest.param(case, id=case.id, marks=marks))
     return params
+
+
+def _lowest_index(shape):
+    """The smallest valid ``index``: -1 (nothing) everywhere, and a heightfield's walls are
+    -2 to -5."""
+    return -5 if isinstance(shape, geom.Heightfield) else -1
 
 
 def _scale(case):
@@ -200,7 +199,7 @@ def test_closest_point_distance(case):
                                rtol=1e-9, atol=tolerance)
     # ... which lies on the surface
     assert np.all(np.abs(shape.signed_distance(closest.point)) <= tolerance)
-    assert np.all(closest.index >= -1)
+    assert np.all(closest.index >= _lowest_index(shape))
     if shape.distance_is_exact:
         np.testing.assert_allclose(closest.distance, np.abs(shape.signed_distance(points)),
                                    rtol=1e-12, atol=tolerance * 1e-3)
@@ -240,7 +239,7 @@ def test_segment_hits_and_misses(case):
     np.testing.assert_allclose(hits.point[hits.hit], on_segment, rtol=0, atol=tolerance)
     assert np.all(np.abs(shape.signed_distance(hits.point[hits.hit])) <= tolerance)
     np.testing.assert_allclose(np.linalg.norm(hits.normal[hits.hit], axis=1), 1.0, atol=1e-9)
-    assert np.all(hits.index >= -1)
+    assert np.all(hits.index >= _lowest_index(shape))
 
 
 @pytest.mark.parametrize("case", [c for c in _cases("test_segment_between_inside_and_outside_hits")
