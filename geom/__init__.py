@@ -29,6 +29,7 @@ _NAMES = {
     "LevelSet": "levelset",
     "AABBTree": "bvh",
     "KDTree": "kdtree",
+    "point_triangle_ccd": "ccd",
 }
 _SUBMODULES = ("predicates", "triangle", "dask")
 
