@@ -30,6 +30,7 @@ _NAMES = {
     "AABBTree": "bvh",
     "KDTree": "kdtree",
     "point_triangle_ccd": "ccd",
+    "mesh_ccd": "ccd",
 }
 _SUBMODULES = ("predicates", "triangle", "dask")
 

@@ -1,14 +1,17 @@
-"""Continuous collision detection: a point against a triangle, both moving linearly.
+"""Continuous collision detection: points against triangles, all moving linearly.
 
-See :func:`point_triangle_ccd`; the method is in :mod:`geom._kernels.ccd`.
+- :func:`point_triangle_ccd`: the narrow phase, batched over (point, triangle) rows; the
+  method is in :mod:`geom._kernels.ccd`.
+- :func:`mesh_ccd`: particles against a deforming triangle mesh over one step, with a broad
+  phase over swept boxes (:func:`swept_face_boxes`).
 """
 
 import numpy as np
 
-from geom._array import as_array, as_positive
+from geom._array import as_array, as_indices, as_positive, as_segments
 from geom._kernels.ccd import EXHAUSTED, point_triangle_ccd_kernel
 
-__all__ = ["point_triangle_ccd", "MAX_COORDINATE"]
+__all__ = ["point_triangle_ccd", "mesh_ccd", "swept_face_boxes", "MAX_COORDINATE"]
 
 MAX_COORDINATE = 1e300
 """Largest accepted ``|coordinate|`` (the corner sums stay finite below it)."""
@@ -41,11 +44,35 @@ def _validate(p0, p1, tri0, tri1):
     for array, name in zip(arrays, names, strict=True):
         if array.shape[0] not in (1, n):
             raise ValueError(f"{name} has {array.shape[0]} rows, expected {n} (or 1)")
-        if array.size and np.max(np.abs(array)) > MAX_COORDINATE:
-            raise ValueError(f"{name} has a coordinate beyond +-{MAX_COORDINATE:g}")
+        _check_magnitude(array, name)
         out.append(np.ascontiguousarray(np.broadcast_to(array, (n,) + array.shape[1:])))
     single = points[0][1] and points[1][1] and np.shape(tri0) == np.shape(tri1) == (3, 3)
     return (*out, single)
+
+
+def _options(tolerance, max_iterations):
+    tolerance = as_positive(tolerance, "tolerance")
+    if (isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer))
+            or max_iterations < 1):
+        raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    return tolerance, int(max_iterations)
+
+
+def _check_magnitude(array, name):
+    if array.size and np.max(np.abs(array)) > MAX_COORDINATE:
+        raise ValueError(f"{name} has a coordinate beyond +-{MAX_COORDINATE:g}")
+
+
+def _narrow(p0, p1, tri0, tri1, tolerance, max_iterations):
+    """The kernel on validated, C-contiguous rows: ``(hit, t, exhausted)``."""
+    n = p0.shape[0]
+    hit = np.zeros(n, dtype=np.bool_)
+    t = np.full(n, np.inf)
+    status = np.zeros(n, dtype=np.int8)
+    if n:
+        point_triangle_ccd_kernel(p0, p1, tri0, tri1, tolerance, max_iterations, hit, t,
+                                  status)
+    return hit, t, status == EXHAUSTED
 
 
 def point_triangle_ccd(p0, p1, tri0, tri1, *, tolerance=1e-6, max_iterations=100_000,
@@ -106,20 +133,138 @@ def point_triangle_ccd(p0, p1, tri0, tri1, *, tolerance=1e-6, max_iterations=100
     the rounding bound ``r``, not ``tolerance * extent`` (nothing is translated, which
     would round).
     """
-    tolerance = as_positive(tolerance, "tolerance")
-    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-        raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    tolerance, max_iterations = _options(tolerance, max_iterations)
     p0, p1, tri0, tri1, single = _validate(p0, p1, tri0, tri1)
-    n = p0.shape[0]
-    hit = np.zeros(n, dtype=np.bool_)
-    t = np.full(n, np.inf)
-    status = np.zeros(n, dtype=np.int8)
-    if n:
-        point_triangle_ccd_kernel(p0, p1, tri0, tri1, tolerance, int(max_iterations),
-                                  hit, t, status)
-    exhausted = status == EXHAUSTED
+    hit, t, exhausted = _narrow(p0, p1, tri0, tri1, tolerance, max_iterations)
     if single:
         hit, t, exhausted = hit[0], t[0], exhausted[0]
     if return_status:
         return hit, t, exhausted
     return hit, t
+
+
+def swept_face_boxes(vertices0, vertices1, faces):
+    """Boxes that hold each face over a step of linear vertex motion.
+
+    Parameters
+    ----------
+    vertices0, vertices1 : (V, 3) float64
+        Vertex positions at the start and the end of the step.
+    faces : (F, 3) int
+        Vertex indices of the triangles.
+
+    Returns
+    -------
+    lower, upper : (F, 3) float64
+        The bounding box of each face's six corner positions: the union of its boxes at the
+        start and at the end. Exact (minima and maxima only); it holds the moving face at
+        every time of the step, since each point of the face is a convex combination of
+        the six corners.
+    """
+    v0, v1, faces = _validate_mesh(vertices0, vertices1, faces)
+    return _swept(v0, v1, faces)
+
+
+def _validate_mesh(vertices0, vertices1, faces):
+    v0 = as_array(vertices0, "vertices0", ndim=2, width=3)
+    v1 = as_array(vertices1, "vertices1", ndim=2, width=3)
+    if v1.shape != v0.shape:
+        raise ValueError(f"vertices1 must have the shape of vertices0 {v0.shape}, got {v1.shape}")
+    _check_magnitude(v0, "vertices0")
+    _check_magnitude(v1, "vertices1")
+    return v0, v1, as_indices(faces, "faces", 3, v0.shape[0])
+
+
+def _swept(v0, v1, faces):
+    lower = np.minimum(v0, v1)[faces].min(axis=1)
+    upper = np.maximum(v0, v1)[faces].max(axis=1)
+    return lower, upper
+
+
+def mesh_ccd(vertices0, vertices1, faces, starts, ends, *, tolerance=1e-6,
+             max_iterations=100_000, tree=None, return_status=False):
+    """First time of impact of each moving particle with a moving triangle mesh.
+
+    Over a step ``t in [0, 1]`` every vertex moves linearly from ``vertices0`` to
+    ``vertices1`` and particle ``i`` from ``starts[i]`` to ``ends[i]``.
+
+    Parameters
+    ----------
+    vertices0, vertices1 : (V, 3) float64
+        Vertex positions at the start and the end of the step.
+    faces : (F, 3) int
+        The triangles (any mesh: open, closed, degenerate faces included).
+    starts, ends : (n, 3) or (3,) float64
+        Particle positions at the start and the end of the step.
+    tolerance, max_iterations : keyword-only
+        Passed to :func:`point_triangle_ccd` for every candidate pair.
+    tree : geom.AABBTree, keyword-only, optional
+        A tree over the ``F`` faces (for example built from :func:`swept_face_boxes` of an
+        earlier step); it is refitted in place to this step's swept boxes instead of
+        building a new tree. By default a tree is built.
+    return_status : bool, keyword-only
+        Also return ``exhausted (n,) bool`` (the reported pair's hit is the conservative
+        fallback of :func:`point_triangle_ccd`).
+
+    Returns
+    -------
+    hit : (n,) bool
+    t : (n,) float64
+        The earliest reported time of impact over all faces, ``inf`` on a miss.
+    face : (n,) intp
+        The face of that time (the smallest index among faces with the same time), -1 on a
+        miss.
+
+    Notes
+    -----
+    Broad phase: the pairs whose swept face box (:func:`swept_face_boxes`) and particle
+    segment box overlap (closed boxes, exact comparisons). A contact needs the two to
+    share a point, so no contact is lost; each candidate pair then goes through
+    :func:`point_triangle_ccd`, so the guarantees are its guarantees: no false negatives,
+    ``t`` no later than the first contact with any face, false positives only near
+    contacts. The result equals the minimum of :func:`point_triangle_ccd` over the pairs
+    with overlapping boxes.
+    """
+    from geom.bvh import AABBTree
+
+    tolerance, max_iterations = _options(tolerance, max_iterations)
+    v0, v1, faces = _validate_mesh(vertices0, vertices1, faces)
+    s, e, single = as_segments(starts, ends)
+    _check_magnitude(s, "starts")
+    _check_magnitude(e, "ends")
+    n = s.shape[0]
+    hit = np.zeros(n, dtype=np.bool_)
+    t = np.full(n, np.inf)
+    face = np.full(n, -1, dtype=np.intp)
+    exhausted = np.zeros(n, dtype=np.bool_)
+    if tree is not None:
+        if not isinstance(tree, AABBTree):
+            raise ValueError(f"tree must be a geom.AABBTree, got {type(tree).__name__}")
+        if tree.n != faces.shape[0]:
+            raise ValueError(f"tree must have {faces.shape[0]} items (the faces), got {tree.n}")
+    if n and faces.shape[0]:
+        lower, upper = _swept(v0, v1, faces)
+        if tree is None:
+            tree = AABBTree(lower, upper)
+        else:
+            tree.refit(lower, upper)
+        pairs = tree.query(np.minimum(s, e), np.maximum(s, e))
+        rows, cand = pairs[:, 0], pairs[:, 1]
+        tri = faces[cand]
+        h, tp, ex = _narrow(s[rows], e[rows], v0[tri], v1[tri], tolerance, max_iterations)
+        rows, cand, tp, ex = rows[h], cand[h], tp[h], ex[h]
+        # per particle: the earliest time, then the smallest face
+        order = np.lexsort((cand, tp, rows))
+        rows, cand, tp, ex = rows[order], cand[order], tp[order], ex[order]
+        first = np.ones(rows.shape[0], dtype=np.bool_)
+        first[1:] = rows[1:] != rows[:-1]
+        r = rows[first]
+        hit[r] = True
+        t[r] = tp[first]
+        face[r] = cand[first]
+        exhausted[r] = ex[first]
+    if single:
+        hit, t, face, exhausted = hit[0], t[0], face[0], exhausted[0]
+    if return_status:
+        return hit, t, face, exhausted
+    return hit, t, face
