@@ -347,3 +347,59 @@ def test_no_false_negative_against_exact_oracle_general_motion(grid):
     # The time is early only by the time the point takes to come within the acceptance
     # distance: short for a transversal contact, longer for a tangential one.
     assert lag < 1e-2
+
+
+def _near_edge(rng, n, h):
+    """Deforming triangles and points whose path crosses the plane at a time ``ts`` at
+    signed distance ``h`` outside (``h > 0``) or inside an edge of the triangle
+    (coordinates on a 2**-20 grid, so the exact oracle's fractions stay small)."""
+    grid = lambda x: np.round(x * 2**20) / 2**20  # noqa: E731
+    tri0 = grid(rng.normal(size=(n, 3, 3)))
+    tri1 = grid(tri0 + 0.3 * rng.normal(size=(n, 3, 3)))
+    ts = grid(rng.uniform(0.1, 0.9, n))
+    tri = (1 - ts)[:, None, None] * tri0 + ts[:, None, None] * tri1
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    out = np.cross(b - a, np.cross(b - a, c - a))
+    out /= np.linalg.norm(out, axis=1)[:, None]
+    out *= np.sign(np.einsum("ij,ij->i", out, a - c))[:, None]  # away from c
+    lam = rng.uniform(0.2, 0.8, (n, 1))
+    q = a + lam * (b - a) + h * out
+    # relative to the triangle's point under q, the path crosses the plane at a right
+    # angle, so it is nearest to the edge near ts (a slanted path would pass the edge's
+    # line closer than h at another time)
+    dv = tri1 - tri0
+    normal = np.cross(b - a, c - a)
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    d = dv[:, 0] + lam * (dv[:, 1] - dv[:, 0]) + rng.uniform(0.5, 2, (n, 1)) * normal
+    return q - ts[:, None] * d, q + (1 - ts)[:, None] * d, tri0, tri1
+
+
+@pytest.mark.parametrize("h", [1e-4, 1e-5, 1e-6, 3e-7, -1e-4])
+def test_near_edge_against_exact_oracle(h):
+    """Paths that pass just outside (h > 0) or just inside (h < 0) an edge of a deforming
+    triangle: no false negative; a false positive only below the tolerance's distance
+    (about 1e-6 * extent, extent ~ 3 here). Prints the false-positive rate."""
+    rng = np.random.default_rng(int(abs(h) * 1e9) + (h < 0))
+    p0, p1, tri0, tri1 = _near_edge(rng, 100, h)
+    hit, t, exhausted = geom.point_triangle_ccd(p0, p1, tri0, tri1, return_status=True)
+    truth = [exact_first_contact(*row) for row in zip(p0, p1, tri0, tri1, strict=True)]
+    collide = np.array([x is not None for x in truth])
+    assert not np.any(collide & ~hit)
+    for i in np.flatnonzero(collide):
+        assert at_most(t[i], truth[i]), i
+    false = hit & ~collide
+    assert not exhausted.any()
+    k = np.flatnonzero(false)  # false positives are within the documented distance
+    pos = (1 - t[k])[:, None] * p0[k] + t[k][:, None] * p1[k]
+    tri = (1 - t[k])[:, None, None] * tri0[k] + t[k][:, None, None] * tri1[k]
+    allp = np.concatenate([p0[k, None], p1[k, None], tri0[k], tri1[k]], axis=1)
+    extent = np.max(allp.max(axis=1) - allp.min(axis=1), axis=1)
+    assert np.all(closest_points(pos, tri).distance <= 1e-6 * extent * 1.01 + 1e-12)
+    print(f"h = {h:g}: {collide.sum()} contacts, false positives {false.sum()} of "
+          f"{(~collide).sum()} misses, {exhausted.sum()} exhausted")
+    if h < 0:
+        assert collide.all()
+    elif h >= 1e-5:
+        # well above the tolerance's distance: a false positive needs the path to graze
+        # the triangle elsewhere (the triangle turns as it deforms)
+        assert false.sum() <= 0.05 * (~collide).sum()
