@@ -138,9 +138,11 @@ def constructed_hits(rng, n, grid=4, denominator=8, moving=True):
     w = np.stack([w0, w1, denominator - w0 - w1], axis=1) / denominator
     at = (1 - ts)[:, None, None] * tri0 + ts[:, None, None] * tri1
     q = np.einsum("nj,njk->nk", w, at)
-    p0 = rng.integers(-grid, grid + 1, (n, 3)).astype(float)
-    p1 = np.where(ts[:, None] > 0, p0 + (q - p0) / np.where(ts > 0, ts, 1)[:, None], q)
-    p0 = np.where(ts[:, None] > 0, p0, q)
+    # p0 + ts * step = q with an integer step: every value a small dyadic, so exact
+    step = rng.integers(-grid, grid + 1, (n, 3))
+    p0 = q - ts[:, None] * step
+    p1 = p0 + step
+    assert np.array_equal((1 - ts)[:, None] * p0 + ts[:, None] * p1, q)
     return p0, p1, tri0, tri1, ts
 
 
@@ -310,3 +312,32 @@ def test_bad_input():
         geom.point_triangle_ccd([1e301, 0, 0], [0, 0, 0], tri, tri)
     with pytest.raises(ValueError, match="tolerance"):
         geom.point_triangle_ccd([0, 0, 0], [0, 0, 0], tri, tri, tolerance=0)
+
+
+def test_iteration_limit_gives_conservative_hits():
+    """With a tiny budget the search gives up early: still no false negative, the time
+    still no later than the contact, and the fallback is flagged."""
+    rng = np.random.default_rng(3)
+    p0, p1, tri0, tri1, ts = constructed_hits(rng, 500)
+    hit, t, exhausted = geom.point_triangle_ccd(p0, p1, tri0, tri1, max_iterations=2,
+                                                return_status=True)
+    assert hit.all() and np.all(t <= ts)
+    assert exhausted.any()
+    full_hit, full_t, full_exhausted = ours(p0, p1, tri0, tri1)
+    assert not full_exhausted.any()
+    assert np.all(t[exhausted] <= full_t[exhausted])
+    # a clear miss is decided within any budget that reaches its first interval
+    hit, t, exhausted = geom.point_triangle_ccd([5.0, 5, 5], [6.0, 6, 6], tri0[0], tri1[0],
+                                                max_iterations=1, return_status=True)
+    assert not hit and not exhausted and t == np.inf
+
+
+def test_tiny_triangles_far_away():
+    """Contacts of triangles 1e-6 across at 1e3 from the origin, and of huge coordinates:
+    found (the rounding bound scales with the coordinates, not the triangle)."""
+    rng = np.random.default_rng(4)
+    p0, p1, tri0, tri1, ts = constructed_hits(rng, 300, denominator=16)
+    for shift, scale in ((2.0**30, 2.0**-20), (2.0**-10, 2.0**990)):
+        args = [(x + shift) * scale for x in (p0, p1, tri0, tri1)]
+        hit, t, _ = ours(*args)
+        assert hit.all() and np.all(t <= ts)
