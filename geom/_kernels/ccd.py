@@ -42,11 +42,11 @@ import math
 
 import numpy as np
 
-from geom._jit import chunk_bounds, njit, pjit, prange
+from geom._jit import chunk_bounds, njit, prange, serial_and_parallel
 from geom._kernels.triangle import closest_point_triangle_xyz
 
 __all__ = ["point_triangle_ccd_kernel", "ccd_one", "ERROR_FACTOR", "DECIDED", "EXHAUSTED",
-           "STACK_ROWS"]
+           "STACK_ROWS", "PARALLEL_MIN_ROWS"]
 
 ERROR_FACTOR = 32.0 * np.finfo(np.float64).eps
 """Rounding bound of one corner coordinate, relative to the largest input magnitude."""
@@ -252,8 +252,7 @@ def ccd_one(P, tolerance, max_iterations, stack, Q, X, D, err):
     return True, stack[size - 1, 0], EXHAUSTED
 
 
-@pjit
-def point_triangle_ccd_kernel(p0, p1, tri0, tri1, tolerance, max_iterations, hit, t, status):
+def _ccd_rows(p0, p1, tri0, tri1, tolerance, max_iterations, hit, t, status):
     """Fill ``hit (n,)``, ``t (n,)`` and ``status (n,)`` for rows of moving points and
     triangles (``p0, p1 (n, 3)``, ``tri0, tri1 (n, 3, 3)``); see :func:`ccd_one`."""
     n = p0.shape[0]
@@ -277,3 +276,19 @@ def point_triangle_ccd_kernel(p0, p1, tri0, tri1, tolerance, max_iterations, hit
             hit[i] = h
             t[i] = ti
             status[i] = st
+
+
+# Below this many rows the serial twin runs: waking numba's thread pool costs 10-30 ms on a
+# loaded machine (measured for the mesh kernels), the work of several thousand rows here
+# (about 2 us a row on random candidates).
+PARALLEL_MIN_ROWS = 4096
+
+_CCD_ROWS = serial_and_parallel(_ccd_rows)
+
+
+def point_triangle_ccd_kernel(p0, p1, tri0, tri1, tolerance, max_iterations, hit, t, status):
+    """The batched kernel (arguments of ``_ccd_rows``), serial below ``PARALLEL_MIN_ROWS``
+    rows."""
+    serial, parallel = _CCD_ROWS
+    kernel = serial if p0.shape[0] < PARALLEL_MIN_ROWS else parallel
+    kernel(p0, p1, tri0, tri1, tolerance, max_iterations, hit, t, status)
