@@ -138,9 +138,9 @@ def _directions(Q, tm, D):
 
 
 @njit
-def _separated(X, err, D):
+def _separated_on_axes(X, err):
     """True when the corner values, inflated by their rounding bound, lie strictly on one
-    side of 0 along an axis or a row of ``D`` (then no contact is in the interval)."""
+    side of 0 along an axis (then no contact is in the interval)."""
     for k in range(3):
         lo = X[0, k]
         hi = X[0, k]
@@ -149,6 +149,12 @@ def _separated(X, err, D):
             hi = max(hi, X[c, k])
         if lo > err[k] or hi < -err[k]:
             return True
+    return False
+
+
+@njit
+def _separated(X, err, D):
+    """The same along the rows of ``D``."""
     for j in range(D.shape[0]):
         if D[j, 0] == 0.0 and D[j, 1] == 0.0 and D[j, 2] == 0.0:
             continue
@@ -231,6 +237,8 @@ def ccd_one(P, tolerance, max_iterations, stack, Q, X, D, err):
         t0 = stack[size, 0]
         t1 = stack[size, 1]
         _corners(P, t0, t1, X)
+        if _separated_on_axes(X, err):
+            continue  # the cheap test first: most candidate intervals end here
         _directions(Q, 0.5 * (t0 + t1), D)
         if _separated(X, err, D):
             continue
