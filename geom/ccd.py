@@ -91,9 +91,9 @@ def point_triangle_ccd(p0, p1, tri0, tri1, *, tolerance=1e-6, max_iterations=100
         The triangles' vertices ``(a, b, c)`` at the start and the end (rows of 1 are
         broadcast against the others).
     tolerance : float, keyword-only
-        Relative size of an accepted box (see Notes); default 1e-6.
+        The acceptance distance relative to the row's extent (see Notes); default 1e-6.
     max_iterations : int, keyword-only
-        Boxes examined per row before a conservative hit is reported.
+        Time intervals examined per row before a conservative hit is reported.
     return_status : bool, keyword-only
         Also return ``exhausted (n,) bool``: rows whose hit is the conservative fallback.
 
@@ -123,9 +123,10 @@ def point_triangle_ccd(p0, p1, tri0, tri1, *, tolerance=1e-6, max_iterations=100
       (``extent`` the largest side of the bounding box of the row's eight points,
       ``r = 32 eps max|coordinate|`` the rounding bound of the corner values), up to the
       rounding of that distance; or when the search ran out of ``max_iterations``
-      intervals (see ``return_status``), which takes a long non-rigid grazing motion
-      within a few ``tolerance * extent`` of the triangle. Such a fallback hit is also
-      conservative: ``t`` is no later than a first contact.
+      intervals, which takes a long non-rigid grazing motion within a few
+      ``tolerance * extent`` of the triangle, or met an interval too short to split
+      that rounding keeps from being decided (see ``return_status``). Such a fallback
+      hit is also conservative: ``t`` is no later than a first contact.
     - The reported ``t`` of a true contact is its first time to within the time the point
       needs to come within the acceptance distance.
 
