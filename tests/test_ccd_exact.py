@@ -15,6 +15,8 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import geom
 from geom.triangle import closest_points
@@ -403,3 +405,51 @@ def test_near_edge_against_exact_oracle(h):
         # well above the tolerance's distance: a false positive needs the path to graze
         # the triangle elsewhere (the triangle turns as it deforms)
         assert false.sum() <= 0.05 * (~collide).sum()
+
+
+_coord = st.integers(-2, 2)
+_point = st.tuples(_coord, _coord, _coord)
+
+
+@st.composite
+def degenerate_rows(draw):
+    """One row with a forced degeneracy: a collapsed triangle (a vertex on another or at
+    an edge's middle, at the start, the end or both), a point that starts or ends on an
+    edge or a vertex, zero motion, or a triangle that only translates."""
+    tri0 = np.array([draw(_point) for _ in range(3)], float)
+    tri1 = np.array([draw(_point) for _ in range(3)], float)
+    p0 = np.array(draw(_point), float)
+    p1 = np.array(draw(_point), float)
+    kind = draw(st.sampled_from(["collapse0", "collapse1", "collapse both", "on edge",
+                                 "on vertex", "still point", "translate"]))
+    if kind.startswith("collapse"):
+        for tri in ([tri0] if kind == "collapse0" else [tri1] if kind == "collapse1"
+                    else [tri0, tri1]):
+            tri[2] = draw(st.sampled_from([tri[0], tri[1], (tri[0] + tri[1]) / 2]))
+    elif kind == "on edge":
+        tri, which = draw(st.sampled_from([(tri0, 0), (tri1, 1)]))
+        q = (tri[0] + tri[1]) / 2
+        if which == 0:
+            p0 = q
+        else:
+            p1 = q
+    elif kind == "on vertex":
+        p1 = tri1[draw(st.integers(0, 2))].copy()
+    elif kind == "still point":
+        p1 = p0.copy()
+    else:
+        tri1 = tri0 + np.array(draw(_point), float)
+    return p0, p1, tri0, tri1
+
+
+@given(degenerate_rows())
+def test_degenerate_rows_against_exact_oracle(row):
+    p0, p1, tri0, tri1 = row
+    truth = exact_first_contact(p0, p1, tri0, tri1)
+    hit, t = geom.point_triangle_ccd(p0, p1, tri0, tri1)
+    if truth is not None:
+        assert hit and at_most(t, truth)
+    if hit:  # a near contact at the reported time
+        q = closest_points(((1 - t) * p0 + t * p1)[None], ((1 - t) * tri0 + t * tri1)[None])
+        extent = np.ptp(np.vstack([p0, p1, tri0, tri1]), axis=0).max()
+        assert q.distance[0] <= 1e-6 * extent * 1.01 + 1e-12
