@@ -100,13 +100,18 @@ def ours(p0, p1, tri0, tri1):
 
 
 def oracle(p0, p1, tri0, tri1):
-    """ipctk's answers, row by row: (hit (n,), toi (n,))."""
+    """ipctk's answers, row by row: (hit (n,), toi (n,)). A row where ipctk itself fails
+    (it ran out of memory on a few degenerate grid rows) counts as its miss: then only our
+    own distance bound is checked there."""
     ipctk.set_logger_level(ipctk.LoggerLevel.error)
     ccd = ipctk.TightInclusionCCD(tolerance=1e-6, max_iterations=10**7, conservative_rescaling=1.0)
     hits, tois = [], []
     for i in range(len(p0)):
-        h, toi = ccd.point_triangle_ccd(p0[i], tri0[i, 0], tri0[i, 1], tri0[i, 2],
-                                         p1[i], tri1[i, 0], tri1[i, 1], tri1[i, 2])
+        try:
+            h, toi = ccd.point_triangle_ccd(p0[i], tri0[i, 0], tri0[i, 1], tri0[i, 2],
+                                             p1[i], tri1[i, 0], tri1[i, 1], tri1[i, 2])
+        except MemoryError:
+            h, toi = False, np.inf
         hits.append(h)
         tois.append(toi if h else np.inf)
     return np.array(hits), np.array(tois)
