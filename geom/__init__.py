@@ -30,6 +30,8 @@ _NAMES = {
     "LevelSet": "levelset",
     "AABBTree": "bvh",
     "KDTree": "kdtree",
+    "point_triangle_ccd": "ccd",
+    "mesh_ccd": "ccd",
 }
 _SUBMODULES = ("predicates", "triangle", "validation", "dask")
 
