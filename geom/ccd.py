@@ -182,7 +182,7 @@ def _swept(v0, v1, faces):
     return lower, upper
 
 
-def mesh_ccd(vertices0, vertices1, faces, starts, ends, *, tolerance=1e-6,
+def mesh_ccd(vertices0, vertices1, faces, starts, ends, *, tolerance=1e-6,  # noqa: PLR0913
              max_iterations=100_000, tree=None, return_status=False):
     """First time of impact of each moving particle with a moving triangle mesh.
 
