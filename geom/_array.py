@@ -22,7 +22,7 @@ __all__ = [
 ]
 
 
-def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True):
+def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True) -> np.ndarray:
     """Convert ``value`` to a C-contiguous array, checking its shape and values.
 
     Parameters
@@ -124,7 +124,7 @@ def check_magnitudes(array, name, high=MAX_COORDINATE, low=MIN_COORDINATE):
     return array
 
 
-def as_points(points, name="points", dim=3):
+def as_points(points, name="points", dim=3) -> tuple[np.ndarray, bool]:
     """Validate a batch of points.
 
     Parameters
@@ -177,7 +177,7 @@ def as_segments(starts, ends, dim=3):
     return s, e, single_s and single_e
 
 
-def as_vector(value, name, size=3):
+def as_vector(value, name, size=3) -> np.ndarray:
     """A finite float64 vector of shape ``(size,)``."""
     array = as_array(value, name)
     if array.shape != (size,):
@@ -185,7 +185,7 @@ def as_vector(value, name, size=3):
     return array
 
 
-def as_finite_scalar(value, name):
+def as_finite_scalar(value, name) -> float:
     """A finite Python float."""
     if isinstance(value, (str, bytes)) or not isinstance(value, (numbers.Real, np.ndarray)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
@@ -200,7 +200,7 @@ def as_finite_scalar(value, name):
     return float(array)
 
 
-def as_positive(value, name):
+def as_positive(value, name) -> float:
     """A finite float > 0."""
     x = as_finite_scalar(value, name)
     if not x > 0:
@@ -208,7 +208,7 @@ def as_positive(value, name):
     return x
 
 
-def as_nonnegative(value, name):
+def as_nonnegative(value, name) -> float:
     """A finite float >= 0."""
     x = as_finite_scalar(value, name)
     if not x >= 0:
@@ -216,7 +216,7 @@ def as_nonnegative(value, name):
     return x
 
 
-def as_indices(value, name, width, upper):
+def as_indices(value, name, width, upper) -> np.ndarray:
     """Integer index rows, e.g. faces ``(m, 3)`` into ``upper`` vertices.
 
     Raises ``ValueError`` for non-integers, a wrong width, and indices that are

@@ -8,6 +8,7 @@ energy also have ``energy(x, mass) -> float`` (used by the demos).
 
 import numpy as np
 import scipy.sparse as sparse
+from numpy.typing import ArrayLike
 
 from geom import Shape
 from geom.validation import as_array, as_indices, as_nonnegative, as_positive, as_vector
@@ -128,7 +129,7 @@ class Gravity:
 
     per_unit_mass = True
 
-    def __init__(self, g):
+    def __init__(self, g: ArrayLike) -> None:
         array = as_array(g, "g", ndim=1)
         self.g = as_vector(array, "g", array.shape[0])
 
@@ -168,7 +169,8 @@ class Springs:
     :func:`_spring_jacobians`. Indices are checked against ``n`` on first use.
     """
 
-    def __init__(self, pairs, stiffness, rest_length, damping=0.0):
+    def __init__(self, pairs: ArrayLike, stiffness: ArrayLike, rest_length: ArrayLike,
+                 damping: ArrayLike = 0.0) -> None:
         pairs = as_array(pairs, "pairs", dtype=np.intp)
         if pairs.ndim == 1 and pairs.size == 0:
             pairs = pairs.reshape(0, 2)
@@ -210,7 +212,7 @@ class Drag:
         Drag coefficient >= 0.
     """
 
-    def __init__(self, c):
+    def __init__(self, c: float) -> None:
         self.c = as_nonnegative(c, "c")
 
     def force(self, x, v, t):
@@ -270,7 +272,8 @@ class Repulsion:
     solution (quadratically with the exact Jacobian).
     """
 
-    def __init__(self, shape, stiffness, thickness, damping=0.0, *, curvature=True):
+    def __init__(self, shape: Shape, stiffness: float, thickness: float, damping: float = 0.0,
+                 *, curvature: bool = True) -> None:
         if not isinstance(shape, Shape):
             raise ValueError(f"shape must be a geom.Shape, got {shape!r}")
         if not isinstance(curvature, (bool, np.bool_)):
@@ -376,7 +379,7 @@ class ParticleContacts:
     piecewise smooth; the Jacobian ignores pairs about to touch.
     """
 
-    def __init__(self, radius, stiffness):
+    def __init__(self, radius: float, stiffness: float) -> None:
         self.radius = as_positive(radius, "radius")
         self.stiffness = as_positive(stiffness, "stiffness")
 

@@ -5,9 +5,14 @@ maintained reader and writer of these formats, not by a writer of our own.
 """
 
 import os
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .state import State
 
 __all__ = ["write_series"]
 
@@ -34,7 +39,8 @@ def _pvd(entries):
     return "\n".join(lines)
 
 
-def write_series(states, directory, format="vtu", name="particles"):
+def write_series(states: "Iterable[State]", directory: "str | os.PathLike[str]",
+                 format: str = "vtu", name: str = "particles") -> list[str]:
     """Write particle states, one file per frame, plus a ParaView ``.pvd`` index.
 
     Parameters

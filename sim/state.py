@@ -8,8 +8,12 @@
   its forces (see :mod:`sim.forces`).
 """
 
+from collections.abc import Callable, Sequence
+from typing import Any
+
 import numpy as np
 import scipy.sparse as sparse
+from numpy.typing import ArrayLike
 
 from geom.validation import as_array, as_finite_scalar
 
@@ -84,7 +88,8 @@ class State:
     ((2, 3), False)
     """
 
-    def __init__(self, x, v=None, mass=1.0, t=0.0):
+    def __init__(self, x: ArrayLike, v: ArrayLike | None = None, mass: ArrayLike = 1.0,
+                 t: float = 0.0) -> None:
         x = as_array(x, "x", ndim=2)
         if v is None:
             v = np.zeros_like(x)
@@ -117,31 +122,31 @@ class State:
         return state
 
     @property
-    def n(self):
+    def n(self) -> int:
         """Number of particles."""
         return self.x.shape[0]
 
     @property
-    def dim(self):
+    def dim(self) -> int:
         """Number of space dimensions ``d``."""
         return self.x.shape[1]
 
     @property
-    def pinned(self):
+    def pinned(self) -> np.ndarray:
         """``(n,) bool``: particles with infinite mass."""
         return np.isinf(self.mass)
 
     @property
-    def inverse_mass(self):
+    def inverse_mass(self) -> np.ndarray:
         """``(n,) float64``: 1/mass, 0 for pinned particles."""
         return np.where(self.pinned, 0.0, 1.0 / self.mass)
 
-    def kinetic_energy(self):
+    def kinetic_energy(self) -> float:
         """Total kinetic energy of the free particles, a float."""
         free = ~self.pinned
         return 0.5 * float(np.sum(self.mass[free] * np.sum(self.v[free] ** 2, axis=1)))
 
-    def copy(self):
+    def copy(self) -> "State":
         """A copy with its own (read-only) arrays."""
         return State._make(
             self.x.copy(), self.v.copy(), self.mass.copy(), self.t, self.iterations,
@@ -259,7 +264,8 @@ class FirstOrder:
 
     order = 1
 
-    def __init__(self, velocity, jacobian=None):
+    def __init__(self, velocity: Callable[[np.ndarray, float], ArrayLike],
+                 jacobian: Callable[[np.ndarray, float], Any] | None = None) -> None:
         if not callable(velocity):
             raise ValueError(f"velocity must be callable, got {velocity!r}")
         if jacobian is not None and not callable(jacobian):
@@ -313,7 +319,7 @@ class SecondOrder:
 
     order = 2
 
-    def __init__(self, forces):
+    def __init__(self, forces: Sequence[Any]) -> None:
         if hasattr(forces, "force") and hasattr(forces, "jacobians"):
             forces = (forces,)
         try:
