@@ -60,7 +60,7 @@ def test_heightfield_to_mesh_is_the_heightfields_own_triangulation():
     assert np.all(mesh.face_normals[:, 1] > 0)  # counter-clockwise seen from above
     # same surface: heights along random points, closest points agree
     rng = np.random.default_rng(0)
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
     p = lower + (upper - lower) * rng.random((200, 3)) + [0.0, 0.5, 0.0]
     np.testing.assert_allclose(mesh.closest_point(p).distance, field.closest_point(p).distance,
                                rtol=1e-12, atol=1e-12)

@@ -451,7 +451,7 @@ def test_open_mesh_with_a_hole_against_its_closed_mesh_and_sampled_contains():
 def test_heightfield_crossings_surface_and_walls():
     rng = np.random.default_rng(1)
     field = geom.Heightfield(rng.random((7, 6)), spacing=(0.5, 0.4), origin=(-1.5, -0.5, -1.0))
-    lower, upper = field.bounds()
+    lower, upper = field.top_bounds()
     starts = rng.uniform(lower - 0.5, upper + 0.5, (500, 3))
     ends = rng.uniform(lower - 0.5, upper + 0.5, (500, 3))
     ends[:100, [0, 2]] = starts[:100, [0, 2]]  # vertical

@@ -294,9 +294,10 @@ def test_heightfield_oracle_matches_a_planar_closed_form():
     below = p[:, 1] < p[:, 0]
     closed = (p[:, 0] >= 0) & (p[:, 0] <= 3) & (p[:, 2] >= 0) & (p[:, 2] <= 2)
     open_ = (p[:, 0] > 0) & (p[:, 0] < 3) & (p[:, 2] > 0) & (p[:, 2] < 2)
-    np.testing.assert_array_equal(oracles.contains(field, p), closed & below)
-    np.testing.assert_array_equal(oracles.heightfield_contains_exact(field, p, walls=True),
-                                  open_ & below)
+    # the walls are surface (the default, as geom.Heightfield): only the open footprint
+    np.testing.assert_array_equal(oracles.contains(field, p), open_ & below)
+    np.testing.assert_array_equal(oracles.heightfield_contains_exact(field, p, walls=False),
+                                  closed & below)
     assert np.any(closed & below & ~open_)  # the two policies differ on the border
 
 
