@@ -1,6 +1,7 @@
 """The solid oriented box: ``Box(center, half_extents, rotation=None)``."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_array, as_vector
 from ._primitive import Primitive, orthonormal_rotation, pad_bounds
@@ -67,7 +68,8 @@ class Box(Primitive):
            [ 1.,  2.,  3.]])
     """
 
-    def __init__(self, center, half_extents, rotation=None):
+    def __init__(self, center: ArrayLike, half_extents: ArrayLike,
+                 rotation: ArrayLike | None = None) -> None:
         self.center = as_vector(center, "center")
         self.half_extents = as_vector(half_extents, "half_extents")
         for name in ("center", "half_extents"):

@@ -7,6 +7,7 @@ run in parallel over the query rows.
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 from geom import _array
 from geom._jit import n_chunks
@@ -105,7 +106,7 @@ class AABBTree:
            [0, 1]])
     """
 
-    def __init__(self, lower, upper, leaf_size=4):
+    def __init__(self, lower: ArrayLike, upper: ArrayLike, leaf_size: int = 4) -> None:
         if isinstance(leaf_size, bool) or not isinstance(leaf_size, (int, np.integer)):
             raise ValueError(f"leaf_size must be an integer, got {leaf_size!r}")
         if leaf_size < 1:

@@ -6,7 +6,10 @@
   phase over swept boxes (:func:`swept_face_boxes`).
 """
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from geom._array import as_array, as_indices, as_positive, as_segments
 from geom._kernels.ccd import EXHAUSTED, point_triangle_ccd_kernel
@@ -75,8 +78,9 @@ def _narrow(p0, p1, tri0, tri1, tolerance, max_iterations):
     return hit, t, status == EXHAUSTED
 
 
-def point_triangle_ccd(p0, p1, tri0, tri1, *, tolerance=1e-6, max_iterations=100_000,
-                       return_status=False):
+def point_triangle_ccd(p0: ArrayLike, p1: ArrayLike, tri0: ArrayLike, tri1: ArrayLike, *,
+                       tolerance: float = 1e-6, max_iterations: int = 100_000,
+                       return_status: bool = False) -> tuple[np.ndarray, ...]:
     """First time at which moving points touch moving triangles.
 
     Over ``t in [0, 1]`` each point moves linearly from ``p0`` to ``p1`` and each triangle
@@ -166,7 +170,7 @@ def swept_face_boxes(vertices0, vertices1, faces):
     return _swept(v0, v1, faces)
 
 
-def _validate_mesh(vertices0, vertices1, faces):
+def _validate_mesh(vertices0, vertices1, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     v0 = as_array(vertices0, "vertices0", ndim=2, width=3)
     v1 = as_array(vertices1, "vertices1", ndim=2, width=3)
     if v1.shape != v0.shape:
@@ -182,8 +186,11 @@ def _swept(v0, v1, faces):
     return lower, upper
 
 
-def mesh_ccd(vertices0, vertices1, faces, starts, ends, *, tolerance=1e-6,  # noqa: PLR0913
-             max_iterations=100_000, tree=None, return_status=False):
+def mesh_ccd(  # noqa: PLR0913
+    vertices0: ArrayLike, vertices1: ArrayLike, faces: ArrayLike, starts: ArrayLike,
+    ends: ArrayLike, *, tolerance: float = 1e-6, max_iterations: int = 100_000,
+    tree: Any = None, return_status: bool = False,
+) -> tuple[np.ndarray, ...]:
     """First time of impact of each moving particle with a moving triangle mesh.
 
     Over a step ``t in [0, 1]`` every vertex moves linearly from ``vertices0`` to

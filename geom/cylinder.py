@@ -1,6 +1,7 @@
 """The solid capped cylinder: ``Cylinder(start, end, radius)``."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_positive, as_vector
 from ._primitive import Primitive, pad_bounds, perpendicular_frame
@@ -95,7 +96,7 @@ class Cylinder(Primitive):
     array([0., 0., 1.])
     """
 
-    def __init__(self, start, end, radius):
+    def __init__(self, start: ArrayLike, end: ArrayLike, radius: float) -> None:
         self.start = as_vector(start, "start")
         self.end = as_vector(end, "end")
         self.radius = as_positive(radius, "radius")

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import (
     as_array,
@@ -161,15 +162,15 @@ class Heightfield(Shape):
     (True, 0.75)
     """
 
-    def __init__(self, heights, spacing=(1.0, 1.0), origin=(0.0, 0.0, 0.0)):
+    def __init__(self, heights: ArrayLike, spacing: ArrayLike = (1.0, 1.0),
+                 origin: ArrayLike = (0.0, 0.0, 0.0)) -> None:
         heights = as_array(heights, "heights")
         if heights.ndim != 2:
             raise ValueError(f"heights must be a 2-D array (nx, nz), got shape {heights.shape}")
         if heights.shape[0] < 2 or heights.shape[1] < 2:
             raise ValueError(f"heights needs at least 2 x 2 samples, got shape {heights.shape}")
-        if np.ndim(spacing) == 0:
-            spacing = (spacing, spacing)
-        spacing_array = as_array(spacing, "spacing")
+        spacing_array = as_array((spacing, spacing) if np.ndim(spacing) == 0 else spacing,
+                                 "spacing")
         if spacing_array.shape != (2,):
             raise ValueError(f"spacing must be (dx, dz), got shape {spacing_array.shape}")
         dx = as_positive(spacing_array[0], "spacing")

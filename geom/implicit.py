@@ -9,8 +9,10 @@ array holding every point that still needs an answer, never point by point.
 """
 
 import numbers
+from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_array, as_positive
 from .results import ClosestPoints, SegmentHits
@@ -307,8 +309,10 @@ class Implicit(Shape):
 
     distance_is_exact = False
 
-    def __init__(self, function, gradient=None, bounds=None, lipschitz=None, *, samples=64,
-                 touch_tolerance=1e-9):
+    def __init__(self, function: Callable[[np.ndarray], ArrayLike],
+                 gradient: Callable[[np.ndarray], ArrayLike] | None = None,
+                 bounds: ArrayLike | None = None, lipschitz: float | None = None, *,
+                 samples: int = 64, touch_tolerance: float = 1e-9) -> None:
         if not callable(function):
             raise ValueError(f"function must be callable, got {type(function).__name__}")
         if gradient is not None and not callable(gradient):
@@ -1392,7 +1396,7 @@ class Difference(_Combination):
         return self.shapes[0].bounds()
 
 
-def union(*shapes):
+def union(*shapes: Shape) -> "Union":
     """The union of any number of shapes (points inside any of them): a :class:`Union`.
 
     Examples
@@ -1405,7 +1409,7 @@ def union(*shapes):
     return Union(*shapes)
 
 
-def intersection(*shapes):
+def intersection(*shapes: Shape) -> "Intersection":
     """The intersection of shapes (points inside all of them): an :class:`Intersection`.
 
     Examples
@@ -1418,7 +1422,7 @@ def intersection(*shapes):
     return Intersection(*shapes)
 
 
-def difference(a, b):
+def difference(a: Shape, b: Shape) -> "Difference":
     """Points inside ``a`` but not inside ``b``: a :class:`Difference`.
 
     Examples

@@ -8,6 +8,7 @@ so that code can switch between them; the build and every query are numba kernel
 import numbers
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from geom import _array
 from geom._jit import n_chunks
@@ -99,7 +100,7 @@ class KDTree:
     array([[0, 1]])
     """
 
-    def __init__(self, data, leafsize=16):
+    def __init__(self, data: ArrayLike, leafsize: int = 16) -> None:
         if isinstance(leafsize, bool) or not isinstance(leafsize, numbers.Integral):
             raise ValueError(f"leafsize must be an integer, got {leafsize!r}")
         if leafsize < 1:

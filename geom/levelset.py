@@ -3,6 +3,7 @@
 import numbers
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_array, as_nonnegative, as_vector
 from ._kernels import levelset as kernels
@@ -116,7 +117,7 @@ class LevelSet(Shape):
     distance_is_exact = False
     has_distance_hessian = True
 
-    def __init__(self, values, origin, spacing):
+    def __init__(self, values: ArrayLike, origin: ArrayLike, spacing: ArrayLike) -> None:
         values = as_array(values, "values", ndim=3)
         if min(values.shape) < 2:
             raise ValueError(f"values needs at least 2 nodes per axis, got shape {values.shape}")

@@ -6,6 +6,7 @@ by an :class:`geom.AABBTree` over the faces and batched numba kernels
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _array
 from ._jit import n_chunks
@@ -229,7 +230,7 @@ class TriangleMesh(Shape):
     keep geometry bit-exact. The constructor itself never merges.
     """
 
-    def __init__(self, vertices, faces):
+    def __init__(self, vertices: ArrayLike, faces: ArrayLike) -> None:
         vertices = _array.as_array(vertices, "vertices")
         if vertices.ndim != 2 or vertices.shape[1] != 3:
             raise ValueError(f"vertices must have shape (v, 3), got {vertices.shape}")

@@ -1,6 +1,7 @@
 """The half-space below a plane: ``Plane(point, normal)``."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_vector
 from ._primitive import Primitive, unit_vector
@@ -52,7 +53,7 @@ class Plane(Primitive):
     0.5
     """
 
-    def __init__(self, point, normal):
+    def __init__(self, point: ArrayLike, normal: ArrayLike) -> None:
         self.point = as_vector(point, "point")
         self.unit_normal = unit_vector(as_vector(normal, "normal"), "normal")
 

@@ -12,6 +12,7 @@ cheaply and exactly: built trees travel with them and nothing is rebuilt.
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_points, as_segments, unbatch
 from ._notice import compile_notice
@@ -73,7 +74,7 @@ class Shape:
 
     # ---- public API -----------------------------------------------------------------
 
-    def contains(self, points):
+    def contains(self, points: ArrayLike) -> np.ndarray:
         """Whether points lie strictly inside the solid.
 
         Parameters
@@ -90,7 +91,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.contains"):
             return unbatch(np.asarray(self._contains(p), dtype=bool), single)
 
-    def signed_distance(self, points):
+    def signed_distance(self, points: ArrayLike) -> np.ndarray:
         """Euclidean distance to the surface, negative inside.
 
         Parameters
@@ -107,7 +108,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.signed_distance"):
             return unbatch(np.asarray(self._signed_distance(p), dtype=np.float64), single)
 
-    def closest_point(self, points):
+    def closest_point(self, points: ArrayLike) -> ClosestPoints:
         """Closest point on the surface.
 
         Parameters
@@ -126,7 +127,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.closest_point"):
             return unbatch(self._closest_point(p), single)
 
-    def normal(self, points):
+    def normal(self, points: ArrayLike) -> np.ndarray:
         """Unit outward normal: the gradient of the signed distance.
 
         On the surface it is the surface normal (the pseudonormal at mesh edges
@@ -147,7 +148,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.normal"):
             return unbatch(np.asarray(self._normal(p), dtype=np.float64), single)
 
-    def intersect_segments(self, starts, ends):
+    def intersect_segments(self, starts: ArrayLike, ends: ArrayLike) -> SegmentHits:
         """First crossing of the surface going from each start to its end.
 
         The surface is closed (faces include their edges and vertices): a segment
@@ -173,7 +174,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.intersect_segments"):
             return unbatch(self._intersect_segments(s, e), single)
 
-    def signed_distance_hessian(self, points):
+    def signed_distance_hessian(self, points: ArrayLike) -> np.ndarray:
         """Hessian of the signed distance: the derivative of :meth:`normal`.
 
         Only for shapes with ``has_distance_hessian`` (the primitives, triangle
@@ -199,7 +200,8 @@ class Shape:
             return np.zeros((0, 3, 3))
         return unbatch(np.asarray(self._signed_distance_hessian(p), dtype=np.float64), single)
 
-    def intersect_rays(self, origins, directions, max_distance=np.inf):
+    def intersect_rays(self, origins: ArrayLike, directions: ArrayLike,
+                       max_distance: ArrayLike = np.inf) -> SegmentHits:
         """First crossing of the surface along each ray, ``t`` a distance along the ray.
 
         The ray from ``origin`` along ``unit(direction)`` up to ``max_distance`` is the
@@ -265,7 +267,7 @@ class Shape:
         t = np.where(hits.hit, hits.t * length, np.inf)
         return unbatch(SegmentHits(hits.hit, t, hits.point, hits.normal, hits.index), single)
 
-    def segment_crossings(self, starts, ends):
+    def segment_crossings(self, starts: ArrayLike, ends: ArrayLike) -> SegmentCrossings:
         """Every crossing of every segment with the surface, in order along the segment.
 
         A crossing is a passage of the segment between the outside and the inside of the
@@ -389,7 +391,7 @@ class Shape:
         # scaled exactly, and t * length is exact
         return np.exp2(np.ceil(np.log2(reach)))
 
-    def bounds(self):
+    def bounds(self) -> np.ndarray:
         """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""
         raise NotImplementedError
 

@@ -1,6 +1,7 @@
 """The solid ball: ``Sphere(center, radius)``."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_positive, as_vector
 from ._primitive import Primitive, pad_bounds
@@ -49,7 +50,7 @@ class Sphere(Primitive):
     array([1., 0., 0.])
     """
 
-    def __init__(self, center, radius):
+    def __init__(self, center: ArrayLike, radius: float) -> None:
         self.center = as_vector(center, "center")
         self.radius = as_positive(radius, "radius")
         for name in ("center", "radius"):
