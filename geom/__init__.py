@@ -29,6 +29,7 @@ _NAMES = {
     "LevelSet": "levelset",
     "AABBTree": "bvh",
     "KDTree": "kdtree",
+    "Posed": "posed",
 }
 _SUBMODULES = ("predicates", "triangle", "dask")
 

@@ -18,6 +18,8 @@ __all__ = [
     "as_finite_scalar",
     "as_indices",
     "unbatch",
+    "frozen",
+    "freeze_attributes",
 ]
 
 
@@ -184,3 +186,39 @@ def unbatch(result, single):
     if isinstance(result, tuple):
         return type(result)(*(field[0] for field in result))
     return result[0]
+
+
+def frozen(array, source=None):
+    """``array`` made read-only, copied first when it may share memory with ``source``.
+
+    Shapes keep their arrays through this (DESIGN.md: shapes are immutable): pass the
+    caller's input as ``source`` so that a later change of the caller's array cannot reach
+    the shape; arrays the shape made itself are frozen in place.
+
+    Parameters
+    ----------
+    array : ndarray
+    source : array_like, optional
+        The caller's input ``array`` was validated from.
+
+    Returns
+    -------
+    ndarray
+        ``array`` (or its copy) with ``flags.writeable`` False.
+    """
+    if isinstance(source, np.ndarray):
+        shared = np.may_share_memory(array, source)
+    else:  # lists and numbers are converted into new arrays; other array-likes may share
+        shared = source is not None and not isinstance(source, (list, tuple, numbers.Number))
+    if shared:
+        array = array.copy()
+    array.flags.writeable = False
+    return array
+
+
+def freeze_attributes(obj):
+    """Make every array attribute of ``obj`` read-only (in place); returns ``obj``."""
+    for value in vars(obj).values():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+    return obj

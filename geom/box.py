@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._array import as_array, as_vector
+from ._array import as_array, as_vector, frozen
 from ._kernels.primitives import (
     orthonormal_rotation,
     pad_bounds,
@@ -60,8 +60,8 @@ class Box(Primitive):
     """
 
     def __init__(self, center, half_extents, rotation=None):
-        self.center = as_vector(center, "center")
-        self.half_extents = as_vector(half_extents, "half_extents")
+        self.center = frozen(as_vector(center, "center"), center)
+        self.half_extents = frozen(as_vector(half_extents, "half_extents"), half_extents)
         if not np.all(self.half_extents > 0):
             raise ValueError(f"half_extents must be positive, got {self.half_extents.tolist()}")
         if rotation is None:
@@ -70,7 +70,7 @@ class Box(Primitive):
             matrix = as_array(rotation, "rotation")
             if matrix.shape != (3, 3):
                 raise ValueError(f"rotation must have shape (3, 3), got {matrix.shape}")
-            self.rotation = orthonormal_rotation(matrix, "rotation")
+            self.rotation = frozen(orthonormal_rotation(matrix, "rotation"), rotation)
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 

@@ -100,7 +100,9 @@ class AABBTree:
             raise ValueError(f"leaf_size must be an integer, got {leaf_size!r}")
         if leaf_size < 1:
             raise ValueError(f"leaf_size must be >= 1, got {leaf_size}")
-        self.lower, self.upper = _as_boxes(lower, upper)
+        lo, hi = _as_boxes(lower, upper)
+        # read-only, and copies where the caller's arrays could change later
+        self.lower, self.upper = _array.frozen(lo, lower), _array.frozen(hi, upper)
         self.leaf_size = int(leaf_size)
         (
             self.node_lower,
@@ -115,6 +117,7 @@ class AABBTree:
             max_depth,
         ) = _k.build_sah(self.lower, self.upper, self.leaf_size, numba.get_num_threads())
         self.max_depth = int(max_depth)
+        _array.freeze_attributes(self)
 
     # -- basic properties ---------------------------------------------------------------
 
@@ -328,16 +331,18 @@ class AABBTree:
         """Replace the item boxes (same number, same item order) and refit the node boxes.
 
         The topology is kept (no rebuild): queries stay exact, but the tree may become less
-        efficient when items move far. Modifies the tree in place and returns it.
+        efficient when items move far. Replaces the tree's arrays by new (read-only) ones
+        and returns the tree.
         """
         lo, hi = _as_boxes(lower, upper)
         if lo.shape[0] != self.n:
             raise ValueError(f"lower must have {self.n} rows (the tree's items), got {lo.shape[0]}")
-        self.lower, self.upper = lo, hi
+        self.lower, self.upper = _array.frozen(lo, lower), _array.frozen(hi, upper)
         self.sorted_lower = lo[self.order]
         self.sorted_upper = hi[self.order]
         self.node_lower = self.node_lower.copy()
         self.node_upper = self.node_upper.copy()
         _k.refit_nodes(lo, hi, self.node_lower, self.node_upper, self.node_left, self.node_right,
                        self.node_start, self.node_count, self.order)
+        _array.freeze_attributes(self)
         return self

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._array import as_positive, as_vector
+from ._array import as_positive, as_vector, frozen
 from ._kernels.primitives import (
     pad_bounds,
 )
@@ -51,8 +51,8 @@ class Capsule(Primitive):
     """
 
     def __init__(self, start, end, radius):
-        self.start = as_vector(start, "start")
-        self.end = as_vector(end, "end")
+        self.start = frozen(as_vector(start, "start"), start)
+        self.end = frozen(as_vector(end, "end"), end)
         self.radius = as_positive(radius, "radius")
         self.middle, self.frame, self.half_length = axis_frame(
             self.start, self.end, allow_point=True

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._array import as_array, as_finite_scalar, as_points, as_positive, as_vector, unbatch
+from ._array import as_array, as_finite_scalar, as_points, as_positive, as_vector, frozen, unbatch
 from ._kernels import heightfield as kernels
 from ._kernels.results import empty_segment_hits, unpermute_segment_hits
 from .results import ClosestPoints, SegmentHits
@@ -95,7 +95,7 @@ class Heightfield(Shape):
     """
 
     def __init__(self, heights, spacing=(1.0, 1.0), origin=(0.0, 0.0, 0.0)):
-        heights = as_array(heights, "heights")
+        source, heights = heights, as_array(heights, "heights")
         if heights.ndim != 2:
             raise ValueError(f"heights must be a 2-D array (nx, nz), got shape {heights.shape}")
         if heights.shape[0] < 2 or heights.shape[1] < 2:
@@ -107,9 +107,9 @@ class Heightfield(Shape):
             raise ValueError(f"spacing must be (dx, dz), got shape {spacing_array.shape}")
         dx = as_positive(spacing_array[0], "spacing")
         dz = as_positive(spacing_array[1], "spacing")
-        self.heights = heights
+        self.heights = frozen(heights, source)
         self.spacing = np.array([dx, dz])
-        self.origin = as_vector(origin, "origin")
+        self.origin = frozen(as_vector(origin, "origin"), origin)
         self.xs = self.origin[0] + np.arange(heights.shape[0]) * dx
         self.zs = self.origin[2] + np.arange(heights.shape[1]) * dz
         for name, coords in (("x", self.xs), ("z", self.zs)):

@@ -12,7 +12,7 @@ import numbers
 
 import numpy as np
 
-from ._array import as_array, as_positive
+from ._array import as_array, as_positive, frozen
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
@@ -231,7 +231,7 @@ class Implicit(Shape):
                 raise ValueError(
                     f"bounds lower corner must not exceed the upper, got {box.tolist()}"
                 )
-            self._bounds = box
+            self._bounds = frozen(box, bounds)
         self.lipschitz = None if lipschitz is None else as_positive(lipschitz, "lipschitz")
         if isinstance(samples, bool) or not isinstance(samples, numbers.Integral) or samples < 2:
             raise ValueError(f"samples must be an integer >= 2, got {samples!r}")

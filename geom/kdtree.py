@@ -95,7 +95,7 @@ class KDTree:
             raise ValueError(f"data must have shape (n, m), got {array.shape}")
         if array.shape[1] < 1:
             raise ValueError(f"data must have at least one column, got shape {array.shape}")
-        self.data = array
+        self.data = _array.frozen(array, data)
         self.leafsize = int(leafsize)
         (
             self.node_lower,
@@ -107,8 +107,9 @@ class KDTree:
             self.order,
             self.sorted_data,
             max_depth,
-        ) = _k.build_kdtree(array, self.leafsize)
+        ) = _k.build_kdtree(self.data, self.leafsize)
         self.max_depth = int(max_depth)
+        _array.freeze_attributes(self)
 
     @property
     def n(self):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._array import as_array, as_vector
+from ._array import as_array, as_vector, frozen
 from ._kernels import levelset as kernels
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
@@ -91,12 +91,12 @@ class LevelSet(Shape):
     distance_is_exact = False
 
     def __init__(self, values, origin, spacing):
-        values = as_array(values, "values", ndim=3)
+        source, values = values, as_array(values, "values", ndim=3)
         if min(values.shape) < 2:
             raise ValueError(f"values needs at least 2 nodes per axis, got shape {values.shape}")
-        self.values = values
-        self.origin = as_vector(origin, "origin")
-        self.spacing = _as_spacing(spacing)
+        self.values = frozen(values, source)
+        self.origin = frozen(as_vector(origin, "origin"), origin)
+        self.spacing = frozen(_as_spacing(spacing), spacing)
         self._lipschitz = None  # see _outside_lipschitz
 
     @classmethod

@@ -145,6 +145,15 @@ class TriangleMesh(Shape):
     search's own eight-wide tree and a copy of the faces' corners in its order (about 120
     bytes a face, 0.15 s for 328k faces), kept for the next ones.
 
+    *Ties.* Every answer is independent of the trees' shapes (so that
+    :meth:`with_vertices`, which refits the trees, answers bit for bit like a fresh build):
+    ``closest_point`` is the minimum over all faces of the computed ``(squared distance,
+    face index)``, equal distances going to the smaller face index (the tree search prunes
+    a box only when it is farther than the best face by more than rounding can explain);
+    ``intersect_segments`` reports the smallest computed ``t`` over all faces, equal ``t``
+    going to the smaller face index (boxes are pruned only beyond ``t + 2**-36``); the
+    closed inside test is an exact parity count, whatever the order of the faces.
+
     *Loading.* :meth:`load` and :meth:`from_trimesh` merge coincident vertices (STL stores
     every triangle separately; without merging no STL would be closed): bit-identical ones,
     and by default those within ``2**-40`` times the largest coordinate (exporter rounding
@@ -153,6 +162,7 @@ class TriangleMesh(Shape):
     """
 
     def __init__(self, vertices, faces):
+        source_vertices, source_faces = vertices, faces
         vertices = _array.as_array(vertices, "vertices")
         if vertices.ndim != 2 or vertices.shape[1] != 3:
             raise ValueError(f"vertices must have shape (v, 3), got {vertices.shape}")
@@ -162,8 +172,8 @@ class TriangleMesh(Shape):
         if faces.shape[0] == 0:
             raise ValueError("faces is empty: a TriangleMesh needs at least one face")
         faces = _array.as_indices(faces, "faces", 3, vertices.shape[0])
-        self.vertices = vertices
-        self.faces = faces
+        self.vertices = _array.frozen(vertices, source_vertices)
+        self.faces = _array.frozen(faces, source_faces)
         self._build()
 
     # -- construction ---------------------------------------------------------------------
@@ -216,16 +226,24 @@ class TriangleMesh(Shape):
 
         v, f = self.vertices, self.faces
         lower, upper, unit, angles, volume_terms, self.repeated_index = _k.face_geometry(v, f)
-        self._bounds = np.stack([lower.min(axis=0), upper.max(axis=0)])
-        self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
         # the tree's arrays are kept as plain attributes tree_<name> (see the tree property)
         for name, value in vars(AABBTree(lower, upper)).items():
             setattr(self, "tree_" + name, value)
-
         # closed: over faces without a repeated index (degenerate by connectivity), each
-        # undirected edge appears exactly twice, once in each direction
-        edge_id, n_edges = _k.match_edges(f, v.shape[0])
-        self.is_closed = bool(_k.is_closed_oriented(f, self.repeated_index, edge_id, n_edges))
+        # undirected edge appears exactly twice, once in each direction. The edge ids are
+        # kept (topology: with_vertices reuses them).
+        self.edge_id, n_edges = _k.match_edges(f, v.shape[0])
+        self.n_edges = int(n_edges)
+        self.is_closed = bool(_k.is_closed_oriented(f, self.repeated_index, self.edge_id,
+                                                    self.n_edges))
+        self._set_geometry(unit, angles, volume_terms)
+
+    def _set_geometry(self, unit, angles, volume_terms):
+        """Everything that depends on the vertex positions besides the tree."""
+        from ._kernels import mesh as _k
+
+        self._bounds = np.stack([self.tree_node_lower[0], self.tree_node_upper[0]])
+        self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
         self.orientation = 1
         # signed volume (divergence theorem): sum of a . (b x c) / 6
         if self.is_closed and volume_terms.sum() < 0.0:
@@ -237,7 +255,87 @@ class TriangleMesh(Shape):
         # angle-weighted vertex and edge pseudonormals (Baerentzen & Aanaes 2005) and the
         # last-resort normal of each face
         self.vertex_normals, self.edge_normals, self.fallback_normals = _k.pseudonormals(
-            f, v.shape[0], unit, angles, edge_id, n_edges, _FALLBACK_AXIS)
+            self.faces, self.vertices.shape[0], unit, angles, self.edge_id, self.n_edges,
+            _FALLBACK_AXIS)
+
+    def with_vertices(self, new_vertices):
+        """This mesh with new vertex positions: same faces, the tree refitted, not rebuilt.
+
+        The face tree keeps its topology and gets the new boxes bottom-up (O(m)); so does
+        the segment search's eight-wide tree when it was built. Everything else that depends
+        on the positions (face and pseudonormals, orientation, bounds) is recomputed;
+        connectivity (``is_closed``, edges) is shared. The original is unchanged.
+
+        Parameters
+        ----------
+        new_vertices : (v, 3) array_like of float
+            Finite, as many vertices as this mesh has.
+
+        Returns
+        -------
+        TriangleMesh
+
+        Notes
+        -----
+        The result answers ``contains``, ``signed_distance``, ``closest_point``, ``normal``
+        and ``intersect_segments`` bit for bit like ``TriangleMesh(new_vertices, faces)``:
+        every answer is the one a brute-force pass over all faces would give, whatever the
+        tree (see *Ties* in the class Notes). Only the tree's speed depends on its shape:
+        after large deformations a refitted tree may search more boxes; :meth:`rebuild`
+        makes a fresh one. For a mesh that is not closed, ``contains`` compares the winding
+        number with 1/2 through the tree (``winding_number`` and its data are rebuilt lazily
+        on the refitted tree), so the two may differ where the winding number is within
+        rounding of 1/2: points on the open surface itself.
+        """
+        source = new_vertices
+        vertices = _array.as_array(new_vertices, "new_vertices")
+        if vertices.shape != self.vertices.shape:
+            raise ValueError(f"new_vertices must have shape {self.vertices.shape} (as many "
+                             f"vertices as the mesh), got {vertices.shape}")
+        from ._kernels import mesh as _k
+        from ._kernels.bvh import refit_nodes
+
+        mesh = TriangleMesh.__new__(TriangleMesh)
+        mesh.vertices = _array.frozen(vertices, source)
+        mesh.faces = self.faces
+        lower, upper, unit, angles, volume_terms, mesh.repeated_index = _k.face_geometry(
+            mesh.vertices, self.faces)
+        # the tree: topology shared, boxes refitted from the leaves up
+        for name in ("node_left", "node_right", "node_start", "node_count", "order",
+                     "max_depth", "leaf_size"):
+            setattr(mesh, "tree_" + name, getattr(self, "tree_" + name))
+        node_lower = np.empty_like(self.tree_node_lower)
+        node_upper = np.empty_like(self.tree_node_upper)
+        refit_nodes(lower, upper, node_lower, node_upper, self.tree_node_left,
+                    self.tree_node_right, self.tree_node_start, self.tree_node_count,
+                    self.tree_order)
+        mesh.tree_lower, mesh.tree_upper = lower, upper
+        mesh.tree_node_lower, mesh.tree_node_upper = node_lower, node_upper
+        mesh.tree_sorted_lower = lower[self.tree_order]
+        mesh.tree_sorted_upper = upper[self.tree_order]
+        mesh.edge_id, mesh.n_edges, mesh.is_closed = self.edge_id, self.n_edges, self.is_closed
+        mesh._set_geometry(unit, angles, volume_terms)
+        if hasattr(self, "wide_nodes"):  # the segment search's tree, refitted likewise
+            from ._kernels.widebvh import aligned_nodes, refit_packed
+
+            nodes = aligned_nodes(self.wide_nodes.shape[0])
+            nodes[...] = self.wide_nodes
+            children = nodes.view(np.int32)
+            refit_packed(nodes, children, lower, upper, self.wide_order)
+            mesh.wide_order, mesh.wide_depth = self.wide_order, self.wide_depth
+            mesh.wide_corners = mesh.vertices[self.faces[self.wide_order]].reshape(-1, 9)
+            mesh.wide_nodes, mesh.wide_children = nodes, children
+        return mesh
+
+    def rebuild(self):
+        """The same mesh with freshly built trees (after :meth:`with_vertices` has refitted
+        them through large deformations). Same answers, possibly faster queries.
+
+        Returns
+        -------
+        TriangleMesh
+        """
+        return TriangleMesh(self.vertices, self.faces)
 
     # -- properties -----------------------------------------------------------------------
 

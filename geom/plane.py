@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._array import as_vector
+from ._array import as_vector, frozen
 from ._kernels.primitives import unit_vector
 from ._primitive import Primitive
 
@@ -43,8 +43,8 @@ class Plane(Primitive):
     """
 
     def __init__(self, point, normal):
-        self.point = as_vector(point, "point")
-        self.unit_normal = unit_vector(as_vector(normal, "normal"), "normal")
+        self.point = frozen(as_vector(point, "point"), point)
+        self.unit_normal = frozen(unit_vector(as_vector(normal, "normal"), "normal"), normal)
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 

@@ -19,6 +19,16 @@ from .results import ClosestPoints, SegmentHits
 __all__ = ["Shape"]
 
 
+def _freeze(value):
+    """``value`` with every array in it (itself, or the items of a tuple or list) read-only."""
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+    elif isinstance(value, (tuple, list)):
+        for item in value:
+            _freeze(item)
+    return value
+
+
 class Shape:
     """Base class of every geometric object.
 
@@ -133,6 +143,29 @@ class Shape:
         """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""
         raise NotImplementedError
 
+    def posed(self, rotation=None, translation=None):
+        """This shape moved by a rigid motion: ``world = rotation @ local + translation``.
+
+        O(1): the result (a :class:`geom.Posed`) shares every array and tree with this
+        shape. Its queries map points and segments into this shape's frame and the results
+        back; decisions are exact for the query as mapped into this frame in float64.
+
+        Parameters
+        ----------
+        rotation : (3, 3) or (4, 4) array_like of float, optional
+            A proper rotation (orthonormal to 1e-9, determinant +1; default identity), or
+            one 4x4 rigid matrix ``[[R, T], [0, 0, 0, 1]]`` in place of both arguments.
+        translation : (3,) array_like of float, optional
+            Finite; default zero.
+
+        Returns
+        -------
+        geom.Posed
+        """
+        from .posed import Posed
+
+        return Posed(self, rotation, translation)
+
     # ---- defaults derived from the protocol ---------------------------------------
 
     def _contains(self, points):
@@ -151,6 +184,19 @@ class Shape:
 
     def _intersect_segments(self, starts, ends):
         raise NotImplementedError
+
+    def __setattr__(self, name, value):
+        # Shapes are immutable (DESIGN.md): every array a shape keeps is read-only, so that
+        # writing into one raises NumPy's error instead of leaving stale trees. Constructors
+        # pass arrays that may share memory with the caller's through ``_array.frozen`` (a
+        # copy); what the shape made itself (trees, normals, lazily built data) is frozen
+        # here, in place.
+        object.__setattr__(self, name, _freeze(value))
+
+    def __setstate__(self, state):
+        # unpickled arrays come back writable: freeze them again
+        for name, value in state.items():
+            setattr(self, name, value)
 
     def __repr__(self):
         return f"{type(self).__name__}(bounds={self.bounds().tolist()})"

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._array import as_positive, as_vector
+from ._array import as_positive, as_vector, frozen
 from ._kernels.primitives import (
     pad_bounds,
 )
@@ -42,7 +42,7 @@ class Sphere(Primitive):
     """
 
     def __init__(self, center, radius):
-        self.center = as_vector(center, "center")
+        self.center = frozen(as_vector(center, "center"), center)
         self.radius = as_positive(radius, "radius")
 
     # ---- queries: a sphere is a capsule whose axis is a point (identity frame, half

@@ -56,22 +56,35 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
     (``sorted_lower[j]``, ``sorted_upper[j]``, the boxes in tree order) is farther than the
     best so far are skipped, the others tested by
     :func:`geom._kernels.triangle.closest_point_triangle`. ``seed_face >= 0`` (the answer of
-    a nearby query) is measured first: its distance bounds the search from the start. The
-    answer does not depend on it: every face within that bound is still examined.
+    a nearby query) is measured first: its distance bounds the search from the start.
+
+    The answer is the brute-force minimum over every face of ``(d2, face)`` as computed by
+    ``closest_point_triangle_xyz`` (smaller index on equal ``d2``), whatever the tree's shape
+    and the seed: boxes are pruned only when farther than ``_prune_limit(best_d2)``, which
+    exceeds ``best_d2`` by more than the rounding of a face's computed distance below its
+    box's computed distance. So a refitted tree (``TriangleMesh.with_vertices``) gives
+    the same bits as a freshly built one.
     """
     best_d2 = np.inf
     best_face = -1
+    # coordinate magnitude of the query and the mesh (the root box holds every vertex)
+    magnitude = 0.0
+    for a in range(3):
+        magnitude = max(magnitude, abs(p[a]), abs(node_lower[0, a]), abs(node_upper[0, a]))
+    slack = _DISTANCE_SLACK * magnitude
+    limit = np.inf
     if seed_face >= 0:
         best_d2 = _face_distance2(p, vertices, faces, seed_face, out_q, out_bary)
         best_face = seed_face
+        limit = _prune_limit(best_d2, slack)
     top = nearest_init(stack_nodes, stack_keys, node_lower, node_upper, p)
     while True:
-        leaf, top = nearest_next_leaf(stack_nodes, stack_keys, top, best_d2, p, node_lower,
+        leaf, top = nearest_next_leaf(stack_nodes, stack_keys, top, limit, p, node_lower,
                                       node_upper, node_left, node_right)
         if leaf < 0:
             break
         for j in range(node_start[leaf], node_start[leaf] + node_count[leaf]):
-            if box_distance2_row(p, sorted_lower, sorted_upper, j) > best_d2:
+            if box_distance2_row(p, sorted_lower, sorted_upper, j) > limit:
                 continue
             f = order[j]
             fa = faces[f, 0]
@@ -84,8 +97,27 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
             if d2 < best_d2 or (d2 == best_d2 and f < best_face):
                 best_d2 = d2
                 best_face = f
+                limit = _prune_limit(best_d2, slack)
                 _store_point(out_q, out_bary, qx, qy, qz, u, v, w)
     return best_d2, best_face
+
+
+# Pruning slack of the closest-point search, relative to the coordinate magnitude. Exactly,
+# a face's box is never farther than the face. Computed, a face's squared distance can come
+# out below its box's: the closest point is rounded (by a few ulps of the coordinates, and
+# it lies within that of the face: closest_point_triangle_xyz clamps its barycentric
+# coordinates) and both squared sums round. A box is pruned only when its distance exceeds
+# sqrt(best_d2) by this much, orders of magnitude above those few ulps (2**-30 ~ 1e-9 of the
+# magnitude; it costs nothing measurable: it only adds boxes within 1e-9 of the best).
+_DISTANCE_SLACK = 2.0**-30
+
+
+@njit(inline="always")
+def _prune_limit(best_d2, slack):
+    # boxes with squared distance above this cannot hold a face whose computed (d2, index)
+    # beats (best_d2, best_face)
+    root = np.sqrt(best_d2) + slack
+    return root * root * (1.0 + 2.0**-40)
 
 
 @njit(inline="always")

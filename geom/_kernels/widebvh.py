@@ -33,7 +33,7 @@ import numpy as np
 from geom._jit import njit
 from geom._kernels.slab import WIDTH
 
-__all__ = ["WIDTH", "NODE_ROWS", "CHILD_ROW", "collapse", "pack"]
+__all__ = ["WIDTH", "NODE_ROWS", "CHILD_ROW", "collapse", "pack", "refit_packed", "aligned_nodes"]
 
 # rows of a packed node: lower x, y, z, upper x, y, z, children (int32), unused
 NODE_ROWS = 8
@@ -193,6 +193,14 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
 
 
 
+def aligned_nodes(k):
+    """Zeroed ``(k, NODE_ROWS, WIDTH)`` float32 starting on a 64-byte boundary."""
+    size = k * NODE_ROWS * WIDTH
+    memory = np.zeros(size + 16, np.float32)  # 16 more floats: room to align to 64 bytes
+    first = (-memory.ctypes.data % 64) // 4
+    return memory[first:first + size].reshape(k, NODE_ROWS, WIDTH)
+
+
 def pack(wide_boxes, wide_child):
     """The nodes of a wide tree as one array, each node four whole cache lines.
 
@@ -214,12 +222,54 @@ def pack(wide_boxes, wide_child):
     """
     if wide_child.size and not (-2**31 <= wide_child.min() and wide_child.max() < 2**31):
         raise ValueError("wide_child: the tree is too large for int32 child indices")
-    k = wide_boxes.shape[0]
-    size = k * NODE_ROWS * WIDTH
-    memory = np.zeros(size + 16, np.float32)  # 16 more floats: room to align to 64 bytes
-    first = (-memory.ctypes.data % 64) // 4
-    nodes = memory[first:first + size].reshape(k, NODE_ROWS, WIDTH)
+    nodes = aligned_nodes(wide_boxes.shape[0])
     nodes[:, :6] = wide_boxes
     children = nodes.view(np.int32)
     children[:, CHILD_ROW] = wide_child
     return nodes, children
+
+
+@njit
+def refit_packed(nodes, children, lower, upper, order):
+    """Recompute the lane boxes of packed wide nodes from new item boxes, in place.
+
+    Parameters
+    ----------
+    nodes : (k, NODE_ROWS, WIDTH) float32
+        As returned by :func:`pack`; rows 0-5 are overwritten.
+    children : (k, NODE_ROWS, WIDTH) int32
+        The same memory viewed as int32 (only row ``CHILD_ROW`` is read).
+    lower, upper : (n, 3) float64
+        The new item boxes, indexed by item (face).
+    order : (n,) intp
+        Items in tree order: a lane holding ``-1 - j`` holds item ``order[j]``.
+
+    Notes
+    -----
+    A child wide node always has a larger index than its parent (:func:`collapse` appends
+    children), so one pass from the last node to the root sees a node's children first. A
+    lane holding a wide node gets the union of that node's lanes; a lane holding an item,
+    the item's box rounded outward to float32. Rounding outward is monotone, so the union of
+    rounded boxes is the rounded union: the boxes come out as :func:`collapse` would make
+    them for the same topology. Unused lanes (child 0: the root is nobody's child) keep the
+    empty box.
+    """
+    for w in range(nodes.shape[0] - 1, -1, -1):
+        for lane in range(WIDTH):
+            c = children[w, CHILD_ROW, lane]
+            if c == 0:
+                continue
+            if c > 0:
+                for r in range(3):
+                    lo = nodes[c, r, 0]
+                    hi = nodes[c, 3 + r, 0]
+                    for k in range(1, WIDTH):
+                        lo = min(lo, nodes[c, r, k])
+                        hi = max(hi, nodes[c, 3 + r, k])
+                    nodes[w, r, lane] = lo
+                    nodes[w, 3 + r, lane] = hi
+            else:
+                item = order[-1 - c]
+                for r in range(3):
+                    nodes[w, r, lane] = _round_down(lower[item, r])
+                    nodes[w, 3 + r, lane] = _round_up(upper[item, r])
