@@ -6,8 +6,9 @@ Usage::
     python benchmarks/bench_refit.py --quick      # 82k faces
 
 The mesh is an icosphere (trimesh) subdivided to about 1M faces; each refit moves every
-vertex (a breathing sphere with noise). Three rows each for build and refit: the whole
-constructor / ``with_vertices`` (face geometry, normals and pseudonormals, the tree), the
+vertex (a breathing sphere with noise). Rows: the whole constructor against
+``with_vertices`` (boxes and the tree; the face and pseudonormals follow on first use) and
+against ``with_vertices`` plus computing those normals, the
 tree alone (``build_sah`` against ``refit_nodes``), and, after a segment query has built the
 eight-wide segment tree, ``with_vertices`` refitting it too against building a mesh and its
 segment tree. Each timing is the best of ``--repeat`` runs after one warm-up call (numba
@@ -61,7 +62,12 @@ def main():
 
     build = timed(lambda: geom.TriangleMesh(next(it), faces), args.repeat)
     refit = timed(lambda: mesh.with_vertices(next(it)), args.repeat)
-    rows.append(("whole mesh", build, refit))
+    rows.append(("whole mesh (normals deferred)", build, refit))
+
+    def refit_and_normals():
+        mesh.with_vertices(next(it)).face_normals  # noqa: B018 - computes the normals
+
+    rows.append(("whole mesh, normals computed", build, timed(refit_and_normals, args.repeat)))
 
     lower, upper = mesh.tree_lower, mesh.tree_upper
     node_lower = np.empty_like(mesh.tree_node_lower)

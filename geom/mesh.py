@@ -27,6 +27,9 @@ _SORT_QUERIES_FROM = 1024
 # 0.69 s unsorted, 0.46 / 0.53 / 0.69 s sorted; 1M segments on the 2.09M-face surface of
 # bench_heightfield: 2.2 s unsorted, 1.4 s sorted)
 _SORT_SEGMENTS_FROM_FACES = 2**19
+# attributes of a mesh made by with_vertices computed on first use (see __getattr__)
+_LAZY_NORMALS = frozenset(["orientation", "face_normals", "vertex_normals", "edge_normals",
+                           "fallback_normals"])
 # default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
 _MERGE_TOLERANCE = 2.0**-40
 
@@ -240,31 +243,51 @@ class TriangleMesh(Shape):
 
     def _set_geometry(self, unit, angles, volume_terms):
         """Everything that depends on the vertex positions besides the tree."""
-        from ._kernels import mesh as _k
+        self._set_bounds()
+        self._set_normals(unit, angles, volume_terms)
 
+    def _set_bounds(self):
         self._bounds = np.stack([self.tree_node_lower[0], self.tree_node_upper[0]])
         self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
+        # winding data (open meshes) is built on first use: see _winding
+        self.winding_parts = 0
+
+    def _set_normals(self, unit, angles, volume_terms):
+        from ._kernels import mesh as _k
+
         self.orientation = 1
         # signed volume (divergence theorem): sum of a . (b x c) / 6
         if self.is_closed and volume_terms.sum() < 0.0:
             self.orientation = -1
             unit = -unit
         self.face_normals = unit
-        # winding data (open meshes) is built on first use: see _winding
-        self.winding_parts = 0
         # angle-weighted vertex and edge pseudonormals (Baerentzen & Aanaes 2005) and the
         # last-resort normal of each face
         self.vertex_normals, self.edge_normals, self.fallback_normals = _k.pseudonormals(
             self.faces, self.vertices.shape[0], unit, angles, self.edge_id, self.n_edges,
             _FALLBACK_AXIS)
+        self.normals_pending = False
+
+    def __getattr__(self, name):
+        # Called only for attributes that are not there: the normals and the orientation
+        # of a mesh made by with_vertices are computed on their first use.
+        if name in _LAZY_NORMALS and self.__dict__.get("normals_pending"):
+            from ._kernels import mesh as _k
+
+            _, _, unit, angles, volume_terms, _ = _k.face_geometry(self.vertices, self.faces)
+            self._set_normals(unit, angles, volume_terms)
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def with_vertices(self, new_vertices):
         """This mesh with new vertex positions: same faces, the tree refitted, not rebuilt.
 
         The face tree keeps its topology and gets the new boxes bottom-up (O(m)); so does
-        the segment search's eight-wide tree when it was built. Everything else that depends
-        on the positions (face and pseudonormals, orientation, bounds) is recomputed;
-        connectivity (``is_closed``, edges) is shared. The original is unchanged.
+        the segment search's eight-wide tree when it was built. Connectivity (``faces``,
+        ``is_closed``, edges) is shared with this mesh; the bounds are recomputed, and the
+        face normals, pseudonormals and ``orientation`` on their first use (by ``normal``,
+        ``intersect_segments`` or the attributes themselves: about as long again as the
+        refit). The original is unchanged.
 
         Parameters
         ----------
@@ -297,13 +320,15 @@ class TriangleMesh(Shape):
 
         mesh = TriangleMesh.__new__(TriangleMesh)
         mesh.vertices = _array.frozen(vertices, source)
-        mesh.faces = self.faces
-        lower, upper, unit, angles, volume_terms, mesh.repeated_index = _k.face_geometry(
-            mesh.vertices, self.faces)
+        # connectivity: shared
+        for name in ("faces", "repeated_index", "edge_id", "n_edges", "is_closed"):
+            setattr(mesh, name, getattr(self, name))
         # the tree: topology shared, boxes refitted from the leaves up
         for name in ("node_left", "node_right", "node_start", "node_count", "order",
                      "max_depth", "leaf_size"):
             setattr(mesh, "tree_" + name, getattr(self, "tree_" + name))
+        lower, upper, sorted_lower, sorted_upper = _k.refit_boxes(mesh.vertices, self.faces,
+                                                                  self.tree_order)
         node_lower = np.empty_like(self.tree_node_lower)
         node_upper = np.empty_like(self.tree_node_upper)
         refit_nodes(lower, upper, node_lower, node_upper, self.tree_node_left,
@@ -311,11 +336,10 @@ class TriangleMesh(Shape):
                     self.tree_order)
         mesh.tree_lower, mesh.tree_upper = lower, upper
         mesh.tree_node_lower, mesh.tree_node_upper = node_lower, node_upper
-        mesh.tree_sorted_lower = lower[self.tree_order]
-        mesh.tree_sorted_upper = upper[self.tree_order]
-        mesh.edge_id, mesh.n_edges, mesh.is_closed = self.edge_id, self.n_edges, self.is_closed
-        mesh._set_geometry(unit, angles, volume_terms)
-        if hasattr(self, "wide_nodes"):  # the segment search's tree, refitted likewise
+        mesh.tree_sorted_lower, mesh.tree_sorted_upper = sorted_lower, sorted_upper
+        mesh._set_bounds()
+        mesh.normals_pending = True  # see __getattr__
+        if "wide_nodes" in self.__dict__:  # the segment search's tree, refitted likewise
             from ._kernels.widebvh import aligned_nodes, refit_packed
 
             nodes = aligned_nodes(self.wide_nodes.shape[0])

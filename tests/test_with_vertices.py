@@ -194,6 +194,23 @@ def test_original_unchanged_and_arrays_shared_or_owned():
             assert not value.flags.writeable, name
 
 
+def test_normals_are_computed_on_first_use():
+    vertices, faces = _sphere(1)
+    mesh = geom.TriangleMesh(vertices, faces)
+    mirrored = vertices * [-1.0, 1.0, 1.0]
+    refitted = mesh.with_vertices(mirrored)
+    assert "face_normals" not in vars(refitted) and refitted.normals_pending
+    copy = pickle.loads(pickle.dumps(refitted))  # pending travels too
+    fresh = geom.TriangleMesh(mirrored, faces)
+    assert refitted.orientation == fresh.orientation == -1
+    assert not refitted.normals_pending and not refitted.face_normals.flags.writeable
+    for name in ("face_normals", "vertex_normals", "edge_normals", "fallback_normals"):
+        np.testing.assert_array_equal(getattr(refitted, name), getattr(fresh, name))
+        np.testing.assert_array_equal(getattr(copy, name), getattr(fresh, name))
+    with pytest.raises(AttributeError):
+        refitted.no_such_attribute  # noqa: B018
+
+
 @pytest.mark.parametrize("bad, message", [
     (np.zeros((5, 3)), "shape"),
     (np.zeros((42, 2)), "shape"),

@@ -646,6 +646,44 @@ def face_geometry(vertices, faces):
     return lower, upper, unit_normals, angles, volume_terms, repeated
 
 
+@pjit
+def refit_boxes(vertices, faces, order):
+    """The face boxes of :func:`face_geometry` (the same bits), in face order and in tree
+    order, in one pass.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float64
+    faces : (m, 3) intp
+    order : (m,) intp
+        Faces in tree order.
+
+    Returns
+    -------
+    lower, upper : (m, 3) float64
+        Corners of face ``f``'s box in row ``f``.
+    sorted_lower, sorted_upper : (m, 3) float64
+        The same boxes in tree order: row ``j`` is face ``order[j]``.
+    """
+    m = faces.shape[0]
+    lower = np.empty((m, 3))
+    upper = np.empty((m, 3))
+    sorted_lower = np.empty((m, 3))
+    sorted_upper = np.empty((m, 3))
+    for j in prange(m):
+        f = order[j]
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        for d in range(3):
+            a, b, c = vertices[i0, d], vertices[i1, d], vertices[i2, d]
+            lo = min(min(a, b), c)
+            hi = max(max(a, b), c)
+            lower[f, d] = lo
+            upper[f, d] = hi
+            sorted_lower[j, d] = lo
+            sorted_upper[j, d] = hi
+    return lower, upper, sorted_lower, sorted_upper
+
+
 # buckets of half-edges sharing their lower vertex at most this long are matched by a
 # linear scan, longer ones (fans around a hub vertex) by sorting
 _SCAN_BUCKET = 32
