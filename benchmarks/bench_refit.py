@@ -17,6 +17,7 @@ load average, since other processes skew wall times.
 """
 
 import argparse
+import itertools
 import os
 import time
 
@@ -57,7 +58,7 @@ def main():
 
     mesh = geom.TriangleMesh(vertices, faces)  # warm-up: compiles or loads every kernel
     mesh.with_vertices(frames[0]).intersect_segments([0, 0, -5.0], [0, 0, 5.0])
-    it = iter(frames * 4)
+    it = itertools.cycle(frames)
     rows = []
 
     build = timed(lambda: geom.TriangleMesh(next(it), faces), args.repeat)
