@@ -75,9 +75,10 @@ def main():
     node_upper = np.empty_like(mesh.tree_node_upper)
     tree_build = timed(lambda: _bvh.build_sah(lower, upper, 4, numba.get_num_threads()),
                        args.repeat)
-    tree_refit = timed(lambda: _bvh.refit_nodes(
-        lower, upper, node_lower, node_upper, mesh.tree_node_left, mesh.tree_node_right,
-        mesh.tree_node_start, mesh.tree_node_count, mesh.tree_order), args.repeat)
+    tree_refit = timed(lambda: _bvh.refit_nodes_sorted(
+        mesh.tree_sorted_lower, mesh.tree_sorted_upper, node_lower, node_upper,
+        mesh.tree_node_left, mesh.tree_node_right, mesh.tree_node_start,
+        mesh.tree_node_count), args.repeat)
     rows.append(("tree only (build_sah / refit_nodes)", tree_build, tree_refit))
 
     geometry = timed(lambda: _mesh.face_geometry(mesh.vertices, faces), args.repeat)

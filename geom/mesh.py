@@ -316,7 +316,7 @@ class TriangleMesh(Shape):
             raise ValueError(f"new_vertices must have shape {self.vertices.shape} (as many "
                              f"vertices as the mesh), got {vertices.shape}")
         from ._kernels import mesh as _k
-        from ._kernels.bvh import refit_nodes
+        from ._kernels.bvh import refit_nodes_sorted
 
         mesh = TriangleMesh.__new__(TriangleMesh)
         mesh.vertices = _array.frozen(vertices, source)
@@ -327,14 +327,13 @@ class TriangleMesh(Shape):
         for name in ("node_left", "node_right", "node_start", "node_count", "order",
                      "max_depth", "leaf_size"):
             setattr(mesh, "tree_" + name, getattr(self, "tree_" + name))
-        lower, upper, sorted_lower, sorted_upper = _k.refit_boxes(mesh.vertices, self.faces,
-                                                                  self.tree_order)
+        sorted_lower, sorted_upper = _k.refit_boxes(mesh.vertices, self.faces, self.tree_order)
         node_lower = np.empty_like(self.tree_node_lower)
         node_upper = np.empty_like(self.tree_node_upper)
-        refit_nodes(lower, upper, node_lower, node_upper, self.tree_node_left,
-                    self.tree_node_right, self.tree_node_start, self.tree_node_count,
-                    self.tree_order)
-        mesh.tree_lower, mesh.tree_upper = lower, upper
+        refit_nodes_sorted(sorted_lower, sorted_upper, node_lower, node_upper,
+                           self.tree_node_left, self.tree_node_right, self.tree_node_start,
+                           self.tree_node_count)
+        # (the boxes in face order, tree_lower and tree_upper, follow on use: see tree)
         mesh.tree_node_lower, mesh.tree_node_upper = node_lower, node_upper
         mesh.tree_sorted_lower, mesh.tree_sorted_upper = sorted_lower, sorted_upper
         mesh._set_bounds()
@@ -342,13 +341,13 @@ class TriangleMesh(Shape):
         if "wide_nodes" in self.__dict__:  # the segment search's tree, refitted likewise
             from ._kernels.widebvh import aligned_nodes, refit_packed
 
+            corners = mesh.vertices[self.faces[self.wide_order]].reshape(-1, 9)
             nodes = aligned_nodes(self.wide_nodes.shape[0])
             nodes[...] = self.wide_nodes
             children = nodes.view(np.int32)
-            refit_packed(nodes, children, lower, upper, self.wide_order)
+            refit_packed(nodes, children, corners)
             mesh.wide_order, mesh.wide_depth = self.wide_order, self.wide_depth
-            mesh.wide_corners = mesh.vertices[self.faces[self.wide_order]].reshape(-1, 9)
-            mesh.wide_nodes, mesh.wide_children = nodes, children
+            mesh.wide_corners, mesh.wide_nodes, mesh.wide_children = corners, nodes, children
         return mesh
 
     def rebuild(self):
@@ -383,6 +382,12 @@ class TriangleMesh(Shape):
         Its arrays live on the mesh as plain attributes ``tree_<name>`` (so a pickle holds
         arrays only); this reassembles the tree around them without rebuilding anything.
         """
+        if "tree_lower" not in self.__dict__:  # made by with_vertices: boxes in face order
+            lower = np.empty_like(self.tree_sorted_lower)
+            upper = np.empty_like(self.tree_sorted_upper)
+            lower[self.tree_order] = self.tree_sorted_lower
+            upper[self.tree_order] = self.tree_sorted_upper
+            self.tree_lower, self.tree_upper = lower, upper
         tree = AABBTree.__new__(AABBTree)
         tree.__dict__.update({name[5:]: value for name, value in vars(self).items()
                               if name.startswith("tree_")})

@@ -756,6 +756,32 @@ def refit_nodes(lower, upper, node_lower, node_upper, node_left, node_right, nod
                 node_upper[node, a] = max(node_upper[left, a], node_upper[right, a])
 
 
+@njit
+def refit_nodes_sorted(sorted_lower, sorted_upper, node_lower, node_upper, node_left,
+                       node_right, node_start, node_count):
+    """:func:`refit_nodes` from item boxes already in tree order (``sorted_lower[j]`` is the
+    box of item ``order[j]``): a leaf reads its contiguous rows, no lookups through
+    ``order``. Same results."""
+    m = node_left.shape[0]
+    for node in range(m - 1, -1, -1):
+        left = node_left[node]
+        if left < 0:
+            for a in range(3):
+                node_lower[node, a] = np.inf
+                node_upper[node, a] = -np.inf
+            for j in range(node_start[node], node_start[node] + node_count[node]):
+                for a in range(3):
+                    if sorted_lower[j, a] < node_lower[node, a]:
+                        node_lower[node, a] = sorted_lower[j, a]
+                    if sorted_upper[j, a] > node_upper[node, a]:
+                        node_upper[node, a] = sorted_upper[j, a]
+        else:
+            right = node_right[node]
+            for a in range(3):
+                node_lower[node, a] = min(node_lower[left, a], node_lower[right, a])
+                node_upper[node, a] = max(node_upper[left, a], node_upper[right, a])
+
+
 # ----------------------------------------------------------------------------------------
 # leaf iterators
 

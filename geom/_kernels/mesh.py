@@ -648,8 +648,7 @@ def face_geometry(vertices, faces):
 
 @pjit
 def refit_boxes(vertices, faces, order):
-    """The face boxes of :func:`face_geometry` (the same bits), in face order and in tree
-    order, in one pass.
+    """The face boxes of :func:`face_geometry` (the same bits), in tree order.
 
     Parameters
     ----------
@@ -660,14 +659,11 @@ def refit_boxes(vertices, faces, order):
 
     Returns
     -------
-    lower, upper : (m, 3) float64
-        Corners of face ``f``'s box in row ``f``.
     sorted_lower, sorted_upper : (m, 3) float64
-        The same boxes in tree order: row ``j`` is face ``order[j]``.
+        Row ``j`` holds the box of face ``order[j]`` (written in order: no scattered
+        stores).
     """
     m = faces.shape[0]
-    lower = np.empty((m, 3))
-    upper = np.empty((m, 3))
     sorted_lower = np.empty((m, 3))
     sorted_upper = np.empty((m, 3))
     for j in prange(m):
@@ -675,13 +671,9 @@ def refit_boxes(vertices, faces, order):
         i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
         for d in range(3):
             a, b, c = vertices[i0, d], vertices[i1, d], vertices[i2, d]
-            lo = min(min(a, b), c)
-            hi = max(max(a, b), c)
-            lower[f, d] = lo
-            upper[f, d] = hi
-            sorted_lower[j, d] = lo
-            sorted_upper[j, d] = hi
-    return lower, upper, sorted_lower, sorted_upper
+            sorted_lower[j, d] = min(min(a, b), c)
+            sorted_upper[j, d] = max(max(a, b), c)
+    return sorted_lower, sorted_upper
 
 
 # buckets of half-edges sharing their lower vertex at most this long are matched by a

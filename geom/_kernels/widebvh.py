@@ -230,8 +230,8 @@ def pack(wide_boxes, wide_child):
 
 
 @njit
-def refit_packed(nodes, children, lower, upper, order):
-    """Recompute the lane boxes of packed wide nodes from new item boxes, in place.
+def refit_packed(nodes, children, corners):
+    """Recompute the lane boxes of packed wide nodes from new item corners, in place.
 
     Parameters
     ----------
@@ -239,10 +239,9 @@ def refit_packed(nodes, children, lower, upper, order):
         As returned by :func:`pack`; rows 0-5 are overwritten.
     children : (k, NODE_ROWS, WIDTH) int32
         The same memory viewed as int32 (only row ``CHILD_ROW`` is read).
-    lower, upper : (n, 3) float64
-        The new item boxes, indexed by item (face).
-    order : (n,) intp
-        Items in tree order: a lane holding ``-1 - j`` holds item ``order[j]``.
+    corners : (n, 9) float64
+        The three corners (x, y, z each) of every item in the wide tree's order: a lane
+        holding ``-1 - j`` holds item ``j``, whose box is the min and max of its corners.
 
     Notes
     -----
@@ -269,7 +268,8 @@ def refit_packed(nodes, children, lower, upper, order):
                     nodes[w, r, lane] = lo
                     nodes[w, 3 + r, lane] = hi
             else:
-                item = order[-1 - c]
+                j = -1 - c
                 for r in range(3):
-                    nodes[w, r, lane] = _round_down(lower[item, r])
-                    nodes[w, 3 + r, lane] = _round_up(upper[item, r])
+                    a, b, d = corners[j, r], corners[j, 3 + r], corners[j, 6 + r]
+                    nodes[w, r, lane] = _round_down(min(min(a, b), d))
+                    nodes[w, 3 + r, lane] = _round_up(max(max(a, b), d))
