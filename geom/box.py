@@ -3,7 +3,7 @@
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._array import as_array, as_vector
+from ._array import as_array, as_vector, frozen
 from ._primitive import Primitive, orthonormal_rotation, pad_bounds
 
 __all__ = ["Box"]
@@ -70,8 +70,8 @@ class Box(Primitive):
 
     def __init__(self, center: ArrayLike, half_extents: ArrayLike,
                  rotation: ArrayLike | None = None) -> None:
-        self.center = as_vector(center, "center")
-        self.half_extents = as_vector(half_extents, "half_extents")
+        self.center = frozen(as_vector(center, "center"), center)
+        self.half_extents = frozen(as_vector(half_extents, "half_extents"), half_extents)
         for name in ("center", "half_extents"):
             self._check_range(getattr(self, name), name)
         if not np.all(self.half_extents > 0):
@@ -82,7 +82,7 @@ class Box(Primitive):
             matrix = as_array(rotation, "rotation")
             if matrix.shape != (3, 3):
                 raise ValueError(f"rotation must have shape (3, 3), got {matrix.shape}")
-            self.rotation = orthonormal_rotation(matrix, "rotation")
+            self.rotation = frozen(orthonormal_rotation(matrix, "rotation"), rotation)
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 

@@ -3,7 +3,7 @@
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._array import as_positive, as_vector
+from ._array import as_positive, as_vector, frozen
 from ._primitive import Primitive, pad_bounds, perpendicular_frame
 
 __all__ = ["Cylinder", "axis_frame"]
@@ -97,8 +97,8 @@ class Cylinder(Primitive):
     """
 
     def __init__(self, start: ArrayLike, end: ArrayLike, radius: float) -> None:
-        self.start = as_vector(start, "start")
-        self.end = as_vector(end, "end")
+        self.start = frozen(as_vector(start, "start"), start)
+        self.end = frozen(as_vector(end, "end"), end)
         self.radius = as_positive(radius, "radius")
         for name in ("start", "end", "radius"):
             self._check_range(getattr(self, name), name)

@@ -12,6 +12,7 @@ from ._array import (
     as_positive,
     as_vector,
     check_magnitudes,
+    frozen,
     unbatch,
 )
 from ._kernels import heightfield as kernels
@@ -164,7 +165,7 @@ class Heightfield(Shape):
 
     def __init__(self, heights: ArrayLike, spacing: ArrayLike = (1.0, 1.0),
                  origin: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        heights = as_array(heights, "heights")
+        source, heights = heights, as_array(heights, "heights")
         if heights.ndim != 2:
             raise ValueError(f"heights must be a 2-D array (nx, nz), got shape {heights.shape}")
         if heights.shape[0] < 2 or heights.shape[1] < 2:
@@ -175,9 +176,9 @@ class Heightfield(Shape):
             raise ValueError(f"spacing must be (dx, dz), got shape {spacing_array.shape}")
         dx = as_positive(spacing_array[0], "spacing")
         dz = as_positive(spacing_array[1], "spacing")
-        self.heights = heights
+        self.heights = frozen(heights, source)
         self.spacing = np.array([dx, dz])
-        self.origin = as_vector(origin, "origin")
+        self.origin = frozen(as_vector(origin, "origin"), origin)
         self.xs = self.origin[0] + np.arange(heights.shape[0]) * dx
         self.zs = self.origin[2] + np.arange(heights.shape[1]) * dz
         for name, coords in (("x", self.xs), ("z", self.zs)):

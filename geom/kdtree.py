@@ -113,7 +113,7 @@ class KDTree:
         if array.shape[1] < 1:
             raise ValueError(f"data must have at least one column, got shape {array.shape}")
         _array.check_magnitudes(array, "data")
-        self.data = array
+        self.data = _array.frozen(array, data)
         self.leafsize = int(leafsize)
         (
             self.node_lower,
@@ -125,8 +125,9 @@ class KDTree:
             self.order,
             self.sorted_data,
             max_depth,
-        ) = _k.build_kdtree(array, self.leafsize)
+        ) = _k.build_kdtree(self.data, self.leafsize)
         self.max_depth = int(max_depth)
+        _array.freeze_attributes(self)
 
     @property
     def n(self):

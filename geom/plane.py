@@ -3,7 +3,7 @@
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._array import as_vector
+from ._array import as_vector, frozen
 from ._primitive import Primitive, unit_vector
 
 __all__ = ["Plane"]
@@ -54,8 +54,8 @@ class Plane(Primitive):
     """
 
     def __init__(self, point: ArrayLike, normal: ArrayLike) -> None:
-        self.point = as_vector(point, "point")
-        self.unit_normal = unit_vector(as_vector(normal, "normal"), "normal")
+        self.point = frozen(as_vector(point, "point"), point)
+        self.unit_normal = frozen(unit_vector(as_vector(normal, "normal"), "normal"), normal)
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 

@@ -3,7 +3,7 @@
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._array import as_positive, as_vector
+from ._array import as_positive, as_vector, frozen
 from ._primitive import Primitive, pad_bounds
 
 __all__ = ["Sphere"]
@@ -51,7 +51,7 @@ class Sphere(Primitive):
     """
 
     def __init__(self, center: ArrayLike, radius: float) -> None:
-        self.center = as_vector(center, "center")
+        self.center = frozen(as_vector(center, "center"), center)
         self.radius = as_positive(radius, "radius")
         for name in ("center", "radius"):
             self._check_range(getattr(self, name), name)
