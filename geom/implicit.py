@@ -11,6 +11,7 @@ array holding every point that still needs an answer, never point by point.
 import numbers
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ._array import as_array, as_positive
 from .results import ClosestPoints, SegmentHits
@@ -862,7 +863,6 @@ class Implicit(Shape):
 # this times max(1, max_i |x_i|).
 SURFACE_TOLERANCE = 1e-12
 
-
 def _as_shape(shape, name):
     if not isinstance(shape, Shape):
         raise ValueError(f"{name} must be a geom.Shape, got {type(shape).__name__}")
@@ -892,12 +892,14 @@ class _Combination(Shape):
     1e-12). Where the nearest of the operands' closest points lies on it, that is
     the answer (exact when theirs are). Elsewhere the candidates are the operands'
     closest points that lie on it, points of the pairwise intersection curves
-    (Gauss-Newton from several starts), the first crossings of the combined
-    surface along the way to each operand's closest point and along 26 rays (256
-    more where all miss); the best is refined by alternating the curve walk and a
-    compass search over ray directions, which reaches creases and corners (a box
-    edge through another operand), and the first crossing on the way to it
-    replaces it (never across the shape). The result is a local closest point,
+    (Gauss-Newton from several starts), the nearest points of a fixed sample of the
+    combined surface (4096 points per operand, taken once; it finds small pieces
+    every ray misses) and the first crossings on the way to them, the first
+    crossings of the combined surface along the way to each operand's closest point
+    and along 26 rays (256 more where all miss); the best is refined by alternating
+    the curve walk and a compass search over ray directions, which reaches creases
+    and corners (a box edge through another operand), and the first crossing on the
+    way to it replaces it (never across the shape). The result is a local closest point,
     measured against a dense sampling of the combined surface in the tests;
     ``distance`` is an upper bound on the true distance. An empty combination (no
     surface: disjoint operands of an intersection) gives the nearest operand
@@ -906,6 +908,7 @@ class _Combination(Shape):
 
     distance_is_exact = False
     max_rounds = 64  # crossings of one operand examined per segment
+    seed_samples = 4096  # per operand: the sampled combined surface seeding closest_point
 
     def _states(self, points):
         return np.stack([shape._contains(points) for shape in self.shapes])
@@ -1025,12 +1028,50 @@ class _Combination(Shape):
         q[rows[better[keep]]] = y[keep]
         d[rows[better[keep]]] = dy[keep]
 
+    def _surface_seeds(self):
+        """A sample of the combined surface: ``(s, 3)`` float64 points and ``(s,)`` intp
+        operand labels, computed on first use and kept (plain arrays, so it pickles).
+
+        Each operand's closest points of ``seed_samples`` points spread uniformly (fixed
+        seed: results are reproducible) over its part of ``bounds()`` grown by 5 % of
+        the diagonal (so edges and corners are reached from outside too), kept where
+        they lie on the combined surface. This is what finds a small piece of the
+        surface that every ray misses and that no intersection curve from the operands'
+        closest points reaches, e.g. the sliver of a box outside a large subtracted
+        sphere seen from far away (the 282 rays are about 0.2 rad apart). Operands
+        whose part of the bounds is not finite are not sampled.
+        """
+        seeds = self.__dict__.get("_seed_points")
+        if seeds is not None:
+            return seeds, self._seed_labels
+        box = self.bounds()
+        rng = np.random.default_rng(20261220)
+        points, labels = [np.empty((0, 3))], [np.empty(0, dtype=np.intp)]
+        for j, shape in enumerate(self.shapes):
+            own = shape.bounds()
+            lo, hi = np.maximum(box[0], own[0]), np.minimum(box[1], own[1])
+            if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo <= hi).all()):
+                continue
+            size = np.linalg.norm(hi - lo)
+            margin = 0.05 * size + 1e-9 * max(1.0, np.abs(lo).max(), np.abs(hi).max())
+            x = rng.uniform(lo - margin, hi + margin, (self.seed_samples, 3))
+            y = shape._closest_point(x).point
+            y = y[np.isfinite(y).all(axis=1)]
+            y = y[self._on_surface(y)] if y.size else y
+            points.append(y)
+            labels.append(np.full(y.shape[0], j, dtype=np.intp))
+        self._seed_points = _read_only(np.concatenate(points))
+        self._seed_labels = _read_only(np.concatenate(labels))
+        return self._seed_points, self._seed_labels
+
     def _more_candidates(self, p, cand):
         """Further points on or near the combined surface for points ``p (m, 3)`` whose
         nearest operand point is not on it (``cand (k, m, 3)``: the operands' closest
         points). Yields ``(m, 3)`` arrays (NaN where there is none):
 
         - points of each pair's intersection curve, from each operand's closest point;
+        - for each operand, the nearest point of the sampled combined surface on that
+          operand (:meth:`_surface_seeds`) and the first crossing on the way to it;
         - the first crossing of the combined surface towards each operand's closest point;
         - the first crossing along the 26 ``RAY_DIRECTIONS``, as far as the farthest
           corner of ``bounds()`` (or 4 times the farthest operand point when unbounded).
@@ -1040,6 +1081,17 @@ class _Combination(Shape):
             for j in range(k):
                 if i != j:
                     yield self._curve_point(i, j, p, cand[i])
+        seeds, labels = self._surface_seeds()
+        for j in range(k):
+            own = seeds[labels == j]
+            if own.shape[0] == 0:
+                continue
+            # the sample is on the combined surface, so the way to just past it crosses
+            # that surface there or nearer (at a grazing corner the sample itself counts)
+            nearest = own[cKDTree(own).query(p)[1]]
+            yield nearest
+            hits = self._intersect_segments(p, p + (1.0 + 1e-6) * (nearest - p))
+            yield np.where(hits.hit[:, None], hits.point, np.nan)
         for i in range(k):
             # towards the operand's closest point and three times as far (on into it)
             hits = self._intersect_segments(p, p + 3.0 * (cand[i] - p))
@@ -1145,8 +1197,10 @@ class _Combination(Shape):
         between landings the point moves along the curve's tangent ``t = n_i x n_j``
         towards the projection of ``p``, by ``c t t^T (p - x)``: ``c`` grows by 1.5 after
         a landing nearer to ``p`` and halves (the move undone) after one farther away,
-        so a move cannot jump to another piece of the curve. NaN where the normals are
-        (nearly) parallel or Gauss-Newton does not settle.
+        so a move cannot jump to another piece of the curve. Only landings on the
+        combined surface count as nearer, so the walk ends at a crease point (where the
+        curve crosses a box's edge) from the side where it is on the surface. NaN where
+        the normals are (nearly) parallel or Gauss-Newton does not settle.
         """
         a, b = self.shapes[i], self.shapes[j]
 
@@ -1176,8 +1230,18 @@ class _Combination(Shape):
                 na[rows], nb[rows] = ma, mb
             return x, na, nb
 
+        def landed(x):
+            # Only a landing on the combined surface counts. Where the curve runs over a
+            # crease (a box's edge) the steps alternate between the faces' normals and do
+            # not settle: such a landing lies a little off the surface, often nearer to p,
+            # and taken as the best it would end the walk there, short of the crease point,
+            # with no way to snap it onto the surface.
+            ok = np.isfinite(x).all(axis=1)
+            ok[ok] = self._on_surface(np.ascontiguousarray(x[ok]))
+            return ok
+
         x, na, nb = land(start.copy())
-        best, best_d = x.copy(), np.linalg.norm(p - x, axis=1)
+        best, best_d = x.copy(), np.where(landed(x), np.linalg.norm(p - x, axis=1), np.inf)
         factor = np.full(p.shape[0], 0.5)
         for _ in range(iterations):
             tangent = _unit(np.cross(na, nb))
@@ -1185,6 +1249,7 @@ class _Combination(Shape):
             x, na, nb = land(moved)
             d = np.linalg.norm(p - x, axis=1)
             nearer = d < best_d
+            nearer[nearer] = landed(x[nearer])
             best[nearer], best_d[nearer] = x[nearer], d[nearer]
             factor = np.where(nearer, np.minimum(1.0, 1.5 * factor), 0.5 * factor)
             # after a worse landing go on from the best point (normals recomputed there)

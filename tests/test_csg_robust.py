@@ -10,7 +10,7 @@ densely (operand surface samples kept where crossing them changes the closed-for
 
 import numpy as np
 import pytest
-from hypothesis import Phase, given, settings
+from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
@@ -137,8 +137,39 @@ primitive = st.one_of(
 operation = st.sampled_from([geom.union, geom.intersection, geom.difference])
 
 
+# a box whose remnant outside the subtracted sphere is a sliver (about 3.5 % of the box)
+SLIVER = (geom.Box((0.10843252332446784, 1e-12, 0.38595323750385435),
+                   (0.24050170720636804, 0.5414168125218757, 0.2214542314920882)),
+          geom.Sphere((1e-09, -0.21726910032533925, 0.07090211739163021), 0.8304611373217545))
+
+
+def test_closest_points_on_a_sliver_that_every_ray_misses():
+    # hypothesis found it (seed 163126): from far points all 282 rays miss the sliver and
+    # the intersection curves from the operands' closest points do not reach it, so
+    # closest_point fell back to the sphere's closest point, off the difference
+    box, ball = SLIVER
+    shape = geom.difference(box, ball)
+    assert shape.contains(np.array([[0.1, 0.5, 0.55]])).all()
+    points = np.random.default_rng(163126).uniform(-1.8, 1.8, (60, 3))
+    closest = shape.closest_point(points)
+    scale = np.maximum(1.0, np.abs(closest.point).max(axis=1))
+    assert np.all(np.abs(shape.signed_distance(closest.point)) <= 1e-12 * scale)
+    np.testing.assert_allclose(np.linalg.norm(closest.point - points, axis=1),
+                               closest.distance, atol=1e-15)
+    # against the densely sampled surface: the box's faces outside the sphere and the
+    # sphere inside the box (closed forms)
+    rng = np.random.default_rng(2)
+    faces = box_surface(box, 1_000_000, rng)
+    cap = sphere_surface(ball, 1_000_000, rng)
+    boundary = np.concatenate([faces[~in_sphere(ball, faces)], cap[in_box(box, cap)]])
+    true = cKDTree(boundary).query(points)[0]
+    assert np.all(closest.distance <= true + 1e-9)
+    assert np.all(closest.distance >= true - 0.01)
+
+
 @settings(max_examples=15, deadline=None, phases=[Phase.explicit, Phase.generate])
 @given(operation, primitive, primitive, st.integers(0, 2**32 - 1))
+@example(geom.difference, *SLIVER, 163126)
 def test_random_primitive_pairs_keep_the_boundary_rule(build, a, b, seed):
     shape = build(a, b)
     rng = np.random.default_rng(seed)
