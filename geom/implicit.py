@@ -893,7 +893,7 @@ class _Combination(Shape):
     the answer (exact when theirs are). Elsewhere the candidates are the operands'
     closest points that lie on it, points of the pairwise intersection curves
     (Gauss-Newton from several starts), the nearest points of a fixed sample of the
-    combined surface (4096 points per operand, taken once; it finds small pieces
+    combined surface (4096 points per primitive operand, taken once; it finds small pieces
     every ray misses) and the first crossings on the way to them, the first
     crossings of the combined surface along the way to each operand's closest point
     and along 26 rays (256 more where all miss); the best is refined by alternating
@@ -1032,10 +1032,11 @@ class _Combination(Shape):
         """A sample of the combined surface: ``(s, 3)`` float64 points and ``(s,)`` intp
         operand labels, computed on first use and kept (plain arrays, so it pickles).
 
-        Each operand's closest points of ``seed_samples`` points spread uniformly (fixed
-        seed: results are reproducible) over its part of ``bounds()`` grown by 5 % of
-        the diagonal (so edges and corners are reached from outside too), kept where
-        they lie on the combined surface. This is what finds a small piece of the
+        Each operand's closest points of ``seed_samples`` points (a quarter as many for
+        a combination or an implicit surface, whose closest points are searched for and
+        cost far more) spread uniformly (fixed seed: results are reproducible) over its
+        part of ``bounds()`` grown by 5 % of the diagonal (so edges and corners are
+        reached from outside too), kept where they lie on the combined surface. This is what finds a small piece of the
         surface that every ray misses and that no intersection curve from the operands'
         closest points reaches, e.g. the sliver of a box outside a large subtracted
         sphere seen from far away (the 282 rays are about 0.2 rad apart). Operands
@@ -1054,7 +1055,10 @@ class _Combination(Shape):
                 continue
             size = np.linalg.norm(hi - lo)
             margin = 0.05 * size + 1e-9 * max(1.0, np.abs(lo).max(), np.abs(hi).max())
-            x = rng.uniform(lo - margin, hi + margin, (self.seed_samples, 3))
+            # a quarter as many for operands whose closest points are searched for (a
+            # combination's or implicit's cost some milliseconds per hundred points)
+            count = self.seed_samples // (4 if isinstance(shape, (Implicit, _Combination)) else 1)
+            x = rng.uniform(lo - margin, hi + margin, (count, 3))
             y = shape._closest_point(x).point
             y = y[np.isfinite(y).all(axis=1)]
             y = y[self._on_surface(y)] if y.size else y
