@@ -1036,11 +1036,12 @@ class _Combination(Shape):
         a combination or an implicit surface, whose closest points are searched for and
         cost far more) spread uniformly (fixed seed: results are reproducible) over its
         part of ``bounds()`` grown by 5 % of the diagonal (so edges and corners are
-        reached from outside too), kept where they lie on the combined surface. This is what finds a small piece of the
-        surface that every ray misses and that no intersection curve from the operands'
-        closest points reaches, e.g. the sliver of a box outside a large subtracted
-        sphere seen from far away (the 282 rays are about 0.2 rad apart). Operands
-        whose part of the bounds is not finite are not sampled.
+        reached from outside too), kept where they lie on the combined surface. This is
+        what finds a small piece of the surface that every ray misses and that no
+        intersection curve from the operands' closest points reaches, e.g. the sliver
+        of a box outside a large subtracted sphere seen from far away (the 282 rays are
+        about 0.2 rad apart). Operands whose part of the bounds is not finite are not
+        sampled.
         """
         seeds = self.__dict__.get("_seed_points")
         if seeds is not None:
