@@ -52,7 +52,10 @@ def _pose(seed):
 def _queries(shape, seed, n=400):
     """Points around the shape's (finite part of the) bounds and segments through them."""
     rng = np.random.default_rng(seed)
-    lower, upper = np.nan_to_num(shape.bounds(), posinf=3.0, neginf=-3.0)
+    lower, upper = shape.bounds()
+    # an unbounded side (a heightfield's walls go down without end): 3 past the other side
+    lower, upper = (np.where(np.isfinite(lower), lower, np.where(np.isfinite(upper), upper - 3, -3)),
+                    np.where(np.isfinite(upper), upper, np.where(np.isfinite(lower), lower + 3, 3)))
     points = rng.uniform(lower - 0.5, upper + 0.5, size=(n, 3))
     ends = points + rng.normal(size=(n, 3)) * 1.5
     return points, ends
