@@ -136,6 +136,11 @@ CASES = [
     Case("difference", lambda: geom.difference(_mesh("unit_cube.STL"),
                                                geom.Sphere([0.5, 0.5, 0.5], 0.6)), UNIT),
     Case("levelset", _levelset_sphere, UNIT),
+    Case("posed-box", lambda: geom.Box([0, 0, 0], [0.8, 0.4, 0.3]).posed(
+        _rotation([1.0, 2.0, 0.5], 0.7), [0.1, -0.2, 0.15]), UNIT),
+    Case("posed-mesh", lambda: _mesh("unit_cube.STL").posed(
+        _rotation([0.3, -1.0, 0.2], 2.1), [-0.1, 0.05, 0.2]).posed(
+        _rotation([0.0, 0.0, 1.0], 0.4)), UNIT),
 ]
 
 _BUILT = {}

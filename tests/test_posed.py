@@ -54,8 +54,10 @@ def _queries(shape, seed, n=400):
     rng = np.random.default_rng(seed)
     lower, upper = shape.bounds()
     # an unbounded side (a heightfield's walls go down without end): 3 past the other side
-    lower, upper = (np.where(np.isfinite(lower), lower, np.where(np.isfinite(upper), upper - 3, -3)),
-                    np.where(np.isfinite(upper), upper, np.where(np.isfinite(lower), lower + 3, 3)))
+    lower, upper = (
+        np.where(np.isfinite(lower), lower, np.where(np.isfinite(upper), upper - 3, -3)),
+        np.where(np.isfinite(upper), upper, np.where(np.isfinite(lower), lower + 3, 3)),
+    )
     points = rng.uniform(lower - 0.5, upper + 0.5, size=(n, 3))
     ends = points + rng.normal(size=(n, 3)) * 1.5
     return points, ends
