@@ -31,8 +31,11 @@ def test_meshes():
     yield "grid cube [0, 2]^3 (closed, integer)", geom.TriangleMesh(*meshes.grid_cube(2))
     yield "cone, 9 sides (closed, +x ray along an edge)", geom.TriangleMesh(*meshes.cone(9))
     yield "manifold3d CSG (closed)", geom.TriangleMesh(*meshes.manifold_solid(3))
-    yield "fixtures/two_objects.obj (open)", geom.TriangleMesh.load(FIXTURES / "two_objects.obj")
-    yield "fixtures/shared.STL (open)", geom.TriangleMesh.load(FIXTURES / "shared.STL")
+    # two_objects.obj and shared.STL: every edge used an even number of times (parity)
+    yield "fixtures/two_objects.obj (edge-closed)", geom.TriangleMesh.load(
+        FIXTURES / "two_objects.obj")
+    yield "fixtures/shared.STL (edge-closed)", geom.TriangleMesh.load(FIXTURES / "shared.STL")
+    yield "fixtures/bunny.ply (open)", geom.TriangleMesh.load(FIXTURES / "bunny.ply")
 
 
 def inputs(mesh, query, n, seed):

@@ -100,10 +100,15 @@ MAX_COORDINATE = 2.0**100
 MAX_PRIMITIVE_COORDINATE = 2.0**1022
 
 
-def check_magnitudes(array, name, high=MAX_COORDINATE, low=MIN_COORDINATE):
-    """Raise ``ValueError`` naming ``name`` unless every entry of the float ``array`` is 0 or
-    has ``low <= |x| <= high`` (the supported coordinate range; by default
-    ``MIN_COORDINATE`` and ``MAX_COORDINATE``, TriangleMesh's and KDTree's).
+def check_magnitudes(array, name, high=MAX_COORDINATE, low=MIN_COORDINATE, entrywise=False):
+    """Raise ``ValueError`` naming ``name`` unless the float ``array`` is in the supported
+    coordinate range: every entry has ``|x| <= high``, and the array's scale (its largest
+    ``|x|``) is 0 or at least ``low`` (by default ``MAX_COORDINATE`` and
+    ``MIN_COORDINATE``, TriangleMesh's and KDTree's). Single entries far below the scale
+    are fine: next to the others they are rounding, not geometry. Query points pass
+    ``low=0``: the shape's own scale is what keeps its kernels' products normal floats.
+    ``entrywise=True`` applies ``low`` to every nonzero entry instead (KDTree: a squared
+    distance between entries below it would underflow and decide neighbours wrongly).
 
     Returns ``array`` unchanged.
     """
@@ -112,17 +117,22 @@ def check_magnitudes(array, name, high=MAX_COORDINATE, low=MIN_COORDINATE):
         return array
     magnitude = np.abs(array)
     bad = magnitude > high
-    if low > 0.0:
+    if entrywise and low > 0.0:
         bad |= (magnitude < low) & (magnitude != 0.0)
     if bad.any():
         where = tuple(int(i) for i in np.argwhere(bad)[0])
         value = float(array[where]) if array.ndim else float(array)
-        top = f"2**{int(np.log2(high))}"
-        span = (f"0 or 2**{int(np.log2(low))} <= |x| <= {top} (about {low:.2g} to {high:.2g})"
-                if low > 0.0 else f"|x| <= {top} (about {high:.2g})")
         at = f" at index {where}" if array.ndim else ""
+        span = (f"0 or 2**{int(np.log2(low))} <= |x| <= 2**{int(np.log2(high))} (about "
+                f"{low:.2g} to {high:.2g})" if entrywise and low > 0.0
+                else f"|x| <= 2**{int(np.log2(high))} (about {high:.2g})")
         raise ValueError(f"{name} holds {value!r}{at}, outside the supported coordinate "
-                         f"range: {span}; rescale the input (a power of two scales exactly)")
+                         f"range {span}; rescale the input (a power of two scales exactly)")
+    scale = float(magnitude.max())
+    if low > 0.0 and 0.0 < scale < low:
+        raise ValueError(f"{name} has coordinates of magnitude at most {scale!r}, below the "
+                         f"supported scale 2**{int(np.log2(low))} (about {low:.2g}); rescale "
+                         f"the input (a power of two scales exactly)")
     return array
 
 

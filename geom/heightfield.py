@@ -398,20 +398,20 @@ class Heightfield(Shape):
         return tuple(restored) if isinstance(result, tuple) else restored[0]
 
     def _signed_distance(self, points):
-        check_magnitudes(points, "points")
+        check_magnitudes(points, "points", low=0.0)
         return self._run(kernels.signed_distances, points)
 
     def _closest_point(self, points):
-        check_magnitudes(points, "points")
+        check_magnitudes(points, "points", low=0.0)
         return ClosestPoints(*self._run(kernels.closest_points, points))
 
     def _normal(self, points):
-        check_magnitudes(points, "points")
+        check_magnitudes(points, "points", low=0.0)
         return self._run(kernels.normals, points)
 
     def _intersect_segments(self, starts, ends):
-        check_magnitudes(starts, "starts")
-        check_magnitudes(ends, "ends")
+        check_magnitudes(starts, "starts", low=0.0)
+        check_magnitudes(ends, "ends", low=0.0)
         if starts.shape[0] < _COHERENT_BATCH:
             out = empty_segment_hits(starts.shape[0])
             kernels.first_hits(*self._tree(), starts, ends, *out)

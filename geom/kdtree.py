@@ -112,7 +112,7 @@ class KDTree:
             raise ValueError(f"data must have shape (n, m), got {array.shape}")
         if array.shape[1] < 1:
             raise ValueError(f"data must have at least one column, got shape {array.shape}")
-        _array.check_magnitudes(array, "data")
+        _array.check_magnitudes(array, "data", entrywise=True)
         self.data = _array.frozen(array, data)
         self.leafsize = int(leafsize)
         (
@@ -180,7 +180,7 @@ class KDTree:
     def _queries(self, x, name="x"):
         """(q, m) float64 queries and the leading shape of the input (``()`` for one point)."""
         array = _array.as_array(x, name)
-        _array.check_magnitudes(array, name)
+        _array.check_magnitudes(array, name, entrywise=True)
         m = self.m
         if array.ndim == 0 or array.shape[-1] != m:
             if array.size == 0 and array.ndim >= 1:

@@ -639,7 +639,7 @@ class TriangleMesh(Shape):
         return self._in_spatial_order(kernel, points)
 
     def _closest_point(self, points):
-        _array.check_magnitudes(points, "points")
+        _array.check_magnitudes(points, "points", low=0.0)
         q, d2, face, _ = self._closest(points)
         return ClosestPoints(q, np.sqrt(d2), face)
 
@@ -669,7 +669,7 @@ class TriangleMesh(Shape):
                 raise ValueError(f"beta must be greater than 1 (or None for exact), got {beta}")
         if p.shape[0] == 0:
             return np.zeros(0)
-        _array.check_magnitudes(p, "points")
+        _array.check_magnitudes(p, "points", low=0.0)
         return _array.unbatch(self._winding_number(p, beta), single)
 
     def _oriented_faces(self):
@@ -722,13 +722,13 @@ class TriangleMesh(Shape):
 
     def _contains(self, points):
         if not self.is_closed:  # the winding number: the range applies
-            _array.check_magnitudes(points, "points")
+            _array.check_magnitudes(points, "points", low=0.0)
             return self._contains_open(points)
         # exact parity (exact predicates only): any finite point
         return self._in_spatial_order(lambda p: (self._contains_closed(p),), points)[0]
 
     def _signed_distance(self, points):
-        _array.check_magnitudes(points, "points")
+        _array.check_magnitudes(points, "points", low=0.0)
         if not self.is_closed:
             distance = self._closest_point(points).distance
             return _signed(distance, self._contains_open(points))
@@ -742,7 +742,7 @@ class TriangleMesh(Shape):
         return self._in_spatial_order(kernel, points)[0]
 
     def _normal(self, points):
-        _array.check_magnitudes(points, "points")
+        _array.check_magnitudes(points, "points", low=0.0)
         q, _, face, bary = self._closest(points)
         sign = np.where(self._contains(points), -1.0, 1.0)
         offset = self._feature_offset(points, q, face, bary)
@@ -855,8 +855,8 @@ class TriangleMesh(Shape):
                 self.wide_depth)
 
     def _intersect_segments(self, starts, ends):
-        _array.check_magnitudes(starts, "starts")
-        _array.check_magnitudes(ends, "ends")
+        _array.check_magnitudes(starts, "starts", low=0.0)
+        _array.check_magnitudes(ends, "ends", low=0.0)
         from ._kernels import mesh as _k
 
         def kernel(s, e):

@@ -429,7 +429,24 @@ def test_power_of_two_scaling_inside_the_range_is_exact(exponent):
     np.testing.assert_array_equal(open_scaled.contains(points * s), open_unit.contains(points))
 
 
-@pytest.mark.parametrize("value", [1e31, -1e300, 1e-31, -5e-324])
+def test_tiny_entries_are_accepted_but_not_a_tiny_scale():
+    # an entry far below the mesh's scale is rounding next to the others: accepted, and the
+    # answers are those of 0 there to rounding; a mesh whose whole scale is tiny is not
+    vertices = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
+                        dtype=float)
+    faces = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5],
+                      [3, 1, 5], [0, 3, 5]])
+    tiny = vertices.copy()
+    tiny[0, 1] = 1e-200  # a zero coordinate nudged far below the scale
+    mesh, plain = TriangleMesh(tiny, faces), TriangleMesh(vertices, faces)
+    points = np.array([[0.1, 1e-300, 0.2], [0.0, -5e-324, 3.0], [0.3, 0.2, -0.1]])
+    np.testing.assert_allclose(mesh.signed_distance(points), plain.signed_distance(points),
+                               atol=1e-15)
+    with pytest.raises(ValueError, match="below the supported scale"):
+        TriangleMesh(vertices * 1e-35, faces)
+
+
+@pytest.mark.parametrize("value", [1e31, -1e300])
 def test_coordinates_outside_the_range_are_rejected(value):
     vertices, faces = _sphere(1)
     bad = vertices.copy()

@@ -120,6 +120,8 @@ def test_heightfield_beyond_the_range_is_rejected():
         geom.Heightfield(heights, spacing=(1e31, 1.0))
     field = geom.Heightfield(heights)
     with pytest.raises(ValueError, match="points holds"):
-        field.signed_distance([1.0, 1e-35, 1.0])
+        field.signed_distance([1.0, 1e35, 1.0])
+    with pytest.raises(ValueError, match="below the supported scale"):
+        geom.Heightfield(heights * 1e-40, spacing=(1e-40, 1e-40))
     with pytest.raises(ValueError, match="ends holds"):
         field.intersect_segments([1.0, 5.0, 1.0], [1.0, -1e200, 1.0])

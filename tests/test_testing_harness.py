@@ -380,7 +380,7 @@ def test_crosscheck_reports_zero_disagreements_on_geom(solid):
 
 def test_crosscheck_of_trimesh_contains_on_an_open_fixture(fixtures_dir):
     pytest.importorskip("trimesh")
-    mesh = geom.TriangleMesh.load(fixtures_dir / "two_objects.obj")
+    mesh = geom.TriangleMesh.load(fixtures_dir / "bunny.ply")
     assert not mesh.is_closed
     lower, upper = mesh.bounds()
     p = np.random.default_rng(5).uniform(lower - 0.1, upper + 0.1, (300, 3))
