@@ -110,6 +110,13 @@ class Collider:
         ``not shape.distance_is_exact``: on for implicit functions and level
         sets (whose crossing search samples and may step over a thin
         feature), off otherwise.
+    motion : callable or None, keyword-only
+        ``motion(t)`` for a moving collider (see :mod:`sim.moving`): either
+        ``(rotation (3, 3), translation (3,))``, a rigid motion of the shape as
+        given, or (a deforming mesh) its vertices ``(V, 3)`` at time ``t``.
+        Supported for :class:`geom.TriangleMesh` only; other shapes raise
+        ``NotImplementedError`` (posed primitives come later). ``None`` (the
+        default): a static collider, resolved exactly as without this option.
 
     Examples
     --------
@@ -122,9 +129,25 @@ class Collider:
     (False, np.float64(0.0))
     """
 
-    def __init__(self, shape, restitution=0.0, friction=0.0, margin=0.0, *, verify=None):
+    def __init__(self, shape, restitution=0.0, friction=0.0, margin=0.0, *, verify=None,
+                 motion=None):
         if not isinstance(shape, Shape):
             raise ValueError(f"shape must be a geom.Shape, got {shape!r}")
+        if motion is not None:
+            if not callable(motion):
+                raise ValueError(f"motion must be callable or None, got {motion!r}")
+            from geom.mesh import TriangleMesh
+
+            if not isinstance(shape, TriangleMesh):
+                raise NotImplementedError(
+                    f"motion is supported for geom.TriangleMesh colliders only (rigid or "
+                    f"deforming); posed {type(shape).__name__} colliders come later: use "
+                    f"a mesh of the shape (e.g. from trimesh) to move it")
+        self.motion = motion
+        if motion is not None:
+            self._base_vertices = np.array(shape.vertices, dtype=np.float64)
+            self._faces = np.array(shape.faces, dtype=np.intp)
+            self._poses = []
         restitution = as_finite_scalar(restitution, "restitution")
         if not 0.0 <= restitution <= 1.0:
             raise ValueError(f"restitution must lie in [0, 1], got {restitution}")
@@ -137,8 +160,9 @@ class Collider:
         self.verify = bool(verify)
 
     def __repr__(self):
+        moving = "" if self.motion is None else f", motion={self.motion!r}"
         return (f"Collider({self.shape!r}, restitution={self.restitution}, "
-                f"friction={self.friction}, margin={self.margin})")
+                f"friction={self.friction}, margin={self.margin}{moving})")
 
 
 def _respond(vectors, normals, restitution, friction):

@@ -26,6 +26,7 @@ from scipy.sparse.linalg import MatrixRankWarning, spsolve
 from geom.validation import as_positive
 
 from .collide import Collider, resolve_collisions
+from .moving import mesh_at, resolve_all
 from .state import FirstOrder, SecondOrder, State, nonfinite_particles, particle_list
 
 __all__ = ["step", "METHODS"]
@@ -251,6 +252,10 @@ def step(system, state, dt, method="symplectic_euler", colliders=(), *, toleranc
     if not np.isfinite(state.t + dt):
         raise ValueError(f"dt={dt:g} overflows the time: t + dt = {state.t + dt} "
                          f"(t={state.t:g})")
+    moving = [c for c in colliders if c.motion is not None]
+    for c in moving:  # validated before anything is computed: a bad motion changes nothing
+        mesh_at(c, state.t)
+        mesh_at(c, state.t + dt)
     tolerance = as_positive(tolerance, "tolerance")
     if int(max_iterations) < 1:
         raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
@@ -275,7 +280,10 @@ def step(system, state, dt, method="symplectic_euler", colliders=(), *, toleranc
     _check_finite(system, state, dt, x1, v1, "produced")
     if colliders:
         known_clear = all(any(c is k for k in state._clear_of) for c in colliders)
-        x1, v1 = resolve_collisions(colliders, state.x, x1, v1, free, known_clear)
+        if moving:
+            x1, v1 = resolve_all(colliders, state.t, dt, state.x, x1, v1, free, known_clear)
+        else:
+            x1, v1 = resolve_collisions(colliders, state.x, x1, v1, free, known_clear)
         _check_finite(system, state, dt, x1, v1, "produced (after the collision response)")
     return State._make(np.ascontiguousarray(x1), np.ascontiguousarray(v1), state.mass,
                        state.t + dt, iterations, residuals, colliders)
