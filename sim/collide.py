@@ -136,9 +136,9 @@ class Collider:
         if motion is not None:
             if not callable(motion):
                 raise ValueError(f"motion must be callable or None, got {motion!r}")
-            from geom.mesh import TriangleMesh
+            import geom
 
-            if not isinstance(shape, TriangleMesh):
+            if not isinstance(shape, geom.TriangleMesh):
                 raise NotImplementedError(
                     f"motion is supported for geom.TriangleMesh colliders only (rigid or "
                     f"deforming); posed {type(shape).__name__} colliders come later: use "

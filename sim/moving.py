@@ -136,7 +136,7 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
     (n,) bool
         The particles that were moved.
     """
-    from geom.ccd import mesh_ccd
+    from geom import mesh_ccd
 
     from .collide import _place_outside, _respond
 
@@ -228,7 +228,7 @@ def _push_out_moving(collider, vertices0, vertices1, mesh1, x, v, free, dt):
 
 def mesh_at(collider, t):
     """``(vertices, mesh)`` of a moving collider at time ``t`` (the last two are cached)."""
-    from geom.mesh import TriangleMesh
+    from geom import TriangleMesh
 
     cache = collider._poses
     key = float(t)
