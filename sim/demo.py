@@ -6,6 +6,10 @@
   ``sim/data/terrain.png``, bouncing off a sphere and the fandisk mesh: an
   animated GIF and a final-frame PNG (an orthographic view; particles hidden
   behind objects are found with ``intersect_segments`` towards the camera).
+- ``mixer``: particles under gravity in a closed container mesh, stirred by a
+  rotating paddle mesh and pushed by a piston box mesh (moving colliders): an
+  animated GIF and a final-frame PNG, and per frame the count of particles inside
+  any collider (always 0).
 - ``stream``: a first-order swirl streaming particles around obstacles with
   :func:`sim.avoid` (PNG of trajectories).
 
@@ -24,7 +28,7 @@ from .forces import Drag, Gravity, Springs
 from .integrators import METHODS, step
 from .state import FirstOrder, SecondOrder, State
 
-__all__ = ["DEMOS", "run", "stability", "terrain", "stream", "DATA"]
+__all__ = ["DEMOS", "run", "stability", "terrain", "stream", "mixer", "DATA"]
 
 # The demos' inputs ship inside the package (copies of fixtures/terrain.png and
 # fixtures/fandisk.obj; sources in fixtures/SOURCES.md), so an installed package runs them.
@@ -514,7 +518,133 @@ def stream(out, quick=False, quiet=False):
     return [target]
 
 
-DEMOS = {"stability": stability, "terrain": terrain, "stream": stream}
+# ---- mixer ------------------------------------------------------------------------------
+
+
+def _box_mesh(half, reverse=False):
+    """Vertices ``(8, 3)`` and outward faces ``(12, 3)`` of the box ``[-half, half]``."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return corners * np.asarray(half, float), faces[:, ::-1] if reverse else faces
+
+
+def _container_mesh(inner, wall):
+    """A closed hollow box: the outer surface and the cavity's (facing inwards)."""
+    v_out, f_out = _box_mesh(np.asarray(inner) + wall)
+    v_in, f_in = _box_mesh(inner, reverse=True)
+    return geom.TriangleMesh(np.vstack([v_out, v_in]), np.vstack([f_out, f_in + 8]))
+
+
+def mixer(out, quick=False, quiet=False):
+    """Particles stirred by a rotating paddle and a piston; writes ``mixer.gif`` and ``mixer.png``.
+
+    The container is a closed hollow box mesh (static); the paddle is a box mesh
+    rotating about the vertical axis (a rigid ``motion``), the piston a box mesh
+    sliding back and forth along x. Every frame prints the number of particles
+    found inside any collider at that time (``contains``), which must be 0: a
+    ``RuntimeError`` is raised otherwise.
+    """
+    plt = _pyplot()
+    from PIL import Image
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    inner = np.array([1.5, 1.0, 1.0])
+    container = _container_mesh(inner, 0.15)
+    paddle_vertices, paddle_faces = _box_mesh([0.8, 0.45, 0.06])
+    axis = np.array([0.5, 0.0, 0.0])  # the paddle turns about the vertical line through it
+    paddle_vertices = paddle_vertices + [0.5, -0.5, 0.0]
+    paddle = geom.TriangleMesh(paddle_vertices, paddle_faces)
+    piston_vertices, piston_faces = _box_mesh([0.15, 0.9, 0.9])
+    piston = geom.TriangleMesh(piston_vertices, piston_faces)
+    omega, stroke, frequency = 2.5, 0.3, 1.2
+
+    def paddle_motion(t):
+        c, s = np.cos(omega * t), np.sin(omega * t)
+        rotation = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        return rotation, axis - rotation @ axis
+
+    def piston_x(t):
+        return -1.05 + stroke * np.sin(frequency * t)  # the right face within [-1.25, -0.55]
+
+    def piston_motion(t):
+        return np.eye(3), np.array([piston_x(t), 0.0, 0.0])
+
+    colliders = [Collider(container, restitution=0.3, friction=0.2),
+                 Collider(paddle, restitution=0.4, friction=0.3, motion=paddle_motion),
+                 Collider(piston, restitution=0.2, friction=0.1, motion=piston_motion)]
+    n = 300 if quick else 2000
+    frames = 5 if quick else 60
+    substeps = 2 if quick else 4
+    dt = 0.02
+    rng = np.random.default_rng(SEED)
+    x = rng.uniform([-0.7, -0.2, -0.95], [1.45, 0.95, 0.95], size=(n, 3))
+    def bodies(t):
+        rotation, translation = paddle_motion(t)
+        return [(paddle_vertices @ rotation.T + translation, paddle_faces),
+                (piston_vertices + piston_motion(t)[1], piston_faces)]
+
+    keep = ~container.contains(x)
+    for vertices, faces in bodies(0.0):
+        keep &= ~geom.TriangleMesh(vertices, faces).contains(x)
+    state = State(x[keep])
+    system = SecondOrder([Gravity((0.0, -9.81, 0.0)), Drag(0.05)])
+    size = (4.0, 3.0) if quick else (6.4, 4.8)
+    pictures = []
+
+    def inside_count(state):
+        found = container.contains(state.x)
+        for vertices, faces in bodies(state.t):
+            found |= geom.TriangleMesh(vertices, faces).contains(state.x)
+        return int(found.sum())
+
+    def draw(state, dpi):
+        fig, ax = plt.subplots(figsize=size, layout="constrained")
+        fig.patch.set_facecolor("#0d1117")
+        ax.set_facecolor("#0d1117")
+        # top view (x, z), particles coloured by height
+        ax.scatter(state.x[:, 0], state.x[:, 2], s=4, c=state.x[:, 1], cmap="viridis",
+                   vmin=-1.0, vmax=1.0, linewidths=0, zorder=2)
+        for (vertices, _), colour in zip(bodies(state.t), ("#ff7f0e", "#e8e3d3"), strict=True):
+            from scipy.spatial import ConvexHull
+
+            hull = ConvexHull(vertices[:, [0, 2]])
+            outline = vertices[hull.vertices][:, [0, 2]]
+            ax.fill(outline[:, 0], outline[:, 1], color=colour, alpha=0.8, zorder=3)
+        ax.plot([-inner[0], inner[0], inner[0], -inner[0], -inner[0]],
+                [-inner[2], -inner[2], inner[2], inner[2], -inner[2]], color="#8b949e")
+        ax.set_xlim(-1.7, 1.7)
+        ax.set_ylim(-1.2, 1.2)
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        ax.set_title(f"mixer: rotating paddle and piston (moving meshes), t = {state.t:.2f}",
+                     color="white", fontsize=9)
+        fig.canvas.draw()
+        picture = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB")
+        plt.close(fig)
+        return picture
+
+    with _progress(frames * substeps, "mixer", quiet) as bar:
+        for frame in range(frames):
+            for _ in range(substeps):
+                state = step(system, state, dt, colliders=colliders)
+                bar.update(1)
+            count = inside_count(state)
+            if not quiet:
+                print(f"mixer frame {frame}: t = {state.t:.2f}, particles inside a collider: "
+                      f"{count}")
+            if count:
+                raise RuntimeError(f"mixer frame {frame}: {count} particles inside a collider")
+            pictures.append(draw(state, 60))
+    gif = out / "mixer.gif"
+    pictures[0].save(gif, save_all=True, append_images=pictures[1:], duration=80, loop=0)
+    png = out / "mixer.png"
+    draw(state, 100).save(png)
+    return [gif, png]
+
+
+DEMOS = {"stability": stability, "terrain": terrain, "stream": stream, "mixer": mixer}
 
 
 def run(names=None, out="demo-output", quick=False, quiet=False):
