@@ -552,13 +552,15 @@ def mixer(out, quick=False, quiet=False):
     out.mkdir(parents=True, exist_ok=True)
     inner = np.array([1.5, 1.0, 1.0])
     container = _container_mesh(inner, 0.15)
-    paddle_vertices, paddle_faces = _box_mesh([0.8, 0.45, 0.06])
+    paddle_vertices, paddle_faces = _box_mesh([0.8, 0.5, 0.06])
     axis = np.array([0.5, 0.0, 0.0])  # the paddle turns about the vertical line through it
-    paddle_vertices = paddle_vertices + [0.5, -0.5, 0.0]
+    # it reaches into the floor's wall, so that it sweeps the particles resting there
+    paddle_vertices = paddle_vertices + [0.5, -0.55, 0.0]
     paddle = geom.TriangleMesh(paddle_vertices, paddle_faces)
-    piston_vertices, piston_faces = _box_mesh([0.15, 0.9, 0.9])
+    # the piston reaches into the walls: no particle passes it
+    piston_vertices, piston_faces = _box_mesh([0.15, 1.05, 1.05])
     piston = geom.TriangleMesh(piston_vertices, piston_faces)
-    omega, stroke, frequency = 2.5, 0.3, 1.2
+    omega, stroke, frequency = 2.5, 0.25, 1.2
 
     def paddle_motion(t):
         c, s = np.cos(omega * t), np.sin(omega * t)
@@ -566,7 +568,7 @@ def mixer(out, quick=False, quiet=False):
         return rotation, axis - rotation @ axis
 
     def piston_x(t):
-        return -1.05 + stroke * np.sin(frequency * t)  # the right face within [-1.25, -0.55]
+        return -1.0 + stroke * np.sin(frequency * t)  # the right face within [-1.1, -0.6]
 
     def piston_motion(t):
         return np.eye(3), np.array([piston_x(t), 0.0, 0.0])
@@ -599,26 +601,28 @@ def mixer(out, quick=False, quiet=False):
             found |= geom.TriangleMesh(vertices, faces).contains(state.x)
         return int(found.sum())
 
-    def draw(state, dpi):
+    def draw(state):
         fig, ax = plt.subplots(figsize=size, layout="constrained")
         fig.patch.set_facecolor("#0d1117")
         ax.set_facecolor("#0d1117")
-        # top view (x, z), particles coloured by height
-        ax.scatter(state.x[:, 0], state.x[:, 2], s=4, c=state.x[:, 1], cmap="viridis",
-                   vmin=-1.0, vmax=1.0, linewidths=0, zorder=2)
+        # top view (x, z), particles coloured by speed
+        speed = np.sqrt(np.sum(state.v * state.v, axis=1))
+        ax.scatter(state.x[:, 0], state.x[:, 2], s=7, c=speed, cmap="plasma", vmin=0.0,
+                   vmax=2.0, linewidths=0, zorder=2)
         for (vertices, _), colour in zip(bodies(state.t), ("#ff7f0e", "#e8e3d3"), strict=True):
             from scipy.spatial import ConvexHull
 
             hull = ConvexHull(vertices[:, [0, 2]])
             outline = vertices[hull.vertices][:, [0, 2]]
-            ax.fill(outline[:, 0], outline[:, 1], color=colour, alpha=0.8, zorder=3)
+            ax.fill(outline[:, 0], outline[:, 1], color=colour, alpha=0.55, zorder=3)
         ax.plot([-inner[0], inner[0], inner[0], -inner[0], -inner[0]],
                 [-inner[2], -inner[2], inner[2], inner[2], -inner[2]], color="#8b949e")
         ax.set_xlim(-1.7, 1.7)
         ax.set_ylim(-1.2, 1.2)
         ax.set_aspect("equal")
         ax.set_axis_off()
-        ax.set_title(f"mixer: rotating paddle and piston (moving meshes), t = {state.t:.2f}",
+        ax.set_title(f"mixer (top view, colour: speed): rotating paddle and piston "
+                     f"(moving meshes), t = {state.t:.2f}",
                      color="white", fontsize=9)
         fig.canvas.draw()
         picture = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB")
@@ -636,11 +640,11 @@ def mixer(out, quick=False, quiet=False):
                       f"{count}")
             if count:
                 raise RuntimeError(f"mixer frame {frame}: {count} particles inside a collider")
-            pictures.append(draw(state, 60))
+            pictures.append(draw(state))
     gif = out / "mixer.gif"
     pictures[0].save(gif, save_all=True, append_images=pictures[1:], duration=80, loop=0)
     png = out / "mixer.png"
-    draw(state, 100).save(png)
+    draw(state).save(png)
     return [gif, png]
 
 
