@@ -136,14 +136,18 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
     (n,) bool
         The particles that were moved.
     """
-    from geom import mesh_ccd
+    from geom import AABBTree, mesh_ccd
 
     from .collide import _place_outside, _respond
 
     faces = np.asarray(mesh1.faces)
     e, mu, margin = collider.restitution, collider.friction, collider.margin
     moved = np.zeros(x.shape[0], dtype=bool)
-    hit, tau, face = mesh_ccd(vertices0, vertices1, faces, x0, x)
+    if collider._ccd_tree is None:
+        # one tree over the swept faces, refitted by mesh_ccd in later steps (no rebuild)
+        corners = np.concatenate([vertices0[faces], vertices1[faces]], axis=1)
+        collider._ccd_tree = AABBTree(corners.min(axis=1), corners.max(axis=1))
+    hit, tau, face = mesh_ccd(vertices0, vertices1, faces, x0, x, tree=collider._ccd_tree)
     rows = np.flatnonzero(hit & free)
     if rows.size:
         tau, face = tau[rows], face[rows]
