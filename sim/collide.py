@@ -149,6 +149,7 @@ class Collider:
             self._faces = np.array(shape.faces, dtype=np.intp)
             self._poses = []
             self._ccd_tree = None
+            self._rest_tree = None
         restitution = as_finite_scalar(restitution, "restitution")
         if not 0.0 <= restitution <= 1.0:
             raise ValueError(f"restitution must lie in [0, 1], got {restitution}")

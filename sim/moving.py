@@ -37,6 +37,13 @@ Resolution, per moving collider:
    :func:`sim.collide.push_out_of_union` over every collider at ``t + dt``.
 
 Guarantee: after the step no free particle is inside any closed collider at ``t + dt``.
+
+Cost per step and moving mesh: a :class:`geom.TriangleMesh` built at the vertices of
+``t + dt`` (its tree is built anew: the dominant cost until meshes can be refitted in
+place), one :func:`geom.mesh_ccd` over all particles on a tree refitted per step, and
+one ``contains`` over all particles (the safety net). Static colliders (``motion=None``)
+are resolved exactly as before, by :func:`sim.collide.resolve_collisions`, when no
+collider moves.
 """
 
 import numpy as np
@@ -107,6 +114,12 @@ def _unit(vectors):
     return vectors / np.where(length > 0, length, 1.0)[:, None], length > 0
 
 
+def _face_boxes(vertices0, vertices1, faces):
+    """``(lower, upper) (F, 3)``: each face's box over the step (its six corners)."""
+    corners = np.concatenate([vertices0[faces], vertices1[faces]], axis=1)
+    return corners.min(axis=1), corners.max(axis=1)
+
+
 def _surface_velocity(vertices0, vertices1, faces, face, bary, dt):
     corners = faces[face]
     velocity = (vertices1 - vertices0) / dt
@@ -145,8 +158,7 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
     moved = np.zeros(x.shape[0], dtype=bool)
     if collider._ccd_tree is None:
         # one tree over the swept faces, refitted by mesh_ccd in later steps (no rebuild)
-        corners = np.concatenate([vertices0[faces], vertices1[faces]], axis=1)
-        collider._ccd_tree = AABBTree(corners.min(axis=1), corners.max(axis=1))
+        collider._ccd_tree = AABBTree(*_face_boxes(vertices0, vertices1, faces))
     hit, tau, face = mesh_ccd(vertices0, vertices1, faces, x0, x, tree=collider._ccd_tree)
     rows = np.flatnonzero(hit & free)
     if rows.size:
@@ -194,18 +206,28 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
             start = anchor + normal1 * (margin + 4.0 * np.spacing(scale))[:, None]
         end = start + rest
         # the rest of the step, in the frame of the surface at t + dt: one more crossing
-        again = mesh1.intersect_segments(start, end)
-        into = again.hit & (np.sum((end - start) * again.normal, axis=1) < 0)
-        if into.any():
-            stop = np.flatnonzero(into)
-            n2 = again.normal[stop]
-            placed = _place_outside(mesh1, again.point[stop], n2, margin) if mesh1.is_closed \
-                else again.point[stop] + n2 * margin
+        # (mesh_ccd against the resting surface: its tree is refitted, never rebuilt)
+        if collider._rest_tree is None:
+            collider._rest_tree = AABBTree(*_face_boxes(vertices1, vertices1, faces))
+        again, t2, face2 = mesh_ccd(vertices1, vertices1, faces, start, end,
+                                    tree=collider._rest_tree)
+        stop = np.flatnonzero(again)
+        if stop.size:
+            tri2 = vertices1[faces[face2[stop]]]
+            n2, ok2 = _unit(np.cross(tri2[:, 1] - tri2[:, 0], tri2[:, 2] - tri2[:, 0]))
+            step2 = end[stop] - start[stop]
+            if mesh1.is_closed:
+                n2 = n2 * np.asarray(mesh1.face_orientation)[face2[stop]][:, None]
+            else:
+                n2 = n2 * np.where(np.sum(step2 * n2, axis=1) > 0, -1.0, 1.0)[:, None]
+            into = ok2 & (np.sum(step2 * n2, axis=1) < 0)
+            stop, n2 = stop[into], n2[into]
+            point = start[stop] + t2[stop][:, None] * (end[stop] - start[stop])
+            placed = _place_outside(mesh1, point, n2, margin) if mesh1.is_closed \
+                else point + n2 * margin
             end[stop] = placed
             v[rows[stop]] = w[stop] + _respond(v[rows[stop]] - w[stop], n2, e, mu)
         x[rows] = end
-    if mesh1.is_closed:
-        moved |= _push_out_moving(collider, vertices0, vertices1, mesh1, x, v, free, dt)
     return moved
 
 
@@ -288,9 +310,13 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
         resolve_moving(c, vertices0, vertices1, mesh1, starts, x, v, free, dt)
     if static:
         x, v = resolve_collisions(static, starts, x, v, free, known_clear=True)
-    # the safety net at t + dt
+    # the safety net at t + dt: out of each closed moving mesh with the relative response,
+    # then (with several colliders, where one push may land inside another) of the union
     for c, (vertices0, _), (vertices1, mesh1) in zip(moving, at0, at1, strict=True):
-        _push_out_moving(c, vertices0, vertices1, mesh1, x, v, free, dt)
+        if mesh1.is_closed:
+            _push_out_moving(c, vertices0, vertices1, mesh1, x, v, free, dt)
+    if len(colliders) == 1:
+        return x, v
     later = static + tuple(_static_copy(c, m) for c, (_, m) in zip(moving, at1, strict=True))
     inside = np.zeros(x.shape[0], dtype=bool)
     for c in later:
