@@ -212,3 +212,31 @@ def test_motion_argument_checks():
 def test_static_collider_has_no_motion():
     collider = sim.Collider(box_mesh([1.0, 1.0, 1.0]))
     assert collider.motion is None and "motion" not in repr(collider)
+
+
+@settings(max_examples=6)
+@given(speed=st.floats(0.2, 2.0), seed=st.integers(0, 2**16))
+def test_moving_sphere_squeezing_particles_against_a_static_floor(speed, seed):
+    # the sphere comes down to 0.2 above a floor at y = 0 and goes on
+    # sideways: particles on the floor are pushed by it, never left inside it or the floor
+    rng = np.random.default_rng(seed)
+    mesh = sphere_mesh()
+
+    def motion(t):
+        return np.eye(3), np.array([speed * t, max(3.0 - speed * t, 1.2), 0.0])
+
+    floor = geom.Plane((0, 0, 0), (0, 1, 0))
+    colliders = [sim.Collider(floor, friction=0.5),
+                 sim.Collider(mesh, restitution=0.3, friction=0.5, motion=motion)]
+    x = rng.uniform([-1.5, 0.0, -1.0], [2.5, 0.6, 1.0], size=(200, 3))
+    x = x[~inside_after(mesh, motion, 0.0, x) & ~floor.contains(x)]
+    mass = np.ones(x.shape[0])
+    mass[0] = np.inf  # pinned: never moved, even where the sphere passes
+    state = sim.State(x, mass=mass)
+    system = sim.SecondOrder([sim.Gravity((0, -G, 0))])
+    for _ in range(10):
+        state = sim.step(system, state, 0.5, colliders=colliders)
+        free = ~state.pinned
+        assert not (inside_after(mesh, motion, state.t, state.x) & free).any()
+        assert not (floor.contains(state.x) & free).any()
+    assert np.array_equal(state.x[0], x[0])
