@@ -32,6 +32,7 @@ _NAMES = {
     "KDTree": "kdtree",
     "point_triangle_ccd": "ccd",
     "mesh_ccd": "ccd",
+    "Posed": "posed",
 }
 _SUBMODULES = ("predicates", "triangle", "validation", "dask")
 

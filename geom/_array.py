@@ -19,10 +19,12 @@ __all__ = [
     "as_indices",
     "check_magnitudes",
     "unbatch",
+    "frozen",
+    "freeze_attributes",
 ]
 
 
-def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True):
+def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True) -> np.ndarray:
     """Convert ``value`` to a C-contiguous array, checking its shape and values.
 
     Parameters
@@ -124,7 +126,7 @@ def check_magnitudes(array, name, high=MAX_COORDINATE, low=MIN_COORDINATE):
     return array
 
 
-def as_points(points, name="points", dim=3):
+def as_points(points, name="points", dim=3) -> tuple[np.ndarray, bool]:
     """Validate a batch of points.
 
     Parameters
@@ -177,7 +179,7 @@ def as_segments(starts, ends, dim=3):
     return s, e, single_s and single_e
 
 
-def as_vector(value, name, size=3):
+def as_vector(value, name, size=3) -> np.ndarray:
     """A finite float64 vector of shape ``(size,)``."""
     array = as_array(value, name)
     if array.shape != (size,):
@@ -185,7 +187,7 @@ def as_vector(value, name, size=3):
     return array
 
 
-def as_finite_scalar(value, name):
+def as_finite_scalar(value, name) -> float:
     """A finite Python float."""
     if isinstance(value, (str, bytes)) or not isinstance(value, (numbers.Real, np.ndarray)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
@@ -200,7 +202,7 @@ def as_finite_scalar(value, name):
     return float(array)
 
 
-def as_positive(value, name):
+def as_positive(value, name) -> float:
     """A finite float > 0."""
     x = as_finite_scalar(value, name)
     if not x > 0:
@@ -208,7 +210,7 @@ def as_positive(value, name):
     return x
 
 
-def as_nonnegative(value, name):
+def as_nonnegative(value, name) -> float:
     """A finite float >= 0."""
     x = as_finite_scalar(value, name)
     if not x >= 0:
@@ -216,7 +218,7 @@ def as_nonnegative(value, name):
     return x
 
 
-def as_indices(value, name, width, upper):
+def as_indices(value, name, width, upper) -> np.ndarray:
     """Integer index rows, e.g. faces ``(m, 3)`` into ``upper`` vertices.
 
     Raises ``ValueError`` for non-integers, a wrong width, and indices that are
@@ -243,3 +245,39 @@ def unbatch(result, single):
     if isinstance(result, tuple):
         return type(result)(*(field[0] for field in result))
     return result[0]
+
+
+def frozen(array, source=None):
+    """``array`` made read-only, copied first when it may share memory with ``source``.
+
+    Shapes keep their arrays through this (shapes are immutable: docs/contracts.md): pass the
+    caller's input as ``source`` so that a later change of the caller's array cannot reach
+    the shape; arrays the shape made itself are frozen in place.
+
+    Parameters
+    ----------
+    array : ndarray
+    source : array_like, optional
+        The caller's input ``array`` was validated from.
+
+    Returns
+    -------
+    ndarray
+        ``array`` (or its copy) with ``flags.writeable`` False.
+    """
+    if isinstance(source, np.ndarray):
+        shared = np.may_share_memory(array, source)
+    else:  # lists and numbers are converted into new arrays; other array-likes may share
+        shared = source is not None and not isinstance(source, (list, tuple, numbers.Number))
+    if shared:
+        array = array.copy()
+    array.flags.writeable = False
+    return array
+
+
+def freeze_attributes(obj):
+    """Make every array attribute of ``obj`` read-only (in place); returns ``obj``."""
+    for value in vars(obj).values():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+    return obj

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import (
     as_array,
@@ -11,6 +12,7 @@ from ._array import (
     as_positive,
     as_vector,
     check_magnitudes,
+    frozen,
     unbatch,
 )
 from ._kernels import heightfield as kernels
@@ -161,22 +163,22 @@ class Heightfield(Shape):
     (True, 0.75)
     """
 
-    def __init__(self, heights, spacing=(1.0, 1.0), origin=(0.0, 0.0, 0.0)):
-        heights = as_array(heights, "heights")
+    def __init__(self, heights: ArrayLike, spacing: ArrayLike = (1.0, 1.0),
+                 origin: ArrayLike = (0.0, 0.0, 0.0)) -> None:
+        source, heights = heights, as_array(heights, "heights")
         if heights.ndim != 2:
             raise ValueError(f"heights must be a 2-D array (nx, nz), got shape {heights.shape}")
         if heights.shape[0] < 2 or heights.shape[1] < 2:
             raise ValueError(f"heights needs at least 2 x 2 samples, got shape {heights.shape}")
-        if np.ndim(spacing) == 0:
-            spacing = (spacing, spacing)
-        spacing_array = as_array(spacing, "spacing")
+        spacing_array = as_array((spacing, spacing) if np.ndim(spacing) == 0 else spacing,
+                                 "spacing")
         if spacing_array.shape != (2,):
             raise ValueError(f"spacing must be (dx, dz), got shape {spacing_array.shape}")
         dx = as_positive(spacing_array[0], "spacing")
         dz = as_positive(spacing_array[1], "spacing")
-        self.heights = heights
+        self.heights = frozen(heights, source)
         self.spacing = np.array([dx, dz])
-        self.origin = as_vector(origin, "origin")
+        self.origin = frozen(as_vector(origin, "origin"), origin)
         self.xs = self.origin[0] + np.arange(heights.shape[0]) * dx
         self.zs = self.origin[2] + np.arange(heights.shape[1]) * dz
         for name, coords in (("x", self.xs), ("z", self.zs)):

@@ -8,6 +8,7 @@ so that code can switch between them; the build and every query are numba kernel
 import numbers
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from geom import _array
 from geom._jit import n_chunks
@@ -99,7 +100,7 @@ class KDTree:
     array([[0, 1]])
     """
 
-    def __init__(self, data, leafsize=16):
+    def __init__(self, data: ArrayLike, leafsize: int = 16) -> None:
         if isinstance(leafsize, bool) or not isinstance(leafsize, numbers.Integral):
             raise ValueError(f"leafsize must be an integer, got {leafsize!r}")
         if leafsize < 1:
@@ -112,7 +113,7 @@ class KDTree:
         if array.shape[1] < 1:
             raise ValueError(f"data must have at least one column, got shape {array.shape}")
         _array.check_magnitudes(array, "data")
-        self.data = array
+        self.data = _array.frozen(array, data)
         self.leafsize = int(leafsize)
         (
             self.node_lower,
@@ -124,8 +125,9 @@ class KDTree:
             self.order,
             self.sorted_data,
             max_depth,
-        ) = _k.build_kdtree(array, self.leafsize)
+        ) = _k.build_kdtree(self.data, self.leafsize)
         self.max_depth = int(max_depth)
+        _array.freeze_attributes(self)
 
     @property
     def n(self):

@@ -6,6 +6,7 @@ by an :class:`geom.AABBTree` over the faces and batched numba kernels
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _array
 from ._jit import n_chunks
@@ -34,6 +35,10 @@ _SORT_SEGMENTS_FROM_FACES = 2**19
 # samples per piece between crossings for the inside length of open meshes (changes of
 # the winding number across holes are located by bisection between samples)
 _OPEN_INSIDE_SAMPLES = 8
+# attributes of a mesh made by with_vertices computed on first use (see __getattr__)
+_LAZY_NORMALS = frozenset(["orientation", "face_normals", "vertex_normals", "edge_normals",
+                           "fallback_normals", "face_orientation",
+                           "is_consistently_oriented", "is_orientable"])
 # default vertex-merge distance of load / from_trimesh, relative to the largest coordinate
 _MERGE_TOLERANCE = 2.0**-40
 
@@ -222,6 +227,15 @@ class TriangleMesh(Shape):
     answers scale exactly with a power of two. A power-of-two rescaling of the input is
     exact and brings any mesh into range.
 
+    *Ties.* Every answer is independent of the trees' shapes (so that
+    :meth:`with_vertices`, which refits the trees, answers bit for bit like a fresh build):
+    ``closest_point`` is the minimum over all faces of the computed ``(squared distance,
+    face index)``, equal distances going to the smaller face index (the tree search prunes
+    a box only when it is farther than the best face by more than rounding can explain);
+    ``intersect_segments`` reports the smallest computed ``t`` over all faces, equal ``t``
+    going to the smaller face index (boxes are pruned only beyond ``t + 2**-36``); the
+    closed inside test is an exact parity count, whatever the order of the faces.
+
     *Loading.* :meth:`load` and :meth:`from_trimesh` merge coincident vertices (STL stores
     every triangle separately; without merging no STL would be closed): bit-identical ones,
     and by default those within ``2**-40`` times the largest coordinate (exporter rounding
@@ -229,7 +243,8 @@ class TriangleMesh(Shape):
     keep geometry bit-exact. The constructor itself never merges.
     """
 
-    def __init__(self, vertices, faces):
+    def __init__(self, vertices: ArrayLike, faces: ArrayLike) -> None:
+        source_vertices, source_faces = vertices, faces
         vertices = _array.as_array(vertices, "vertices")
         if vertices.ndim != 2 or vertices.shape[1] != 3:
             raise ValueError(f"vertices must have shape (v, 3), got {vertices.shape}")
@@ -240,8 +255,8 @@ class TriangleMesh(Shape):
         if faces.shape[0] == 0:
             raise ValueError("faces is empty: a TriangleMesh needs at least one face")
         faces = _array.as_indices(faces, "faces", 3, vertices.shape[0])
-        self.vertices = vertices
-        self.faces = faces
+        self.vertices = _array.frozen(vertices, source_vertices)
+        self.faces = _array.frozen(faces, source_faces)
         self._build()
 
     # -- construction ---------------------------------------------------------------------
@@ -418,17 +433,35 @@ class TriangleMesh(Shape):
 
         v, f = self.vertices, self.faces
         lower, upper, unit, angles, volume_terms, self.repeated_index = _k.face_geometry(v, f)
-        self._bounds = np.stack([lower.min(axis=0), upper.max(axis=0)])
-        self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
         # the tree's arrays are kept as plain attributes tree_<name> (see the tree property)
         for name, value in vars(AABBTree(lower, upper)).items():
             setattr(self, "tree_" + name, value)
 
-        # closed for parity: every edge used an even number of times; faces oriented
-        # outward per piece (the caller's faces and their order are kept: only normals turn)
-        edge_id, n_edges = _k.match_edges(f, v.shape[0])
+        # closed for parity: every edge used an even number of times, whatever the
+        # orientation (a topological property: with_vertices reuses the edge ids)
+        self.edge_id, n_edges = _k.match_edges(f, v.shape[0])
+        self.n_edges = int(n_edges)
+        self._set_geometry(unit, angles, volume_terms)
+
+    def _set_geometry(self, unit, angles, volume_terms):
+        """Everything that depends on the vertex positions besides the tree."""
+        self._set_bounds()
+        self._set_normals(unit, angles, volume_terms)
+
+    def _set_bounds(self):
+        self._bounds = np.stack([self.tree_node_lower[0], self.tree_node_upper[0]])
+        self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
+        # winding data (open meshes) is built on first use: see _winding
+        self.winding_parts = 0
+
+    def _set_normals(self, unit, angles, volume_terms):
+        from ._kernels import mesh as _k
+
+        # faces oriented outward per piece (the caller's faces and their order are kept:
+        # only normals turn); outward depends on the positions, so a refit redoes it
         flip, closed, consistent, orientable = _k.orient_faces(
-            v, f, self.repeated_index, edge_id, n_edges, *self._tree_arrays())
+            self.vertices, self.faces, self.repeated_index, self.edge_id, self.n_edges,
+            *self._tree_arrays())
         self.is_closed = bool(closed)
         self.is_consistently_oriented = bool(consistent)
         self.is_orientable = bool(orientable)
@@ -436,12 +469,105 @@ class TriangleMesh(Shape):
         self.orientation = int(1 if np.all(flip > 0) else -1 if np.all(flip < 0) else 0)
         unit = unit * flip[:, None]
         self.face_normals = unit
-        # winding data (open meshes) is built on first use: see _winding
-        self.winding_parts = 0
         # angle-weighted vertex and edge pseudonormals (Baerentzen & Aanaes 2005) and the
         # last-resort normal of each face
         self.vertex_normals, self.edge_normals, self.fallback_normals = _k.pseudonormals(
-            f, v.shape[0], unit, angles, edge_id, n_edges, _FALLBACK_AXIS)
+            self.faces, self.vertices.shape[0], unit, angles, self.edge_id, self.n_edges,
+            _FALLBACK_AXIS)
+        self.normals_pending = False
+
+    def __getattr__(self, name):
+        # Called only for attributes that are not there: the normals and the orientation
+        # of a mesh made by with_vertices are computed on their first use.
+        if name in _LAZY_NORMALS and self.__dict__.get("normals_pending"):
+            from ._kernels import mesh as _k
+
+            _, _, unit, angles, volume_terms, _ = _k.face_geometry(self.vertices, self.faces)
+            self._set_normals(unit, angles, volume_terms)
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def with_vertices(self, new_vertices):
+        """This mesh with new vertex positions: same faces, the tree refitted, not rebuilt.
+
+        The face tree keeps its topology and gets the new boxes bottom-up (O(m)); so does
+        the segment search's eight-wide tree when it was built. Connectivity (``faces``,
+        ``is_closed``, edges) is shared with this mesh; the bounds are recomputed, and the
+        face normals, pseudonormals and ``orientation`` on their first use (by ``normal``,
+        ``intersect_segments`` or the attributes themselves: about as long again as the
+        refit). The original is unchanged.
+
+        Parameters
+        ----------
+        new_vertices : (v, 3) array_like of float
+            Finite, as many vertices as this mesh has.
+
+        Returns
+        -------
+        TriangleMesh
+
+        Notes
+        -----
+        The result answers ``contains``, ``signed_distance``, ``closest_point``, ``normal``
+        and ``intersect_segments`` bit for bit like ``TriangleMesh(new_vertices, faces)``:
+        every answer is the one a brute-force pass over all faces would give, whatever the
+        tree (see *Ties* in the class Notes). Only the tree's speed depends on its shape:
+        after large deformations a refitted tree may search more boxes; :meth:`rebuild`
+        makes a fresh one. For a mesh that is not closed, ``contains`` compares the winding
+        number with 1/2 through the tree (``winding_number`` and its data are rebuilt lazily
+        on the refitted tree), so the two may differ where the winding number is within
+        rounding of 1/2: points on the open surface itself.
+        """
+        source = new_vertices
+        vertices = _array.as_array(new_vertices, "new_vertices")
+        if vertices.shape != self.vertices.shape:
+            raise ValueError(f"new_vertices must have shape {self.vertices.shape} (as many "
+                             f"vertices as the mesh), got {vertices.shape}")
+        _array.check_magnitudes(vertices, "new_vertices")
+        from ._kernels import mesh as _k
+        from ._kernels.bvh import refit_nodes_sorted
+
+        mesh = TriangleMesh.__new__(TriangleMesh)
+        mesh.vertices = _array.frozen(vertices, source)
+        # connectivity: shared
+        for name in ("faces", "repeated_index", "edge_id", "n_edges", "is_closed"):
+            setattr(mesh, name, getattr(self, name))
+        # the tree: topology shared, boxes refitted from the leaves up
+        for name in ("node_left", "node_right", "node_start", "node_count", "order",
+                     "max_depth", "leaf_size"):
+            setattr(mesh, "tree_" + name, getattr(self, "tree_" + name))
+        sorted_lower, sorted_upper = _k.refit_boxes(mesh.vertices, self.faces, self.tree_order)
+        node_lower = np.empty_like(self.tree_node_lower)
+        node_upper = np.empty_like(self.tree_node_upper)
+        refit_nodes_sorted(sorted_lower, sorted_upper, node_lower, node_upper,
+                           self.tree_node_left, self.tree_node_right, self.tree_node_start,
+                           self.tree_node_count)
+        # (the boxes in face order, tree_lower and tree_upper, follow on use: see tree)
+        mesh.tree_node_lower, mesh.tree_node_upper = node_lower, node_upper
+        mesh.tree_sorted_lower, mesh.tree_sorted_upper = sorted_lower, sorted_upper
+        mesh._set_bounds()
+        mesh.normals_pending = True  # see __getattr__
+        if "wide_nodes" in self.__dict__:  # the segment search's tree, refitted likewise
+            from ._kernels.widebvh import aligned_nodes, refit_packed
+
+            corners = mesh.vertices[self.faces[self.wide_order]].reshape(-1, 9)
+            nodes = aligned_nodes(self.wide_nodes.shape[0])
+            nodes[...] = self.wide_nodes
+            children = nodes.view(np.int32)
+            refit_packed(nodes, children, corners)
+            mesh.wide_order, mesh.wide_depth = self.wide_order, self.wide_depth
+            mesh.wide_corners, mesh.wide_nodes, mesh.wide_children = corners, nodes, children
+        return mesh
+
+    def rebuild(self):
+        """The same mesh with freshly built trees (after :meth:`with_vertices` has refitted
+        them through large deformations). Same answers, possibly faster queries.
+
+        Returns
+        -------
+        TriangleMesh
+        """
+        return TriangleMesh(self.vertices, self.faces)
 
     # -- properties -----------------------------------------------------------------------
 
@@ -465,6 +591,12 @@ class TriangleMesh(Shape):
         Its arrays live on the mesh as plain attributes ``tree_<name>`` (so a pickle holds
         arrays only); this reassembles the tree around them without rebuilding anything.
         """
+        if "tree_lower" not in self.__dict__:  # made by with_vertices: boxes in face order
+            lower = np.empty_like(self.tree_sorted_lower)
+            upper = np.empty_like(self.tree_sorted_upper)
+            lower[self.tree_order] = self.tree_sorted_lower
+            upper[self.tree_order] = self.tree_sorted_upper
+            self.tree_lower, self.tree_upper = lower, upper
         tree = AABBTree.__new__(AABBTree)
         tree.__dict__.update({name[5:]: value for name, value in vars(self).items()
                               if name.startswith("tree_")})

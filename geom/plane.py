@@ -1,8 +1,9 @@
 """The half-space below a plane: ``Plane(point, normal)``."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._array import as_vector
+from ._array import as_vector, frozen
 from ._primitive import Primitive, unit_vector
 
 __all__ = ["Plane"]
@@ -52,9 +53,9 @@ class Plane(Primitive):
     0.5
     """
 
-    def __init__(self, point, normal):
-        self.point = as_vector(point, "point")
-        self.unit_normal = unit_vector(as_vector(normal, "normal"), "normal")
+    def __init__(self, point: ArrayLike, normal: ArrayLike) -> None:
+        self.point = frozen(as_vector(point, "point"), point)
+        self.unit_normal = frozen(unit_vector(as_vector(normal, "normal"), "normal"), normal)
 
     # ---- queries (kernels in geom/_kernels/primitives.py) ----------------------------
 

@@ -12,6 +12,7 @@ cheaply and exactly: built trees travel with them and nothing is rebuilt.
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._array import as_points, as_segments, unbatch
 from ._notice import compile_notice
@@ -54,6 +55,16 @@ def _slab_exit(origins, unit, box):
     return np.where(outside.any(axis=1), 0.0, np.maximum(reach, 0.0))
 
 
+def _freeze(value):
+    """``value`` with every array in it (itself, or the items of a tuple or list) read-only."""
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+    elif isinstance(value, (tuple, list)):
+        for item in value:
+            _freeze(item)
+    return value
+
+
 class Shape:
     """Base class of every geometric object.
 
@@ -73,7 +84,7 @@ class Shape:
 
     # ---- public API -----------------------------------------------------------------
 
-    def contains(self, points):
+    def contains(self, points: ArrayLike) -> np.ndarray:
         """Whether points lie strictly inside the solid.
 
         Parameters
@@ -90,7 +101,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.contains"):
             return unbatch(np.asarray(self._contains(p), dtype=bool), single)
 
-    def signed_distance(self, points):
+    def signed_distance(self, points: ArrayLike) -> np.ndarray:
         """Euclidean distance to the surface, negative inside.
 
         Parameters
@@ -107,7 +118,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.signed_distance"):
             return unbatch(np.asarray(self._signed_distance(p), dtype=np.float64), single)
 
-    def closest_point(self, points):
+    def closest_point(self, points: ArrayLike) -> ClosestPoints:
         """Closest point on the surface.
 
         Parameters
@@ -126,7 +137,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.closest_point"):
             return unbatch(self._closest_point(p), single)
 
-    def normal(self, points):
+    def normal(self, points: ArrayLike) -> np.ndarray:
         """Unit outward normal: the gradient of the signed distance.
 
         On the surface it is the surface normal (the pseudonormal at mesh edges
@@ -147,7 +158,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.normal"):
             return unbatch(np.asarray(self._normal(p), dtype=np.float64), single)
 
-    def intersect_segments(self, starts, ends):
+    def intersect_segments(self, starts: ArrayLike, ends: ArrayLike) -> SegmentHits:
         """First crossing of the surface going from each start to its end.
 
         The surface is closed (faces include their edges and vertices): a segment
@@ -173,7 +184,7 @@ class Shape:
         with compile_notice(f"{type(self).__name__}.intersect_segments"):
             return unbatch(self._intersect_segments(s, e), single)
 
-    def signed_distance_hessian(self, points):
+    def signed_distance_hessian(self, points: ArrayLike) -> np.ndarray:
         """Hessian of the signed distance: the derivative of :meth:`normal`.
 
         Only for shapes with ``has_distance_hessian`` (the primitives, triangle
@@ -199,7 +210,8 @@ class Shape:
             return np.zeros((0, 3, 3))
         return unbatch(np.asarray(self._signed_distance_hessian(p), dtype=np.float64), single)
 
-    def intersect_rays(self, origins, directions, max_distance=np.inf):
+    def intersect_rays(self, origins: ArrayLike, directions: ArrayLike,
+                       max_distance: ArrayLike = np.inf) -> SegmentHits:
         """First crossing of the surface along each ray, ``t`` a distance along the ray.
 
         The ray from ``origin`` along ``unit(direction)`` up to ``max_distance`` is the
@@ -265,7 +277,7 @@ class Shape:
         t = np.where(hits.hit, hits.t * length, np.inf)
         return unbatch(SegmentHits(hits.hit, t, hits.point, hits.normal, hits.index), single)
 
-    def segment_crossings(self, starts, ends):
+    def segment_crossings(self, starts: ArrayLike, ends: ArrayLike) -> SegmentCrossings:
         """Every crossing of every segment with the surface, in order along the segment.
 
         A crossing is a passage of the segment between the outside and the inside of the
@@ -389,9 +401,32 @@ class Shape:
         # scaled exactly, and t * length is exact
         return np.exp2(np.ceil(np.log2(reach)))
 
-    def bounds(self):
+    def bounds(self) -> np.ndarray:
         """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""
         raise NotImplementedError
+
+    def posed(self, rotation=None, translation=None):
+        """This shape moved by a rigid motion: ``world = rotation @ local + translation``.
+
+        O(1): the result (a :class:`geom.Posed`) shares every array and tree with this
+        shape. Its queries map points and segments into this shape's frame and the results
+        back; decisions are exact for the query as mapped into this frame in float64.
+
+        Parameters
+        ----------
+        rotation : (3, 3) or (4, 4) array_like of float, optional
+            A proper rotation (orthonormal to 1e-9, determinant +1; default identity), or
+            one 4x4 rigid matrix ``[[R, T], [0, 0, 0, 1]]`` in place of both arguments.
+        translation : (3,) array_like of float, optional
+            Finite; default zero.
+
+        Returns
+        -------
+        geom.Posed
+        """
+        from .posed import Posed
+
+        return Posed(self, rotation, translation)
 
     # ---- defaults derived from the protocol ---------------------------------------
 
@@ -414,6 +449,19 @@ class Shape:
 
     def _signed_distance_hessian(self, points):
         raise NotImplementedError
+
+    def __setattr__(self, name, value):
+        # Shapes are immutable (docs/contracts.md): every array a shape keeps is read-only, so that
+        # writing into one raises NumPy's error instead of leaving stale trees. Constructors
+        # pass arrays that may share memory with the caller's through ``_array.frozen`` (a
+        # copy); what the shape made itself (trees, normals, lazily built data) is frozen
+        # here, in place.
+        object.__setattr__(self, name, _freeze(value))
+
+    def __setstate__(self, state):
+        # unpickled arrays come back writable: freeze them again
+        for name, value in state.items():
+            setattr(self, name, value)
 
     def __repr__(self):
         return f"{type(self).__name__}(bounds={self.bounds().tolist()})"

@@ -1,8 +1,9 @@
 """The solid ball: ``Sphere(center, radius)``."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._array import as_positive, as_vector
+from ._array import as_positive, as_vector, frozen
 from ._primitive import Primitive, pad_bounds
 
 __all__ = ["Sphere"]
@@ -49,8 +50,8 @@ class Sphere(Primitive):
     array([1., 0., 0.])
     """
 
-    def __init__(self, center, radius):
-        self.center = as_vector(center, "center")
+    def __init__(self, center: ArrayLike, radius: float) -> None:
+        self.center = frozen(as_vector(center, "center"), center)
         self.radius = as_positive(radius, "radius")
         for name in ("center", "radius"):
             self._check_range(getattr(self, name), name)
