@@ -38,10 +38,10 @@ Resolution, per moving collider:
 
 Guarantee: after the step no free particle is inside any closed collider at ``t + dt``.
 
-Cost per step and moving mesh: a :class:`geom.TriangleMesh` built at the vertices of
-``t + dt`` (its tree is built anew: the dominant cost until meshes can be refitted in
-place), one :func:`geom.mesh_ccd` over all particles on a tree refitted per step, and
-one ``contains`` over all particles (the safety net). Static colliders (``motion=None``)
+Cost per step and moving mesh: the mesh at ``t + dt`` from
+:meth:`geom.TriangleMesh.with_vertices` (its trees refitted, not rebuilt), one
+:func:`geom.mesh_ccd` over all particles on a tree refitted per step, and one
+``contains`` over all particles (the safety net). Static colliders (``motion=None``)
 are resolved exactly as before, by :func:`sim.collide.resolve_collisions`, when no
 collider moves.
 """
@@ -254,15 +254,15 @@ def _push_out_moving(collider, vertices0, vertices1, mesh1, x, v, free, dt):
 
 def mesh_at(collider, t):
     """``(vertices, mesh)`` of a moving collider at time ``t`` (the last two are cached)."""
-    from geom import TriangleMesh
-
     cache = collider._poses
     key = float(t)
     for k, value in cache:
         if k == key:
             return value
     vertices = evaluate_motion(collider.motion, collider._base_vertices, key)
-    value = (vertices, TriangleMesh(vertices, collider._faces))
+    # the collider's mesh with the new vertices, its trees refitted (not rebuilt): it
+    # answers every query bit for bit like TriangleMesh(vertices, faces)
+    value = (vertices, collider.shape.with_vertices(vertices))
     cache.append((key, value))
     del cache[:-2]
     return value
