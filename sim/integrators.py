@@ -65,11 +65,6 @@ def _solve(matrix, rhs, free):
     return result
 
 
-def _free_dofs(state):
-    """``(n*d,) bool``: the degrees of freedom of unpinned particles."""
-    return np.repeat(~state.pinned, state.dim)
-
-
 def _first_order(system, state, dt, method, tolerance, max_iterations):
     x0, t1 = state.x, state.t + dt
     free = ~state.pinned
