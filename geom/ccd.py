@@ -137,6 +137,14 @@ def point_triangle_ccd(p0: ArrayLike, p1: ArrayLike, tri0: ArrayLike, tri1: Arra
     Far from the origin compared with their size, configurations are decided to within
     the rounding bound ``r``, not ``tolerance * extent`` (nothing is translated, which
     would round).
+
+    Examples
+    --------
+    >>> import geom
+    >>> triangle = [[[0, 0, 0], [1, 0, 0], [0, 1, 0]]]  # at rest
+    >>> hit, t = geom.point_triangle_ccd([[0.2, 0.2, 1.0]], [[0.2, 0.2, -1.0]], triangle, triangle)
+    >>> bool(hit[0]), abs(float(t[0]) - 0.5) < 1e-5  # t at most the tolerance early
+    (True, True)
     """
     tolerance, max_iterations = _options(tolerance, max_iterations)
     p0, p1, tri0, tri1, single = _validate(p0, p1, tri0, tri1)

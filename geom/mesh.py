@@ -241,6 +241,22 @@ class TriangleMesh(Shape):
     and by default those within ``2**-40`` times the largest coordinate (exporter rounding
     noise; featuretype.STL writes ``-2.7e-16`` for some zeros). Pass ``merge_tolerance=0`` to
     keep geometry bit-exact. The constructor itself never merges.
+
+    Examples
+    --------
+    >>> import geom
+    >>> vertices = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    >>> faces = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+    >>> tet = geom.TriangleMesh(vertices, faces)
+    >>> tet.is_closed, tet.is_consistently_oriented
+    (True, True)
+    >>> tet.contains([[0.1, 0.1, 0.1], [1, 1, 1]])
+    array([ True, False])
+    >>> float(tet.signed_distance([0.1, 0.1, -1.0])), int(tet.closest_point([0.1, 0.1, -1.0]).index)
+    (1.0, 0)
+    >>> hits = tet.intersect_segments([0.1, 0.1, -1.0], [0.1, 0.1, 1.0])
+    >>> float(hits.t), hits.normal
+    (0.5, array([ 0.,  0., -1.]))
     """
 
     def __init__(self, vertices: ArrayLike, faces: ArrayLike) -> None:
@@ -517,6 +533,14 @@ class TriangleMesh(Shape):
         number with 1/2 through the tree (``winding_number`` and its data are rebuilt lazily
         on the refitted tree), so the two may differ where the winding number is within
         rounding of 1/2: points on the open surface itself.
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+        >>> tet = geom.TriangleMesh(vertices, [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+        >>> bool(tet.with_vertices(2 * vertices).contains([1.5, 0.2, 0.2]))
+        True
         """
         source = new_vertices
         vertices = _array.as_array(new_vertices, "new_vertices")

@@ -94,6 +94,12 @@ class Shape:
         Returns
         -------
         (n,) bool (a bool scalar for one point)
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Sphere([0, 0, 0], 1.0).contains([[0, 0, 0.5], [0, 0, 1], [0, 0, 2]])
+        array([ True, False, False])
         """
         p, single = as_points(points)
         if p.shape[0] == 0:
@@ -423,6 +429,13 @@ class Shape:
         Returns
         -------
         geom.Posed
+
+        Examples
+        --------
+        >>> import geom
+        >>> moved = geom.Box([0, 0, 0], [1, 1, 1]).posed(translation=[5, 0, 0])
+        >>> moved.contains([[5.5, 0, 0], [0, 0, 0]])
+        array([ True, False])
         """
         from .posed import Posed
 

@@ -125,6 +125,13 @@ class Gravity:
     ``force`` returns the force on a unit mass (``g`` for every particle) and
     ``per_unit_mass`` is True, so :class:`sim.SecondOrder` multiplies it by each
     particle's mass (pinned particles get zero). Both Jacobians are zero.
+
+    Examples
+    --------
+    >>> import numpy as np, sim
+    >>> sim.Gravity([0, -9.81, 0]).force(np.zeros((2, 3)), np.zeros((2, 3)), 0.0)
+    array([[ 0.  , -9.81,  0.  ],
+           [ 0.  , -9.81,  0.  ]])
     """
 
     per_unit_mass = True
@@ -167,6 +174,14 @@ class Springs:
     with ``u`` the unit vector towards ``pairs[:, 1]`` (Baraff & Witkin 1998);
     the other end gets the opposite force. Jacobians: see
     :func:`_spring_jacobians`. Indices are checked against ``n`` on first use.
+
+    Examples
+    --------
+    >>> import numpy as np, sim
+    >>> spring = sim.Springs([[0, 1]], stiffness=10.0, rest_length=1.0)
+    >>> spring.force(np.array([[0.0, 0, 0], [2, 0, 0]]), np.zeros((2, 3)), 0.0)
+    array([[ 10.,   0.,   0.],
+           [-10.,   0.,   0.]])
     """
 
     def __init__(self, pairs: ArrayLike, stiffness: ArrayLike, rest_length: ArrayLike,
@@ -270,6 +285,14 @@ class Repulsion:
     ``curvature=False`` with the one-solve method near sharp convex edges, or
     ``backward_euler``, whose Newton iteration converges to the implicit
     solution (quadratically with the exact Jacobian).
+
+    Examples
+    --------
+    >>> import numpy as np, geom, sim
+    >>> floor = sim.Repulsion(geom.Plane([0, 0, 0], [0, 1, 0]), stiffness=100.0, thickness=0.1)
+    >>> floor.force(np.array([[0, 0.05, 0], [0, 1, 0]]), np.zeros((2, 3)), 0.0)
+    array([[0., 5., 0.],
+           [0., 0., 0.]])
     """
 
     def __init__(self, shape: Shape, stiffness: float, thickness: float, damping: float = 0.0,
