@@ -17,6 +17,7 @@ from ._array import (
 )
 from ._kernels import heightfield as kernels
 from ._kernels.results import empty_segment_hits, unpermute_segment_hits
+from ._notice import compile_notice
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
@@ -194,7 +195,8 @@ class Heightfield(Shape):
         check_magnitudes(self.xs, "origin[0] + i * spacing[0] (the grid's x coordinates)")
         check_magnitudes(self.zs, "origin[2] + j * spacing[1] (the grid's z coordinates)")
         check_magnitudes(self.ys, "heights + origin[1]")
-        self.level_bounds, self.level_offset, self.level_dims = kernels.build_pyramid(self.ys)
+        with compile_notice("Heightfield construction"):
+            self.level_bounds, self.level_offset, self.level_dims = kernels.build_pyramid(self.ys)
 
     # ---- construction from an image ---------------------------------------------------
 

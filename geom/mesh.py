@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike
 
 from . import _array
 from ._jit import n_chunks
+from ._notice import compile_notice
 from .bvh import AABBTree
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
@@ -273,7 +274,8 @@ class TriangleMesh(Shape):
         faces = _array.as_indices(faces, "faces", 3, vertices.shape[0])
         self.vertices = _array.frozen(vertices, source_vertices)
         self.faces = _array.frozen(faces, source_faces)
-        self._build()
+        with compile_notice("TriangleMesh construction"):
+            self._build()
 
     # -- construction ---------------------------------------------------------------------
 
