@@ -408,6 +408,37 @@ def push_out_of_union(colliders, points, velocities, rows, displacements=None): 
             direction[switch] = _AXES[tried[switch] - 1]
 
 
+def inside_any(colliders, points, free):
+    """``(n,) bool``: the free particles at ``points (n, d)`` inside any collider's shape."""
+    inside = np.zeros(points.shape[0], dtype=bool)
+    for c in colliders:
+        inside |= c.shape.contains(points)
+    return inside & free
+
+
+def push_starts_out(colliders, x0, x, v, free):
+    """Push the free particles whose step starts inside a collider out of the union.
+
+    Their start is moved out (:func:`push_out_of_union`, which also responds on ``v``) and
+    ``x`` is moved with it, in place, so that the step keeps its displacement.
+
+    Returns
+    -------
+    starts : (n, d) float64
+        ``x0`` itself when no particle starts inside, else a moved copy.
+    rows : (k,) intp
+        The particles that were pushed.
+    """
+    rows = np.flatnonzero(inside_any(colliders, x0, free))
+    if rows.size == 0:
+        return x0, rows
+    starts = x0.copy()
+    displacement = x - starts
+    push_out_of_union(colliders, starts, v, rows, displacement)
+    x[rows] = starts[rows] + displacement[rows]
+    return starts, rows
+
+
 def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
     """Resolve the paths ``x0 -> x1`` against ``colliders``; return new ``(x, v)``.
 
@@ -439,17 +470,8 @@ def resolve_collisions(colliders, x0, x1, v1, free, known_clear=False):
     touched = np.zeros(x.shape[0], dtype=bool)  # particles that may end inside a collider
     # Particles that start inside: push them out of the union, their step gets the response.
     if not known_clear:
-        inside = np.zeros(x.shape[0], dtype=bool)
-        for c in colliders:
-            inside |= c.shape.contains(starts)
-        inside &= free
-        if inside.any():
-            index = np.flatnonzero(inside)
-            starts = x0.copy()
-            displacement = x - starts
-            push_out_of_union(colliders, starts, v, index, displacement)
-            x[index] = starts[index] + displacement[index]
-            touched[index] = True
+        starts, index = push_starts_out(colliders, x0, x, v, free)
+        touched[index] = True
     # Follow each path through up to MAX_BOUNCES crossings. The first query runs over
     # every particle; later ones only over the particles that hit something.
     active = None  # all particles

@@ -285,7 +285,7 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
     ``t + dt`` out of it (moving ones first, with the relative response, then the union
     of all of them, :func:`sim.collide.push_out_of_union`).
     """
-    from .collide import push_out_of_union, resolve_collisions
+    from .collide import inside_any, push_out_of_union, push_starts_out, resolve_collisions
 
     t1 = t0 + dt
     moving = [c for c in colliders if c.motion is not None]
@@ -296,16 +296,7 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
     starts = x0
     if not known_clear:  # particles that start inside any collider (at t): out of the union
         now = static + tuple(_static_copy(c, m) for c, (_, m) in zip(moving, at0, strict=True))
-        inside = np.zeros(x.shape[0], dtype=bool)
-        for c in now:
-            inside |= c.shape.contains(starts)
-        inside &= free
-        if inside.any():
-            index = np.flatnonzero(inside)
-            starts = x0.copy()
-            displacement = x - starts
-            push_out_of_union(now, starts, v, index, displacement)
-            x[index] = starts[index] + displacement[index]
+        starts, _ = push_starts_out(now, x0, x, v, free)
     for c, (vertices0, _), (vertices1, mesh1) in zip(moving, at0, at1, strict=True):
         resolve_moving(c, vertices0, vertices1, mesh1, starts, x, v, free, dt)
     if static:
@@ -318,10 +309,7 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
     if len(colliders) == 1:
         return x, v
     later = static + tuple(_static_copy(c, m) for c, (_, m) in zip(moving, at1, strict=True))
-    inside = np.zeros(x.shape[0], dtype=bool)
-    for c in later:
-        inside |= c.shape.contains(x)
-    inside &= free
+    inside = inside_any(later, x, free)
     if inside.any():
         push_out_of_union(later, x, v, np.flatnonzero(inside))
     return x, v
