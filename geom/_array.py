@@ -165,8 +165,9 @@ def as_points(points, name="points", dim=3) -> tuple[np.ndarray, bool]:
     raise ValueError(f"{name} must have shape (n, {dim}) or ({dim},), got {array.shape}")
 
 
-def as_segments(starts, ends, dim=3):
-    """Validate segment end points; a single ``(dim,)`` end is broadcast.
+def as_segments(starts, ends, dim=3, names=("starts", "ends")):
+    """Validate segment end points (or any two row-paired point arrays, named ``names``);
+    a single ``(dim,)`` row is broadcast against the other.
 
     Returns
     -------
@@ -174,8 +175,8 @@ def as_segments(starts, ends, dim=3):
     single : bool
         True when both were single points.
     """
-    s, single_s = as_points(starts, "starts", dim)
-    e, single_e = as_points(ends, "ends", dim)
+    s, single_s = as_points(starts, names[0], dim)
+    e, single_e = as_points(ends, names[1], dim)
     if s.shape[0] != e.shape[0]:
         if single_s:
             s = np.ascontiguousarray(np.broadcast_to(s, e.shape))
@@ -183,8 +184,8 @@ def as_segments(starts, ends, dim=3):
             e = np.ascontiguousarray(np.broadcast_to(e, s.shape))
         else:
             raise ValueError(
-                f"starts and ends must have the same number of rows, got {s.shape[0]} and "
-                f"{e.shape[0]}"
+                f"{names[0]} and {names[1]} must have the same number of rows, got "
+                f"{s.shape[0]} and {e.shape[0]}"
             )
     return s, e, single_s and single_e
 

@@ -24,20 +24,11 @@ __all__ = ["Shape"]
 def _as_rays(origins, directions):
     """Validated ``(n, 3)`` origins and directions (one of them may be a single row), and
     whether both were single rows; a zero direction raises ValueError."""
-    o, single_o = as_points(origins, "origins")
-    d, single_d = as_points(directions, "directions")
-    if o.shape[0] != d.shape[0]:
-        if single_o:
-            o = np.ascontiguousarray(np.broadcast_to(o, d.shape))
-        elif single_d:
-            d = np.ascontiguousarray(np.broadcast_to(d, o.shape))
-        else:
-            raise ValueError(f"origins and directions must have the same number of rows, got "
-                             f"{o.shape[0]} and {d.shape[0]}")
+    o, d, single = as_segments(origins, directions, names=("origins", "directions"))
     zero = ~np.any(d != 0.0, axis=1)
     if zero.any():
         raise ValueError(f"directions must be nonzero, row {int(np.argmax(zero))} is zero")
-    return o, d, single_o and single_d
+    return o, d, single
 
 
 def _slab_exit(origins, unit, box):
