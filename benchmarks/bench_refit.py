@@ -9,7 +9,7 @@ The mesh is an icosphere (trimesh) subdivided to about 1M faces; each refit move
 vertex (a breathing sphere with noise). Rows: the whole constructor against
 ``with_vertices`` (boxes and the tree; the face and pseudonormals follow on first use) and
 against ``with_vertices`` plus computing those normals, the
-tree alone (``build_sah`` against ``refit_nodes``), and, after a segment query has built the
+tree alone (``build_sah`` against ``refit_nodes_sorted``), and, after a segment query has built the
 eight-wide segment tree, ``with_vertices`` refitting it too against building a mesh and its
 segment tree. Each timing is the best of ``--repeat`` runs after one warm-up call (numba
 compilation excluded); CPU time (all threads) is shown beside wall time, with the machine's
@@ -79,7 +79,7 @@ def main():
         mesh.tree_sorted_lower, mesh.tree_sorted_upper, node_lower, node_upper,
         mesh.tree_node_left, mesh.tree_node_right, mesh.tree_node_start,
         mesh.tree_node_count), args.repeat)
-    rows.append(("tree only (build_sah / refit_nodes)", tree_build, tree_refit))
+    rows.append(("tree only (build_sah / refit_nodes_sorted)", tree_build, tree_refit))
 
     geometry = timed(lambda: _mesh.face_geometry(mesh.vertices, faces), args.repeat)
     rows.append(("face geometry (both need it)", geometry, geometry))

@@ -353,7 +353,8 @@ class AABBTree:
         self.sorted_upper = hi[self.order]
         self.node_lower = self.node_lower.copy()
         self.node_upper = self.node_upper.copy()
-        _k.refit_nodes(lo, hi, self.node_lower, self.node_upper, self.node_left, self.node_right,
-                       self.node_start, self.node_count, self.order)
+        _k.refit_nodes_sorted(self.sorted_lower, self.sorted_upper, self.node_lower,
+                              self.node_upper, self.node_left, self.node_right, self.node_start,
+                              self.node_count)
         _array.freeze_attributes(self)
         return self

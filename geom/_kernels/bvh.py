@@ -147,7 +147,7 @@ __all__ = [
     "segment_box_entry",
     "segment_box_entry_row",
     "build_sah",
-    "refit_nodes",
+    "refit_nodes_sorted",
     "box_init",
     "box_next_leaf",
     "nearest_init",
@@ -726,40 +726,15 @@ def build_sah(lower, upper, leaf_size, n_threads):
 
 
 @njit
-def refit_nodes(lower, upper, node_lower, node_upper, node_left, node_right, node_start,
-                node_count, order):
-    """Recompute every node box from new item boxes, same topology (in place).
-
-    Children always have larger indices than their parent (build order), so one pass from the
-    last node to the root sees both children of a node before the node itself.
-    """
-    m = node_left.shape[0]
-    for node in range(m - 1, -1, -1):
-        left = node_left[node]
-        if left < 0:
-            for a in range(3):
-                node_lower[node, a] = np.inf
-                node_upper[node, a] = -np.inf
-            for j in range(node_start[node], node_start[node] + node_count[node]):
-                item = order[j]
-                for a in range(3):
-                    if lower[item, a] < node_lower[node, a]:
-                        node_lower[node, a] = lower[item, a]
-                    if upper[item, a] > node_upper[node, a]:
-                        node_upper[node, a] = upper[item, a]
-        else:
-            right = node_right[node]
-            for a in range(3):
-                node_lower[node, a] = min(node_lower[left, a], node_lower[right, a])
-                node_upper[node, a] = max(node_upper[left, a], node_upper[right, a])
-
-
-@njit
 def refit_nodes_sorted(sorted_lower, sorted_upper, node_lower, node_upper, node_left,
                        node_right, node_start, node_count):
-    """:func:`refit_nodes` from item boxes already in tree order (``sorted_lower[j]`` is the
-    box of item ``order[j]``): a leaf reads its contiguous rows, no lookups through
-    ``order``. Same results."""
+    """Recompute every node box from new item boxes, same topology (in place).
+
+    The item boxes come in tree order (``sorted_lower[j]`` is the box of item ``order[j]``),
+    so a leaf reads its contiguous rows, with no lookups through ``order``. Children always
+    have larger indices than their parent (build order), so one pass from the last node to
+    the root sees both children of a node before the node itself.
+    """
     m = node_left.shape[0]
     for node in range(m - 1, -1, -1):
         left = node_left[node]
