@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 import sim
 from geom.heightfield import Heightfield
+from geom.testing.oracles import heightfield_contains_exact
 
 HALF = np.sqrt(0.5)
 # wall w: (axis fixed by its plane, 0 for x or 2 for z; which end: 0 first, 1 last; normal)
@@ -118,30 +119,6 @@ def brute_closest(field, points):
     best = np.argmin(d, axis=1)
     rows = np.arange(len(points))
     return d[rows, best], q[rows, best]
-
-
-def exact_height(field, x, z):
-    """The top's height over ``(x, z)`` on the closed footprint, in exact rationals."""
-    xs, zs, ys = field.xs, field.zs, field.ys
-    x, z = Fraction(float(x)), Fraction(float(z))
-    i = max(j for j in range(len(xs) - 1) if Fraction(xs[j]) <= x)
-    k = max(j for j in range(len(zs) - 1) if Fraction(zs[j]) <= z)
-    fx = (x - Fraction(xs[i])) / (Fraction(xs[i + 1]) - Fraction(xs[i]))
-    fz = (z - Fraction(zs[k])) / (Fraction(zs[k + 1]) - Fraction(zs[k]))
-    y = [[Fraction(ys[i + a, k + b]) for b in range(2)] for a in range(2)]
-    if fx >= fz:  # triangle 0: (v00, v11, v10)
-        return y[0][0] + fx * (y[1][0] - y[0][0]) + fz * (y[1][1] - y[1][0])
-    return y[0][0] + fz * (y[0][1] - y[0][0]) + fx * (y[1][1] - y[0][1])
-
-
-def exact_contains(field, points):
-    """Strictly below the top over the open footprint, in exact rationals."""
-    xs, zs = field.xs, field.zs
-    out = []
-    for x, y, z in points:
-        over = xs[0] < x < xs[-1] and zs[0] < z < zs[-1]
-        out.append(bool(over and Fraction(float(y)) < exact_height(field, x, z)))
-    return np.array(out)
 
 
 def exact_rim(along, rim, b):
@@ -448,7 +425,7 @@ def test_queries_against_brute_force_over_top_and_walls(field, seed):
     scale = 1.0 + np.abs(points).max()
 
     inside = field.contains(points)
-    np.testing.assert_array_equal(inside, exact_contains(field, points))
+    np.testing.assert_array_equal(inside, heightfield_contains_exact(field, points))
 
     closest = field.closest_point(points)
     d, q = brute_closest(field, points)

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 import geom
 from geom.results import ClosestPoints, SegmentHits
 from geom.testing.meshes import random_rotation
+from geom.testing.oracles import box_first_hit_exact
 
 SQRT2 = np.sqrt(2.0)
 SQRT3 = np.sqrt(3.0)
@@ -772,36 +773,6 @@ def test_kernel_versions_agree(name, kind, rng):
             np.testing.assert_array_equal(a, b)
 
 
-def exact_box_first_hit(start, end, half):
-    """First crossing of an axis-aligned box centred at 0, in exact rational arithmetic.
-
-    Returns None for a miss, else t as a Fraction. Independent of the float code: the line
-    is clipped by each slab exactly, the start's position decides START / LEAVE / ENTRY.
-    """
-    from fractions import Fraction
-
-    s = [Fraction(x) for x in start]
-    d = [Fraction(e) - Fraction(x) for x, e in zip(start, end, strict=True)]
-    h = [Fraction(x) for x in half]
-    low, high = Fraction(-(10**30)), Fraction(10**30)
-    for k in range(3):
-        if d[k] == 0:
-            if abs(s[k]) > h[k]:
-                return None
-            continue
-        a, b = (-h[k] - s[k]) / d[k], (h[k] - s[k]) / d[k]
-        low, high = max(low, min(a, b)), min(high, max(a, b))
-    inside = all(abs(s[k]) < h[k] for k in range(3))
-    on_surface = not inside and all(abs(s[k]) <= h[k] for k in range(3))
-    if on_surface:
-        return Fraction(0)  # these random segments never lie in a face's plane
-    if low > high:
-        return None
-    if inside:
-        return high if high <= 1 else None
-    return low if 0 <= low <= 1 else None
-
-
 @settings(deadline=None)
 @given(seed=SEEDS)
 def test_box_segments_against_exact_rationals(seed):
@@ -815,7 +786,7 @@ def test_box_segments_against_exact_rationals(seed):
     starts[:10, 1:] = np.clip(starts[:10, 1:], -half[1:], half[1:])
     hits = box.intersect_segments(starts, ends)
     for i in range(len(starts)):
-        exact = exact_box_first_hit(starts[i], ends[i], half)
+        exact = box_first_hit_exact(starts[i], ends[i], half)
         assert hits.hit[i] == (exact is not None), (starts[i], ends[i])
         if exact is not None:
             assert abs(hits.t[i] - float(exact)) <= 1e-15 * (1 + float(exact)) + 4e-16

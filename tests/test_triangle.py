@@ -9,6 +9,8 @@ from hypothesis import strategies as st
 
 from geom import triangle
 from geom._kernels import triangle as kernels
+from geom.testing import strategies as gst
+from geom.testing.oracles import point_on_triangle_exact
 
 UNIT = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
@@ -108,30 +110,7 @@ def test_closest_point_degenerate_triangles():
     check_closest(np.array([0.5, 0.5, 0.5]), needle)
 
 
-def triangles_with_slivers():
-    coords = st.floats(-10, 10, allow_nan=False)
-    point = st.tuples(coords, coords, coords).map(np.array)
-    tiny = st.sampled_from([0.0, 1e-300, 1e-200, 1e-15, 1e-9, 1e-5])
-
-    @st.composite
-    def build(draw):
-        a, b, c = draw(point), draw(point), draw(point)
-        kind = draw(st.sampled_from(["general", "sliver", "needle", "point", "collinear"]))
-        if kind == "sliver":  # c close to the line ab
-            c = a + draw(st.floats(-1, 2)) * (b - a) + draw(tiny) * c
-        elif kind == "needle":  # b close to a
-            b = a + draw(tiny) * b
-        elif kind == "point":
-            b = a.copy()
-            c = a.copy()
-        elif kind == "collinear":
-            c = a + draw(st.floats(-1, 2)) * (b - a)
-        return np.array([a, b, c])
-
-    return build()
-
-
-@given(tri=triangles_with_slivers(), p=st.tuples(*[st.floats(-20, 20)] * 3).map(np.array))
+@given(tri=gst.triangles(), p=st.tuples(*[st.floats(-20, 20)] * 3).map(np.array))
 def test_closest_point_hypothesis(tri, p):
     check_closest(p, tri)
     # the point on the triangle is its own closest point, at distance ~0
@@ -141,7 +120,7 @@ def test_closest_point_hypothesis(tri, p):
 
 
 @settings(max_examples=30)
-@given(tri=triangles_with_slivers())
+@given(tri=gst.triangles())
 def test_closest_point_of_points_on_the_triangle(tri):
     rng = np.random.default_rng(0)
     for _ in range(5):
@@ -155,30 +134,6 @@ def test_closest_point_of_points_on_the_triangle(tri):
 # ---- segment-triangle: an independent exact classifier -----------------------------------
 
 
-def _sub(u, v):
-    return [u[i] - v[i] for i in range(3)]
-
-
-def _cross(u, v):
-    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
-
-
-def _dot(u, v):
-    return sum(u[i] * v[i] for i in range(3))
-
-
-def exact_point_on_triangle(p, a, b, c):
-    """In rationals: p lies on the closed triangle abc (a degenerate one is its edges)."""
-    n = _cross(_sub(b, a), _sub(c, a))
-    if any(n):
-        return _dot(n, _sub(p, a)) == 0 and all(
-            _dot(_cross(_sub(y, x), _sub(p, x)), n) >= 0 for x, y in ((a, b), (b, c), (c, a)))
-    return any(
-        not any(_cross(_sub(y, x), _sub(p, x)))
-        and all(min(x[i], y[i]) <= p[i] <= max(x[i], y[i]) for i in range(3))
-        for x, y in ((a, b), (b, c), (c, a)))
-
-
 def exact_segment_triangle(s, e, tri):
     """Solve s + t (e - s) = a + beta (b - a) + gamma (c - a) in rationals (Cramer's rule).
 
@@ -189,7 +144,7 @@ def exact_segment_triangle(s, e, tri):
     s, e = [[Fraction(float(x)) for x in p] for p in (s, e)]
     a, b, c = [[Fraction(float(x)) for x in p] for p in tri]
     if s == e:
-        return exact_point_on_triangle(s, a, b, c), Fraction(0), None
+        return point_on_triangle_exact(s, a, b, c), Fraction(0), None
     cols = [
         [e[i] - s[i] for i in range(3)],
         [a[i] - b[i] for i in range(3)],
