@@ -240,6 +240,20 @@ def mesh_ccd(  # noqa: PLR0913
     ``t`` no later than the first contact with any face, false positives only near
     contacts. The result equals the minimum of :func:`point_triangle_ccd` over the pairs
     with overlapping boxes.
+
+    Examples
+    --------
+    A floor of two triangles rising from ``y = 0`` to ``y = 1`` while a particle falls
+    from ``y = 2`` to ``y = 0``: they meet at ``t = 2/3``, reported no later (within the
+    tolerance).
+
+    >>> import numpy as np, geom
+    >>> floor = np.array([[-1.0, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]])
+    >>> faces = [[0, 1, 2], [0, 2, 3]]
+    >>> hit, t, face = geom.mesh_ccd(floor, floor + [0, 1, 0], faces,
+    ...                              [[0.5, 2, -0.5]], [[0.5, 0, -0.5]])
+    >>> hit, face, bool(2 / 3 - 1e-6 <= t[0] <= 2 / 3)
+    (array([ True]), array([0]), True)
     """
     from geom.bvh import AABBTree
 

@@ -107,6 +107,18 @@ class Posed(Shape):
     moved shape's own tight box. ``posed`` of a posed shape composes the two poses into
     one (``R2 R1``, ``R2 T1 + T2``, rounded once each). A pickle holds the base and the
     pose.
+
+    Examples
+    --------
+    A box of half extents (2, 1, 1) turned a quarter turn about z and moved up by 5:
+
+    >>> import numpy as np, geom
+    >>> quarter = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    >>> box = geom.Box([0, 0, 0], [2, 1, 1]).posed(quarter, [0, 0, 5])
+    >>> box.contains([[0, 1.5, 5], [1.5, 0, 5]])
+    array([ True, False])
+    >>> box.to_local([0, 1.5, 5])
+    array([1.5, 0. , 0. ])
     """
 
     def __init__(self, base, rotation=None, translation=None):
@@ -124,12 +136,28 @@ class Posed(Shape):
     translation = property(lambda self: self._translation, doc="(3,) float64, read-only.")
 
     def posed(self, rotation=None, translation=None):
-        """This shape moved once more (composed into one pose of :attr:`base`)."""
+        """This shape moved once more (composed into one pose of :attr:`base`).
+
+        Examples
+        --------
+        >>> import geom
+        >>> twice = geom.Sphere([0, 0, 0], 1.0).posed(translation=[1, 0, 0]).posed(
+        ...     translation=[0, 2, 0])
+        >>> twice.translation, type(twice.base).__name__
+        (array([1., 2., 0.]), 'Sphere')
+        """
         return Posed(self, rotation, translation)
 
     @property
     def matrix(self):
-        """The pose as a ``(4, 4)`` rigid matrix ``[[R, T], [0, 0, 0, 1]]``."""
+        """The pose as a ``(4, 4)`` rigid matrix ``[[R, T], [0, 0, 0, 1]]``.
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Sphere([0, 0, 0], 1.0).posed(translation=[1, 2, 3]).matrix[:3, 3]
+        array([1., 2., 3.])
+        """
         m = np.eye(4)
         m[:3, :3], m[:3, 3] = self._rotation, self._translation
         return m
@@ -146,6 +174,12 @@ class Posed(Shape):
         Returns
         -------
         (n, 3) or (3,) float64
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Sphere([0, 0, 0], 1.0).posed(translation=[1, 2, 3]).to_local([1, 2, 4])
+        array([0., 0., 1.])
         """
         p, single = as_points(points)
         return unbatch(self._to_local(p), single)
@@ -160,6 +194,12 @@ class Posed(Shape):
         Returns
         -------
         (n, 3) or (3,) float64
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Sphere([0, 0, 0], 1.0).posed(translation=[1, 2, 3]).to_world([0, 0, 1])
+        array([1., 2., 4.])
         """
         p, single = as_points(points)
         return unbatch(self._to_world(p), single)

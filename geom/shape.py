@@ -108,6 +108,12 @@ class Shape:
         Returns
         -------
         (n,) float64 (a float for one point)
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Sphere([0, 0, 0], 1.0).signed_distance([[0, 0, 0.25], [0, 0, 3]])
+        array([-0.75,  2.  ])
         """
         p, single = as_points(points)
         if p.shape[0] == 0:
@@ -127,6 +133,13 @@ class Shape:
         ClosestPoints
             ``point (n, 3) float64``, unsigned ``distance (n,) float64``,
             ``index (n,) intp`` (triangle or cell, -1 where it means nothing).
+
+        Examples
+        --------
+        >>> import geom
+        >>> result = geom.Box([0, 0, 0], [1, 1, 1]).closest_point([[0.5, 0.5, 3.0]])
+        >>> result.point, result.distance
+        (array([[0.5, 0.5, 1. ]]), array([2.]))
         """
         p, single = as_points(points)
         if p.shape[0] == 0:
@@ -148,6 +161,13 @@ class Shape:
         Returns
         -------
         (n, 3) float64
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Sphere([0, 0, 0], 2.0).normal([[0, 0, 1], [3, 0, 0]])
+        array([[0., 0., 1.],
+               [1., 0., 0.]])
         """
         p, single = as_points(points)
         if p.shape[0] == 0:
@@ -174,6 +194,14 @@ class Shape:
             ``hit (n,) bool``, ``t (n,) float64`` in [0, 1] or inf,
             ``point (n, 3)``, ``normal (n, 3)`` (NaN on a miss),
             ``index (n,) intp`` (-1 on a miss or where it means nothing).
+
+        Examples
+        --------
+        >>> import geom
+        >>> hits = geom.Sphere([0, 0, 0], 1.0).intersect_segments(
+        ...     [[-3, 0, 0], [-3, 2, 0]], [[3, 0, 0], [3, 2, 0]])
+        >>> hits.hit, hits.t, hits.point[0]
+        (array([ True, False]), array([0.33333333,        inf]), array([-1.,  0.,  0.]))
         """
         s, e, single = as_segments(starts, ends)
         if s.shape[0] == 0:
@@ -198,6 +226,16 @@ class Shape:
             exact. Where the Hessian does not exist (on a feature the distance
             is measured to, such as a sphere's centre or a mesh edge, and on the
             kinks between feature regions) the class's documented value, never NaN.
+
+        Examples
+        --------
+        A sphere's distance curves by ``1/r`` across the normal:
+
+        >>> import geom
+        >>> geom.Sphere([0, 0, 0], 1.0).signed_distance_hessian([0, 0, 2.0])
+        array([[0.5, 0. , 0. ],
+               [0. , 0.5, 0. ],
+               [0. , 0. , 0. ]])
         """
         if not self.has_distance_hessian:
             raise NotImplementedError(
@@ -399,7 +437,15 @@ class Shape:
         return np.exp2(np.ceil(np.log2(reach)))
 
     def bounds(self) -> np.ndarray:
-        """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf)."""
+        """Axis-aligned bounds, ``(2, 3)`` float64: lower and upper corner (may be inf).
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Sphere([1, 0, 0], 0.5).bounds()
+        array([[ 0.5, -0.5, -0.5],
+               [ 1.5,  0.5,  0.5]])
+        """
         raise NotImplementedError
 
     def posed(self, rotation=None, translation=None):

@@ -557,6 +557,18 @@ def avoid(velocity, shape, thickness):
     The field acts on each particle independently, so ``sim.FirstOrder(field)``
     may use its finite-difference Jacobian. It is continuous but not smooth at
     ``s = h`` and where ``v . n`` changes sign.
+
+    Examples
+    --------
+    A uniform stream towards a sphere: far away it is unchanged; on the surface facing
+    the stream its inward part is gone.
+
+    >>> import numpy as np, geom, sim
+    >>> field = sim.avoid(lambda x, t: np.tile([1.0, 0, 0], (len(x), 1)),
+    ...                   geom.Sphere([0, 0, 0], 1.0), thickness=0.5)
+    >>> field(np.array([[-5.0, 0, 0], [-1, 0, 0]]), 0.0)
+    array([[1., 0., 0.],
+           [0., 0., 0.]])
     """
     if not callable(velocity):
         raise ValueError(f"velocity must be callable, got {velocity!r}")

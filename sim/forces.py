@@ -141,15 +141,24 @@ class Gravity:
         self.g = as_vector(array, "g", array.shape[0])
 
     def force(self, x, v, t):
+        """Force on a unit mass, ``g`` for every particle ``(n, d) float64``."""
         if x.shape[1] != self.g.shape[0]:
             raise ValueError(f"g has {self.g.shape[0]} components but x has {x.shape[1]}")
         return np.broadcast_to(self.g, x.shape).copy()
 
     def jacobians(self, x, v, t):
+        """``(dF/dx, dF/dv)``: both zero, returned as ``(None, None)``."""
         return None, None
 
     def energy(self, x, mass):
-        """Potential energy ``-sum m (g . x)`` of the free particles."""
+        """Potential energy ``-sum m (g . x)`` of the free particles.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> sim.Gravity([0, -10.0, 0]).energy(np.array([[0, 2.0, 0]]), np.array([3.0]))
+        60.0
+        """
         free = ~np.isinf(mass)
         return -float(np.sum(mass[free] * (x[free] @ self.g)))
 
@@ -205,15 +214,34 @@ class Springs:
         as_indices(self.pairs, "pairs", 2, x.shape[0])
 
     def force(self, x, v, t):
+        """Spring and damping forces ``(n, d) float64`` on every particle."""
         self._check(x)
         return _spring_force(x, v, self.pairs, self.stiffness, self.rest_length, self.damping)
 
     def jacobians(self, x, v, t):
+        """``(dF/dx, dF/dv)``, sparse ``(n d, n d)`` (``dF/dv`` None without damping).
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> spring = sim.Springs([[0, 1]], stiffness=10.0, rest_length=1.0)
+        >>> dfdx, dfdv = spring.jacobians(np.array([[0.0, 0, 0], [2, 0, 0]]),
+        ...                               np.zeros((2, 3)), 0.0)
+        >>> dfdx.toarray()[0, :4]  # along the spring: -k
+        array([-10.,   0.,   0.,  10.])
+        """
         self._check(x)
         return _spring_jacobians(x, v, self.pairs, self.stiffness, self.rest_length, self.damping)
 
     def energy(self, x, mass=None):
-        """Elastic energy ``sum k (l - L)^2 / 2``."""
+        """Elastic energy ``sum k (l - L)^2 / 2``.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> sim.Springs([[0, 1]], 10.0, 1.0).energy(np.array([[0.0, 0, 0], [2, 0, 0]]))
+        5.0
+        """
         _, length = _pair_geometry(x, self.pairs)
         return 0.5 * float(np.sum(self.stiffness * (length - self.rest_length) ** 2))
 
@@ -225,15 +253,35 @@ class Drag:
     ----------
     c : float
         Drag coefficient >= 0.
+
+    Notes
+    -----
+    ``dF/dv = -c I``, ``dF/dx = 0``: the implicit integrators treat the drag exactly.
+    It has no potential energy.
+
+    Examples
+    --------
+    >>> import numpy as np, sim
+    >>> sim.Drag(0.5).force(np.zeros((1, 3)), np.array([[2.0, 0, -4]]), 0.0)
+    array([[-1., -0.,  2.]])
     """
 
     def __init__(self, c: float) -> None:
         self.c = as_nonnegative(c, "c")
 
     def force(self, x, v, t):
+        """Drag forces ``-c v``, ``(n, d) float64``."""
         return -self.c * v
 
     def jacobians(self, x, v, t):
+        """``(None, -c I)``: no position dependence, ``dF/dv`` sparse ``(n d, n d)``.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> sim.Drag(0.5).jacobians(np.zeros((1, 3)), np.zeros((1, 3)), 0.0)[1].diagonal()
+        array([-0.5, -0.5, -0.5])
+        """
         size = x.size
         return None, sparse.identity(size, format="csr") * (-self.c)
 
@@ -319,12 +367,23 @@ class Repulsion:
         return distance, active, normal, approach
 
     def force(self, x, v, t):
+        """Penalty forces ``(n, 3) float64``: zero outside the layer (see the Examples above)."""
         distance, active, normal, approach = self._layer(x, v)
         magnitude = np.where(active, self.stiffness * (self.thickness - distance), 0.0)
         magnitude = magnitude - self.damping * approach
         return magnitude[:, None] * normal
 
     def jacobians(self, x, v, t):
+        """``(dF/dx, dF/dv)``, sparse ``(3 n, 3 n)`` (``dF/dv`` None without damping).
+
+        Examples
+        --------
+        >>> import numpy as np, geom, sim
+        >>> floor = sim.Repulsion(geom.Plane([0, 0, 0], [0, 1, 0]), 100.0, 0.1)
+        >>> dfdx, dfdv = floor.jacobians(np.array([[0, 0.05, 0]]), np.zeros((1, 3)), 0.0)
+        >>> float(dfdx.toarray()[1, 1]), dfdv is None  # -k along the normal; a flat plane
+        (-100.0, True)
+        """
         n = x.shape[0]
         distance, active, normal, approach = self._layer(x, v)
         nn = normal[:, :, None] * normal[:, None, :]
@@ -351,7 +410,15 @@ class Repulsion:
         return dfdx, dfdv
 
     def energy(self, x, mass=None):
-        """Penalty energy ``sum k (h - s)^2 / 2`` over the layer."""
+        """Penalty energy ``sum k (h - s)^2 / 2`` over the layer.
+
+        Examples
+        --------
+        >>> import numpy as np, geom, sim
+        >>> floor = sim.Repulsion(geom.Plane([0, 0, 0], [0, 1, 0]), 100.0, 0.1)
+        >>> round(floor.energy(np.array([[0, 0.05, 0]])), 12)
+        0.125
+        """
         distance = self.shape.signed_distance(x)
         depth = np.maximum(self.thickness - distance, 0.0)
         return 0.5 * self.stiffness * float(np.sum(depth * depth))
@@ -400,6 +467,18 @@ class ParticleContacts:
     2r: force ``k (2r - l)`` pushing the two apart, with the spring Jacobian of
     :class:`Springs`. The pair set is recomputed at every call, so the force is
     piecewise smooth; the Jacobian ignores pairs about to touch.
+
+    Examples
+    --------
+    >>> import numpy as np, sim
+    >>> contacts = sim.ParticleContacts(radius=0.5, stiffness=100.0)
+    >>> x = np.array([[0.0, 0, 0], [0.8, 0, 0], [5, 0, 0]])  # the first two overlap by 0.2
+    >>> contacts.force(x, np.zeros((3, 3)), 0.0)
+    array([[-20.,   0.,   0.],
+           [ 20.,   0.,   0.],
+           [  0.,   0.,   0.]])
+    >>> round(contacts.energy(x), 12)
+    2.0
     """
 
     def __init__(self, radius: float, stiffness: float) -> None:
@@ -414,12 +493,24 @@ class ParticleContacts:
         return pairs, np.full(m, self.stiffness), np.full(m, 2.0 * self.radius), np.zeros(m)
 
     def force(self, x, v, t):
+        """Contact forces ``(n, d) float64`` (see the Examples above)."""
         return _spring_force(x, v, *self._springs(x))
 
     def jacobians(self, x, v, t):
+        """``(dF/dx, dF/dv)`` of the touching pairs' springs, sparse ``(n d, n d)``.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> x = np.array([[0.0, 0, 0], [0.8, 0, 0]])
+        >>> dfdx, _ = sim.ParticleContacts(0.5, 100.0).jacobians(x, np.zeros((2, 3)), 0.0)
+        >>> dfdx.shape
+        (6, 6)
+        """
         return _spring_jacobians(x, v, *self._springs(x))
 
     def energy(self, x, mass=None):
+        """Penalty energy ``sum k (2r - l)^2 / 2`` of the touching pairs (see above)."""
         pairs, k, rest, _ = self._springs(x)
         _, length = _pair_geometry(x, pairs)
         return 0.5 * float(np.sum(k * (length - rest) ** 2))

@@ -225,6 +225,22 @@ def step(system, state, dt, method="symplectic_euler", colliders=(), *, toleranc
     large steps it may need the iteration cap; ``simplified_backward_euler``
     is always exactly one linear solve. Linear systems are sparse
     (scipy.sparse); the pinned particles' rows and columns are removed.
+
+    Examples
+    --------
+    A ball dropped onto a floor: one step of 0.1 s under gravity, then many.
+
+    >>> import geom, sim
+    >>> system = sim.SecondOrder([sim.Gravity([0, -10.0, 0])])
+    >>> state = sim.State([[0, 1.0, 0]])
+    >>> after = sim.step(system, state, 0.1)  # symplectic Euler: v first, then x
+    >>> after.v, after.x, after.t
+    (array([[ 0., -1.,  0.]]), array([[0. , 0.9, 0. ]]), 0.1)
+    >>> floor = sim.Collider(geom.Plane([0, 0, 0], [0, 1, 0]), restitution=0.0)
+    >>> for _ in range(20):
+    ...     state = sim.step(system, state, 0.1, colliders=[floor])
+    >>> bool(state.x[0, 1] >= 0)  # the floor is never crossed
+    True
     """
     if not isinstance(system, (FirstOrder, SecondOrder)):
         raise ValueError(f"system must be sim.FirstOrder or sim.SecondOrder, got {system!r}")
