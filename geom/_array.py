@@ -46,6 +46,16 @@ def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True) 
     -------
     ndarray
         C-contiguous array of ``dtype`` (a copy only when needed).
+
+    Examples
+    --------
+    >>> from geom.validation import as_array
+    >>> as_array([[1, 2, 3]], "points", ndim=2, width=3)
+    array([[1., 2., 3.]])
+    >>> as_array([1.0, float("nan")], "heights")
+    Traceback (most recent call last):
+    ...
+    ValueError: heights must be finite, found nan at index 1
     """
     if isinstance(value, (str, bytes)):
         raise ValueError(f"{name} must be numeric, got a string {value!r}")
@@ -76,8 +86,9 @@ def as_array(value, name, ndim=None, width=None, dtype=np.float64, finite=True) 
         raise ValueError(f"{name} must have {width} columns (last axis), got shape {raw.shape}")
     array = np.ascontiguousarray(raw, dtype=dtype)
     if finite and array.dtype.kind == "f" and array.size and not np.all(np.isfinite(array)):
-        bad = np.argwhere(~np.isfinite(array))[0]
-        raise ValueError(f"{name} must be finite, found {array[tuple(bad)]} at index {tuple(bad)}")
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
+        where = bad[0] if len(bad) == 1 else bad
+        raise ValueError(f"{name} must be finite, found {array[bad]} at index {where}")
     return array
 
 
@@ -151,6 +162,16 @@ def as_points(points, name="points", dim=3) -> tuple[np.ndarray, bool]:
     points : (n, dim) float64, C-contiguous
     single : bool
         True when the input was one ``(dim,)`` point (results are unbatched).
+
+    Examples
+    --------
+    >>> from geom.validation import as_points
+    >>> as_points([1, 2, 3])
+    (array([[1., 2., 3.]]), True)
+    >>> as_points([[1, 2]])
+    Traceback (most recent call last):
+    ...
+    ValueError: points must have shape (n, 3) or (3,), got (1, 2)
     """
     array = as_array(points, name)
     if array.ndim == 1 and array.shape[0] == dim:
@@ -174,6 +195,14 @@ def as_segments(starts, ends, dim=3, names=("starts", "ends")):
     starts, ends : (n, dim) float64, C-contiguous
     single : bool
         True when both were single points.
+
+    Examples
+    --------
+    >>> from geom.validation import as_segments
+    >>> starts, ends, single = as_segments([0, 0, 0], [[1, 0, 0], [0, 1, 0]])
+    >>> starts, single
+    (array([[0., 0., 0.],
+           [0., 0., 0.]]), False)
     """
     s, single_s = as_points(starts, names[0], dim)
     e, single_e = as_points(ends, names[1], dim)
@@ -191,7 +220,14 @@ def as_segments(starts, ends, dim=3, names=("starts", "ends")):
 
 
 def as_vector(value, name, size=3) -> np.ndarray:
-    """A finite float64 vector of shape ``(size,)``."""
+    """A finite float64 vector of shape ``(size,)``.
+
+    Examples
+    --------
+    >>> from geom.validation import as_vector
+    >>> as_vector([0, 1], "normal", size=2)
+    array([0., 1.])
+    """
     array = as_array(value, name)
     if array.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
@@ -199,7 +235,18 @@ def as_vector(value, name, size=3) -> np.ndarray:
 
 
 def as_finite_scalar(value, name) -> float:
-    """A finite Python float."""
+    """A finite Python float.
+
+    Examples
+    --------
+    >>> from geom.validation import as_finite_scalar
+    >>> as_finite_scalar(2, "dt")
+    2.0
+    >>> as_finite_scalar(float("inf"), "dt")
+    Traceback (most recent call last):
+    ...
+    ValueError: dt must be finite, got inf
+    """
     if isinstance(value, (str, bytes)) or not isinstance(value, (numbers.Real, np.ndarray)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     if isinstance(value, np.ndarray) and value.dtype.kind not in "biuf":
@@ -214,7 +261,14 @@ def as_finite_scalar(value, name) -> float:
 
 
 def as_positive(value, name) -> float:
-    """A finite float > 0."""
+    """A finite float > 0.
+
+    Examples
+    --------
+    >>> from geom.validation import as_positive
+    >>> as_positive(0.5, "radius")
+    0.5
+    """
     x = as_finite_scalar(value, name)
     if not x > 0:
         raise ValueError(f"{name} must be positive, got {x}")
@@ -222,7 +276,16 @@ def as_positive(value, name) -> float:
 
 
 def as_nonnegative(value, name) -> float:
-    """A finite float >= 0."""
+    """A finite float >= 0.
+
+    Examples
+    --------
+    >>> from geom.validation import as_nonnegative
+    >>> as_nonnegative(-0.1, "friction")
+    Traceback (most recent call last):
+    ...
+    ValueError: friction must be non-negative, got -0.1
+    """
     x = as_finite_scalar(value, name)
     if not x >= 0:
         raise ValueError(f"{name} must be non-negative, got {x}")
@@ -234,6 +297,16 @@ def as_indices(value, name, width, upper) -> np.ndarray:
 
     Raises ``ValueError`` for non-integers, a wrong width, and indices that are
     negative or ``>= upper``.
+
+    Examples
+    --------
+    >>> from geom.validation import as_indices
+    >>> as_indices([[0, 1, 2]], "faces", 3, upper=3)
+    array([[0, 1, 2]])
+    >>> as_indices([[0, 1, 3]], "faces", 3, upper=3)
+    Traceback (most recent call last):
+    ...
+    ValueError: faces holds index 3, out of range for 3 entries
     """
     array = as_array(value, name, dtype=np.intp)
     if array.ndim == 1 and array.size == 0:
