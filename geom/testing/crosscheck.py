@@ -33,7 +33,20 @@ QUERIES = {
 
 class Case(NamedTuple):
     """One compared input: ``input`` (a point, or a ``(start, end)`` pair), the function's
-    answer ``got``, the oracle's ``expected`` and the ``error`` that ranks cases."""
+    answer ``got``, the oracle's ``expected`` and the ``error`` that ranks cases.
+
+    Examples
+    --------
+    A signed distance off by 0.1 everywhere: the worst case is a :class:`Case`.
+
+    >>> import numpy as np, geom
+    >>> from geom.testing import crosscheck
+    >>> sphere = geom.Sphere([0, 0, 0], 1.0)
+    >>> report = crosscheck(lambda p: sphere.signed_distance(p) + 0.1, "signed_distance",
+    ...                     sphere, np.array([[0, 0, 2.0]]), shrink=False)
+    >>> print(report.worst[0])
+    input [0.0, 0.0, 2.0]: got 1.1, expected 1.0 (error 0.1)
+    """
 
     input: object
     got: object
@@ -90,6 +103,16 @@ class CrosscheckReport(str):
         ``minimal`` is then the simplest failing input of the batch.
     ok : bool
         No disagreements.
+
+    Examples
+    --------
+    >>> import numpy as np, geom
+    >>> from geom.testing import crosscheck
+    >>> sphere = geom.Sphere([0, 0, 0], 1.0)
+    >>> report = crosscheck(sphere.contains, "contains", sphere,
+    ...                     np.array([[0, 0, 0.5], [0, 0, 2.0]]))
+    >>> report.ok, report.n, report.disagreements
+    (True, 2, 0)
     """
 
     def __new__(cls, name, query, shape, n, disagreements, ignored, worst, minimal,  # noqa: PLR0913
@@ -105,6 +128,7 @@ class CrosscheckReport(str):
 
     @property
     def ok(self):
+        """True when nothing disagrees (also the report's truth value)."""
         return self.disagreements == 0
 
     def __bool__(self):
@@ -458,6 +482,20 @@ def crosscheck(function, query, shape, inputs, tolerance=0.0, sign=1, worst=5, s
     -----
     The oracle is slow (brute force and rational arithmetic, a Python loop over the inputs):
     keep meshes to a few thousand faces and inputs to a few hundred.
+
+    Examples
+    --------
+    Our mesh's first hits on segments drawn through its own edges and vertices (the hard
+    cases) agree with the exact oracle:
+
+    >>> import trimesh, geom
+    >>> from geom.testing import crosscheck, strategies
+    >>> cube = trimesh.creation.box()
+    >>> mesh = geom.TriangleMesh(cube.vertices, cube.faces)
+    >>> report = crosscheck(mesh.intersect_segments, "first_hit", mesh,
+    ...                     strategies.segments_through_features(mesh), max_examples=20)
+    >>> report.ok, report.n
+    (True, 20)
     """
     tolerance = _check_arguments(function, query, shape, tolerance, sign)
     kind = QUERIES[query][1]
@@ -649,6 +687,19 @@ def peer(name, mesh):
         An unknown name.
     ImportError
         The peer's library is not installed.
+
+    Examples
+    --------
+    trimesh's containment test on a cube, checked against the exact answer:
+
+    >>> import numpy as np, trimesh, geom
+    >>> from geom.testing import crosscheck, peer
+    >>> cube = trimesh.creation.box()
+    >>> mesh = geom.TriangleMesh(cube.vertices, cube.faces)
+    >>> function, query, sign = peer("trimesh.contains", mesh)
+    >>> points = np.array([[0.1, 0.2, 0.3], [0.9, 0, 0]])
+    >>> crosscheck(function, query, mesh, points, sign=sign).ok
+    True
     """
     if name not in PEERS:
         raise ValueError(f"name must be one of {sorted(PEERS)}, got {name!r}")
