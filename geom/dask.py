@@ -124,6 +124,22 @@ def query(
         ``(n, 3)`` float64 for normal, :class:`geom.ClosestPoints` or
         :class:`geom.SegmentHits` of dask arrays. Computing them gives results
         bit-identical to the in-process call.
+
+    Examples
+    --------
+    Signed distances of a million points in chunks of 2**18 rows, with whatever
+    scheduler is active (here dask's default threads); ``dask.array.to_zarr`` would
+    stream them to disk instead.
+
+    >>> import dask.array as da, geom
+    >>> from geom.dask import query
+    >>> points = da.random.default_rng(0).uniform(-2, 2, size=(1_000_000, 3),
+    ...                                           chunks=(2**18, 3))
+    >>> distances = query(geom.Sphere([0, 0, 0], 1.0), "signed_distance", points)
+    >>> distances.shape, distances.numblocks
+    ((1000000,), (4,))
+    >>> bool(distances.min().compute() >= -1.0)
+    True
     """
     if not isinstance(shape, Shape):
         raise ValueError(f"shape must be a geom.Shape, got {type(shape).__name__}")
@@ -213,6 +229,15 @@ def sample_mesh(
     sdf : (n_points,) float64
         Signed distance, negative inside (exact parity for closed meshes, the
         generalized winding number otherwise: see ``TriangleMesh.contains``).
+
+    Examples
+    --------
+    >>> import numpy as np, trimesh, geom
+    >>> from geom.dask import sample_mesh
+    >>> cube = trimesh.creation.box()
+    >>> points, sdf = sample_mesh(geom.TriangleMesh(cube.vertices, cube.faces), 1000, seed=0)
+    >>> points.shape, bool(np.all(np.abs(sdf) <= 1.0)), bool((sdf < 0).any())
+    ((1000, 3), True, True)
     """
     rng = np.random.default_rng(seed)
     lower, upper = mesh.bounds()
@@ -321,6 +346,28 @@ def sample_signed_distance(
     -------
     dict
         ``{"done": [...], "skipped": [...], "failed": [(path, reason), ...]}``.
+
+    Examples
+    --------
+    Two meshes on a one-worker in-process cluster; the second run skips both.
+
+    >>> import pathlib, tempfile, numpy as np, trimesh
+    >>> from distributed import Client
+    >>> from geom.dask import sample_signed_distance
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = trimesh.creation.box().export(folder / "box.stl")
+    >>> _ = trimesh.creation.icosphere(2).export(folder / "ball.stl")
+    >>> paths = sorted(folder.glob("*.stl"))
+    >>> with Client(processes=False, n_workers=1, threads_per_worker=1,
+    ...             dashboard_address=None) as client:
+    ...     first = sample_signed_distance(paths, 500, folder / "out", client=client,
+    ...                                    progress=False)
+    ...     again = sample_signed_distance(paths, 500, folder / "out", client=client,
+    ...                                    progress=False)
+    >>> len(first["done"]), len(again["skipped"]), first["failed"]
+    (2, 2, [])
+    >>> sorted(np.load(folder / "out" / "box.npz"))
+    ['is_closed', 'points', 'sdf']
     """
     from distributed import Client, LocalCluster, as_completed
     from tqdm.auto import tqdm

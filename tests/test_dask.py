@@ -73,6 +73,18 @@ def test_query_many_shapes(client):
             _equal(result, getattr(shape, method)(points))
 
 
+def test_query_streams_into_zarr(client, mesh, tmp_path):
+    """Points made chunk by chunk on the workers, distances written chunk by chunk to zarr
+    (never gathered): the store holds the in-process answers bit for bit."""
+    zarr = pytest.importorskip("zarr")
+    points = da.random.default_rng(3).uniform(-3, 3, size=(5000, 3), chunks=(1200, 3))
+    store = str(tmp_path / "distances.zarr")
+    da.to_zarr(gdask.query(mesh, "signed_distance", points), store)
+    written = zarr.open_array(store, mode="r")
+    assert written.shape == (5000,) and written.dtype == np.float64
+    np.testing.assert_array_equal(written[:], mesh.signed_distance(points.compute()))
+
+
 def test_shape_is_in_the_graph_once(mesh):
     points = da.zeros((1000, 3), chunks=(100, 3))
     lazy = gdask.query(mesh, "signed_distance", points)
