@@ -18,6 +18,7 @@ from ._array import (
 from ._kernels import heightfield as kernels
 from ._kernels.results import empty_segment_hits, unpermute_segment_hits
 from ._notice import compile_notice
+from .predicates import orient2d
 from .results import ClosestPoints, SegmentHits
 from .shape import Shape
 
@@ -476,13 +477,63 @@ class Heightfield(Shape):
                             np.concatenate([faces, walls]))
 
     def _segment_crossings(self, starts, ends):
-        # the crossings of the closed boundary of the solid cut off below every segment
-        lowest = min(float(self.ys.min()), float(starts[:, 1].min()), float(ends[:, 1].min()))
-        mesh = self.closed_mesh(lowest - (1.0 + abs(lowest)))
+        # the crossings of the closed boundary of the solid cut off below every segment,
+        # relabelled by the heightfield's rules (see the class Notes): walls by their
+        # indices -2..-5, a crossing on a corner line by the x wall's index, with the unit
+        # mean of both walls' normals
+        lowest = min(float(starts[:, 1].min()), float(ends[:, 1].min()))
+        mesh, wall_of_face = self._solid_below(lowest)
         crossings = mesh._segment_crossings(starts, ends)
-        walls = crossings.index >= 2 * (self.heights.shape[0] - 1) * (self.heights.shape[1] - 1)
-        index = np.where(walls, -1, crossings.index)
-        return crossings._replace(index=index)
+        n_top = 2 * (self.heights.shape[0] - 1) * (self.heights.shape[1] - 1)
+        on_wall = np.flatnonzero(crossings.index >= n_top)
+        if on_wall.size == 0:
+            return crossings
+        wall = wall_of_face[crossings.index[on_wall] - n_top]
+        segment = np.searchsorted(crossings.offsets, on_wall, side="right") - 1
+        s, e = starts[segment], ends[segment]
+        normal = crossings.normal.copy()
+        half = np.sqrt(0.5)
+        # The segment crosses the wall's plane once (it does not lie in it), so it crosses
+        # at a corner of that wall exactly when its (x, z) projection passes through the
+        # corner: an exact orientation test.
+        for end in (0, 1):
+            x_end = np.where(wall < 2, wall, end)  # the corner's x end (0: xs[0]) ...
+            z_end = np.where(wall < 2, end, wall - 2)  # ... and z end
+            corner = np.stack([np.where(x_end == 1, self.xs[-1], self.xs[0]),
+                               np.where(z_end == 1, self.zs[-1], self.zs[0])], axis=1)
+            # (a segment in a wall's plane never enters the solid: it has no crossings)
+            at = np.flatnonzero(orient2d(s[:, [0, 2]], e[:, [0, 2]], corner) == 0)
+            wall[at] = x_end[at]
+            normal[on_wall[at]] = np.stack([np.where(x_end[at] == 1, half, -half),
+                                            np.zeros(at.size),
+                                            np.where(z_end[at] == 1, half, -half)], axis=1)
+        index = crossings.index.copy()
+        index[on_wall] = -2 - wall
+        return crossings._replace(index=index, normal=normal)
+
+    def _solid_below(self, lowest):
+        """The closed mesh of the solid cut off below ``lowest`` and below every height
+        (made once, and again only when a segment reaches lower), with the wall (0..3) of
+        each of its faces after the top's."""
+        bottom = min(float(self.ys.min()), lowest)
+        cached = self.__dict__.get("_solid_cache")
+        if cached is not None and cached[0] < bottom:
+            return cached[1], cached[2]
+        bottom -= 1.0 + abs(bottom)
+        mesh = self.closed_mesh(bottom)
+        nx, nz = self.heights.shape
+        n_top = 2 * (nx - 1) * (nz - 1)
+        # closed_mesh's faces after the top's: m upper and m lower wall triangles over the
+        # border edges b -> a (in the same order; the upper ones start with b, a), then a
+        # bottom fan of m (below every segment: never crossed)
+        m = (mesh.faces.shape[0] - n_top) // 3
+        ia, ka = np.divmod(mesh.faces[n_top:n_top + m, 1], nz)
+        ib, kb = np.divmod(mesh.faces[n_top:n_top + m, 0], nz)
+        wall = np.select([(ia == 0) & (ib == 0), (ia == nx - 1) & (ib == nx - 1),
+                          (ka == 0) & (kb == 0)], [0, 1, 2], 3)
+        wall_of_face = np.concatenate([wall, wall, np.full(m, 3)])
+        object.__setattr__(self, "_solid_cache", (bottom, mesh, wall_of_face))
+        return mesh, wall_of_face
 
     def __repr__(self):
         nx, nz = self.heights.shape

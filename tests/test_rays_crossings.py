@@ -485,6 +485,52 @@ def test_heightfield_crossings_surface_and_walls():
     assert sorted(top.index.tolist()) == sorted(c.index[surface].tolist())
 
 
+def test_heightfield_crossings_label_walls_like_intersect_segments():
+    rng = np.random.default_rng(3)
+    field = geom.Heightfield(rng.random((6, 5)), spacing=(0.5, 0.4), origin=(-1.5, -0.5, -1.0))
+    lower, upper = field.top_bounds()
+    starts = rng.uniform(lower - 0.5, upper + 0.5, (400, 3))
+    ends = rng.uniform(lower - 0.5, upper + 0.5, (400, 3))
+    ends[:150, 1] = starts[:150, 1] = rng.uniform(lower[1] - 1, lower[1], 150)  # walls only
+    c = field.segment_crossings(starts, ends)
+    hits = field.intersect_segments(starts, ends)
+    first = c.offsets[:-1][hits.hit]
+    assert np.all(np.diff(c.offsets)[~hits.hit] == 0)
+    np.testing.assert_array_equal(c.index[first], hits.index[hits.hit])
+    np.testing.assert_allclose(c.t[first], hits.t[hits.hit], rtol=0, atol=1e-12)
+    walls = c.index < 0
+    assert walls[:150].any() and set(c.index[walls].tolist()) <= {-2, -3, -4, -5}
+    # each wall's crossings lie in its plane, with its normal
+    for index, axis, value, sign in ((-2, 0, lower[0], -1), (-3, 0, upper[0], 1),
+                                     (-4, 2, lower[2], -1), (-5, 2, upper[2], 1)):
+        mine = c.index == index
+        np.testing.assert_allclose(c.point[mine, axis], value, atol=1e-12)
+        assert np.all(c.normal[mine, axis] == sign)
+    # the closed mesh behind the crossings is made once, and again only for lower segments
+    kept = field.__dict__["_solid_cache"][1]
+    field.segment_crossings(starts[:10], ends[:10])
+    assert field.__dict__["_solid_cache"][1] is kept
+    field.segment_crossings([0, -100.0, 0], [0, -99.0, 0.1])
+    assert field.__dict__["_solid_cache"][1] is not kept
+
+
+def test_heightfield_crossing_on_a_corner_line_is_the_x_walls():
+    field = geom.Heightfield(np.ones((3, 3)), spacing=(1.0, 1.0))  # footprint [0, 2]^2
+    half = np.sqrt(0.5)
+    # horizontal, below the top, diagonally through the corner lines over (0, 0) and (2, 2)
+    c = field.segment_crossings([[-1, 0.5, -1]], [[3, 0.5, 3]])
+    hits = field.intersect_segments([[-1, 0.5, -1]], [[3, 0.5, 3]])
+    assert c.index.tolist() == [-2, -3] and c.entering.tolist() == [True, False]
+    np.testing.assert_array_equal(c.normal, [[-half, 0, -half], [half, 0, half]])
+    assert hits.index[0] == -2
+    np.testing.assert_array_equal(c.normal[0], hits.normal[0])
+    # in the x wall's plane x = 0 the segment touches the surface (a hit: the z wall's, by
+    # the tie rule) but never enters the solid: no crossing
+    c = field.segment_crossings([[0, 0.5, -1]], [[0, 0.5, 1]])
+    hits = field.intersect_segments([[0, 0.5, -1]], [[0, 0.5, 1]])
+    assert c.offsets.tolist() == [0, 0] and hits.index.tolist() == [-4]
+
+
 def test_approximate_crossings_of_a_union_of_spheres():
     a = geom.Sphere([-1.0, 0.0, 0.0], 0.6)
     b = geom.Sphere([1.0, 0.1, 0.0], 0.5)
