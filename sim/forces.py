@@ -141,13 +141,27 @@ class Gravity:
         self.g = as_vector(array, "g", array.shape[0])
 
     def force(self, x, v, t):
-        """Force on a unit mass, ``g`` for every particle ``(n, d) float64``."""
+        """Force on a unit mass, ``g`` for every particle ``(n, d) float64``.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> sim.Gravity([0, -9.81]).force(np.zeros((1, 2)), np.zeros((1, 2)), 0.0)
+        array([[ 0.  , -9.81]])
+        """
         if x.shape[1] != self.g.shape[0]:
             raise ValueError(f"g has {self.g.shape[0]} components but x has {x.shape[1]}")
         return np.broadcast_to(self.g, x.shape).copy()
 
     def jacobians(self, x, v, t):
-        """``(dF/dx, dF/dv)``: both zero, returned as ``(None, None)``."""
+        """``(dF/dx, dF/dv)``: both zero, returned as ``(None, None)``.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> sim.Gravity([0, -9.81]).jacobians(np.zeros((1, 2)), np.zeros((1, 2)), 0.0)
+        (None, None)
+        """
         return None, None
 
     def energy(self, x, mass):
@@ -214,7 +228,18 @@ class Springs:
         as_indices(self.pairs, "pairs", 2, x.shape[0])
 
     def force(self, x, v, t):
-        """Spring and damping forces ``(n, d) float64`` on every particle."""
+        """Spring and damping forces ``(n, d) float64`` on every particle.
+
+        Examples
+        --------
+        A stretched spring pulls its ends together; damping resists the ends' separation:
+
+        >>> import numpy as np, sim
+        >>> spring = sim.Springs([[0, 1]], stiffness=10.0, rest_length=1.0, damping=1.0)
+        >>> spring.force(np.array([[0.0, 0], [2, 0]]), np.array([[0.0, 0], [1, 0]]), 0.0)
+        array([[ 11.,   0.],
+               [-11.,   0.]])
+        """
         self._check(x)
         return _spring_force(x, v, self.pairs, self.stiffness, self.rest_length, self.damping)
 
@@ -270,7 +295,14 @@ class Drag:
         self.c = as_nonnegative(c, "c")
 
     def force(self, x, v, t):
-        """Drag forces ``-c v``, ``(n, d) float64``."""
+        """Drag forces ``-c v``, ``(n, d) float64``.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> sim.Drag(2.0).force(np.zeros((1, 2)), np.array([[1.0, -3.0]]), 0.0)
+        array([[-2.,  6.]])
+        """
         return -self.c * v
 
     def jacobians(self, x, v, t):
@@ -367,7 +399,16 @@ class Repulsion:
         return distance, active, normal, approach
 
     def force(self, x, v, t):
-        """Penalty forces ``(n, 3) float64``: zero outside the layer (see the Examples above)."""
+        """Penalty forces ``(n, 3) float64``: zero outside the layer (see the Examples above).
+
+        Examples
+        --------
+        >>> import numpy as np, geom, sim
+        >>> ball = sim.Repulsion(geom.Sphere([0, 0, 0], 1.0), stiffness=10.0, thickness=0.5)
+        >>> ball.force(np.array([[0, 0, 1.25], [0, 0, 3.0]]), np.zeros((2, 3)), 0.0)
+        array([[0. , 0. , 2.5],
+               [0. , 0. , 0. ]])
+        """
         distance, active, normal, approach = self._layer(x, v)
         magnitude = np.where(active, self.stiffness * (self.thickness - distance), 0.0)
         magnitude = magnitude - self.damping * approach
@@ -493,7 +534,16 @@ class ParticleContacts:
         return pairs, np.full(m, self.stiffness), np.full(m, 2.0 * self.radius), np.zeros(m)
 
     def force(self, x, v, t):
-        """Contact forces ``(n, d) float64`` (see the Examples above)."""
+        """Contact forces ``(n, d) float64`` (see the Examples above).
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> x = np.array([[0.0, 0, 0], [0, 0.5, 0]])  # overlapping by 0.5
+        >>> sim.ParticleContacts(radius=0.5, stiffness=10.0).force(x, np.zeros((2, 3)), 0.0)
+        array([[ 0., -5.,  0.],
+               [ 0.,  5.,  0.]])
+        """
         return _spring_force(x, v, *self._springs(x))
 
     def jacobians(self, x, v, t):
@@ -510,7 +560,15 @@ class ParticleContacts:
         return _spring_jacobians(x, v, *self._springs(x))
 
     def energy(self, x, mass=None):
-        """Penalty energy ``sum k (2r - l)^2 / 2`` of the touching pairs (see above)."""
+        """Penalty energy ``sum k (2r - l)^2 / 2`` of the touching pairs (see above).
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> x = np.array([[0.0, 0, 0], [0, 0.5, 0]])
+        >>> sim.ParticleContacts(radius=0.5, stiffness=10.0).energy(x)
+        1.25
+        """
         pairs, k, rest, _ = self._springs(x)
         _, length = _pair_geometry(x, pairs)
         return 0.5 * float(np.sum(k * (length - rest) ** 2))

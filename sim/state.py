@@ -142,12 +142,28 @@ class State:
         return np.where(self.pinned, 0.0, 1.0 / self.mass)
 
     def kinetic_energy(self) -> float:
-        """Total kinetic energy of the free particles, a float."""
+        """Total kinetic energy of the free particles, a float.
+
+        Examples
+        --------
+        >>> import sim
+        >>> sim.State([[0, 0, 0], [1, 0, 0]], v=[[3, 4, 0], [1, 0, 0]], mass=[2, 1]).kinetic_energy()
+        25.5
+        """
         free = ~self.pinned
         return 0.5 * float(np.sum(self.mass[free] * np.sum(self.v[free] ** 2, axis=1)))
 
     def copy(self) -> "State":
-        """A copy with its own (read-only) arrays."""
+        """A copy with its own (read-only) arrays.
+
+        Examples
+        --------
+        >>> import sim
+        >>> state = sim.State([[0.0, 1.0, 2.0]])
+        >>> twin = state.copy()
+        >>> bool((twin.x == state.x).all()), twin.x is state.x, twin.x.flags.writeable
+        (True, False, False)
+        """
         return State._make(
             self.x.copy(), self.v.copy(), self.mass.copy(), self.t, self.iterations,
             self.residuals.copy(), self._clear_of,
@@ -274,11 +290,29 @@ class FirstOrder:
         self.jacobian = jacobian
 
     def evaluate(self, x, t):
-        """The velocity field at ``x (n, d)``, checked: ``(n, d)`` float64."""
+        """The velocity field at ``x (n, d)``, checked: ``(n, d)`` float64.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> sim.FirstOrder(lambda x, t: -x).evaluate(np.array([[1.0, 2.0]]), 0.0)
+        array([[-1., -2.]])
+        """
         return _check_output(self.velocity(x, t), x.shape, f"velocity (at t={t:g})")
 
     def velocity_jacobian(self, x, t):
-        """dv/dx at ``x`` as an ``(n*d, n*d)`` CSR matrix (analytic or finite differences)."""
+        """dv/dx at ``x`` as an ``(n*d, n*d)`` CSR matrix (analytic or finite differences).
+
+        Examples
+        --------
+        Without an analytic Jacobian, central differences (exact to rounding for a linear field):
+
+        >>> import numpy as np, sim
+        >>> spin = sim.FirstOrder(lambda x, t: np.stack([-x[:, 1], x[:, 0]], axis=1))
+        >>> np.round(spin.velocity_jacobian(np.array([[1.0, 2.0]]), 0.0).toarray(), 9)
+        array([[ 0., -1.],
+               [ 1.,  0.]])
+        """
         n, d = x.shape
         if self.jacobian is not None:
             return as_jacobian(self.jacobian(x, t), n, d)
@@ -345,7 +379,16 @@ class SecondOrder:
         return fields, forces
 
     def force(self, x, v, t, mass):
-        """Total force ``(n, d)`` on particles of ``mass (n,)``; pinned ones get zero."""
+        """Total force ``(n, d)`` on particles of ``mass (n,)``; pinned ones get zero.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> system = sim.SecondOrder([sim.Gravity([0, -10.0])])
+        >>> system.force(np.zeros((2, 2)), np.zeros((2, 2)), 0.0, np.array([2.0, np.inf]))
+        array([[  0., -20.],
+               [  0.,   0.]])
+        """
         fields, forces = self._split(x, v, t)
         total = np.zeros_like(x) if forces is None else np.array(forces, dtype=np.float64)
         if fields is not None:
@@ -356,7 +399,15 @@ class SecondOrder:
 
     def acceleration(self, x, v, t, mass):
         """``F / m`` ``(n, d)``; per-unit-mass fields are added as they are (no m g / m
-        rounding); pinned particles get zero."""
+        rounding); pinned particles get zero.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> system = sim.SecondOrder([sim.Gravity([0, -10.0]), sim.Drag(1.0)])
+        >>> system.acceleration(np.zeros((1, 2)), np.array([[2.0, 0]]), 0.0, np.array([4.0]))
+        array([[ -0.5, -10. ]])
+        """
         fields, forces = self._split(x, v, t)
         pinned = np.isinf(mass)
         if forces is None:
@@ -370,7 +421,17 @@ class SecondOrder:
         return total
 
     def jacobians(self, x, v, t):
-        """Summed ``(dF/dx, dF/dv)``: CSR ``(n*d, n*d)`` matrices or None where zero."""
+        """Summed ``(dF/dx, dF/dv)``: CSR ``(n*d, n*d)`` matrices or None where zero.
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> dfdx, dfdv = sim.SecondOrder([sim.Drag(0.5)]).jacobians(np.zeros((1, 2)),
+        ...                                                        np.zeros((1, 2)), 0.0)
+        >>> dfdx, dfdv.toarray()
+        (None, array([[-0.5,  0. ],
+               [ 0. , -0.5]]))
+        """
         n, d = x.shape
         stiffness = damping = None
         for f in self.forces:
@@ -386,7 +447,15 @@ class SecondOrder:
         return stiffness, damping
 
     def potential_energy(self, x, mass):
-        """Sum of the forces' ``energy(x, mass)`` where they define one (a float)."""
+        """Sum of the forces' ``energy(x, mass)`` where they define one (a float).
+
+        Examples
+        --------
+        >>> import numpy as np, sim
+        >>> system = sim.SecondOrder([sim.Gravity([0, -10.0]), sim.Springs([[0, 1]], 4.0, 1.0)])
+        >>> system.potential_energy(np.array([[0, 1.0], [0, 3.0]]), np.array([1.0, 1.0]))
+        42.0
+        """
         total = 0.0
         for f in self.forces:
             energy = getattr(f, "energy", None)
