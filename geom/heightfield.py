@@ -232,6 +232,16 @@ class Heightfield(Shape):
         values map to ``0..height_scale``. A constant image gives a flat field. Colour and
         palette images are rejected (``ValueError``): convert them to greyscale first (e.g.
         ``PIL.Image.open(path).convert("L")``) so the rule is yours.
+
+        Examples
+        --------
+        >>> import pathlib, tempfile, numpy as np, geom
+        >>> from PIL import Image
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "hill.png"
+        >>> Image.fromarray(np.array([[0, 0, 0], [0, 255, 0]], np.uint8)).save(path)
+        >>> field = geom.Heightfield.from_image(path, spacing=2.0, height_scale=10.0)
+        >>> field.shape, float(field.height(2.0, 2.0))  # column 1, row 1: the white pixel
+        ((3, 2), 10.0)
         """
         from PIL import Image
 
@@ -276,6 +286,13 @@ class Heightfield(Shape):
         Returns
         -------
         float64 array of the broadcast shape (a float for scalars)
+
+        Examples
+        --------
+        >>> import geom
+        >>> field = geom.Heightfield([[0, 0], [2, 2]], spacing=(1, 1))  # rises along x
+        >>> field.height([0.0, 0.5, 1.0, 3.0], 0.5)
+        array([ 0.,  1.,  2., nan])
         """
         scalar = np.ndim(x) == 0 and np.ndim(z) == 0
         x = as_array(x, "x")
@@ -304,6 +321,13 @@ class Heightfield(Shape):
         Returns
         -------
         (n,) float64 (a float for one point)
+
+        Examples
+        --------
+        >>> import geom
+        >>> field = geom.Heightfield([[0, 0], [2, 2]], spacing=(1, 1))
+        >>> field.vertical_distance([[0.5, 3.0, 0.5], [0.5, 0.0, 0.5]])
+        array([ 2., -1.])
         """
         p, single = as_points(points)
         if p.shape[0] == 0:
@@ -321,6 +345,13 @@ class Heightfield(Shape):
         faces : (2 * (nx - 1) * (nz - 1), 3) intp
             Face ``2 * (i * (nz - 1) + k) + t`` is triangle ``t`` of cell ``(i, k)`` (see the
             class Notes), counter-clockwise seen from above (normals point up).
+
+        Examples
+        --------
+        >>> import geom
+        >>> vertices, faces = geom.Heightfield([[0, 0], [2, 2]]).mesh_arrays()
+        >>> vertices.shape, faces.tolist()
+        ((4, 3), [[0, 3, 2], [0, 1, 3]])
         """
         nx, nz = self.heights.shape
         vertices = np.empty((nx, nz, 3))
@@ -339,7 +370,15 @@ class Heightfield(Shape):
 
     def to_mesh(self):
         """The top's triangulation as a :class:`geom.TriangleMesh` (open, without the walls;
-        same face order)."""
+        same face order).
+
+        Examples
+        --------
+        >>> import geom
+        >>> top = geom.Heightfield([[0, 0], [2, 2]]).to_mesh()
+        >>> top.n_faces, top.is_closed
+        (2, False)
+        """
         from .mesh import TriangleMesh
 
         return TriangleMesh(*self.mesh_arrays())
@@ -353,6 +392,14 @@ class Heightfield(Shape):
         Returns
         -------
         pyvista.PolyData
+
+        Examples
+        --------
+        PyVista is optional, so this example checks the result only where it is installed:
+
+        >>> import importlib.util, geom
+        >>> if importlib.util.find_spec("pyvista"):
+        ...     assert geom.Heightfield([[0, 0], [2, 2]]).to_pyvista().n_cells == 2
         """
         return self.to_mesh().to_pyvista()
 
@@ -364,13 +411,29 @@ class Heightfield(Shape):
 
     def bounds(self):
         """``(2, 3)`` float64: the footprint, and y from ``-inf`` (the walls reach down
-        without end) to the highest vertex."""
+        without end) to the highest vertex.
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Heightfield([[0, 1], [2, 3]]).bounds()
+        array([[  0., -inf,   0.],
+               [  1.,   3.,   1.]])
+        """
         return np.array([[self.xs[0], -np.inf, self.zs[0]],
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 
     def top_bounds(self):
         """``(2, 3)`` float64: the box of the top alone (footprint, lowest and highest
-        vertex)."""
+        vertex).
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.Heightfield([[0, 1], [2, 3]]).top_bounds()
+        array([[0., 0., 0.],
+               [1., 3., 1.]])
+        """
         return np.array([[self.xs[0], self.ys.min(), self.zs[0]],
                          [self.xs[-1], self.ys.max(), self.zs[-1]]])
 

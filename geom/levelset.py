@@ -148,6 +148,14 @@ class LevelSet(Shape):
         ValueError
             When the grid would have more than ``MAX_NODES`` = 2**28 nodes (the
             memory budget: 2 GiB of float64 values); the message gives the size.
+
+        Examples
+        --------
+        >>> import geom
+        >>> ball = geom.LevelSet.from_shape(geom.Sphere([0, 0, 0], 1.0),
+        ...                                 [[-1.5, -1.5, -1.5], [1.5, 1.5, 1.5]], 0.1)
+        >>> ball.values.shape, round(float(ball.signed_distance([0, 0, 0.5])), 6)
+        ((31, 31, 31), -0.5)
         """
         if not isinstance(shape, Shape):
             raise ValueError(f"shape must be a geom.Shape, got {type(shape).__name__}")
@@ -285,6 +293,19 @@ class LevelSet(Shape):
         The zero set moves only through the interface nodes' new values: exact
         for a planar interface, a small fraction of a cell for a curved one
         resolved by the grid (measured < 0.1 cell in the tests).
+
+        Examples
+        --------
+        Twice a sphere's distance has the right zero set but gradient 2; reinitialised, it is
+        a distance again (to first order away from the interface):
+
+        >>> import numpy as np, geom
+        >>> doubled = geom.LevelSet.from_shape(geom.Sphere([0, 0, 0], 1.0),
+        ...                                    [[-1.5, -1.5, -1.5], [1.5, 1.5, 1.5]], 0.1)
+        >>> doubled = geom.LevelSet(2 * doubled.values, doubled.origin, doubled.spacing)
+        >>> fixed = doubled.reinitialize()
+        >>> np.round([doubled.signed_distance([0, 0, 1.4]), fixed.signed_distance([0, 0, 1.4])], 2)
+        array([0.8, 0.4])
         """
         if (isinstance(max_rounds, bool) or not isinstance(max_rounds, numbers.Integral)
                 or max_rounds < 1):

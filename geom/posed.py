@@ -233,7 +233,16 @@ class Posed(Shape):
         return SegmentHits(hit, t, point, _rotate(self._rotation, normal), index)
 
     def bounds(self):
-        """``(2, 3)`` float64: a box around the base's bounds moved by the pose (see Notes)."""
+        """``(2, 3)`` float64: a box around the base's bounds moved by the pose (see Notes).
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> moved = geom.Sphere([0, 0, 0], 1.0).posed(translation=[5, 0, 0])
+        >>> np.round(moved.bounds(), 9)
+        array([[ 4., -1., -1.],
+               [ 6.,  1.,  1.]])
+        """
         lower, upper = self._base.bounds()
         r = self._rotation
         # interval image of the box: per world axis, each term r_ij [lower_j, upper_j]

@@ -19,6 +19,15 @@ class ClosestPoints(NamedTuple):
     index : (n,) intp
         Triangle or cell holding ``point``; -1 where an index means nothing
         (analytic primitives, implicit functions).
+
+    Examples
+    --------
+    A NamedTuple: unpack it or use the fields.
+
+    >>> import geom
+    >>> point, distance, index = geom.Sphere([0, 0, 0], 1.0).closest_point([[0, 0, 3.0]])
+    >>> point, distance, index
+    (array([[0., 0., 1.]]), array([2.]), array([-1]))
     """
 
     point: np.ndarray
@@ -41,6 +50,13 @@ class SegmentHits(NamedTuple):
         Unit outward surface normal at the crossing; NaN on a miss.
     index : (n,) intp
         Triangle or cell crossed; -1 on a miss or where an index means nothing.
+
+    Examples
+    --------
+    >>> import geom
+    >>> hits = geom.Plane([0, 0, 0], [0, 0, 1]).intersect_segments([[0, 0, 1.0]], [[0, 0, -3.0]])
+    >>> hits.hit, hits.t, hits.point
+    (array([ True]), array([0.25]), array([[0., 0., 0.]]))
     """
 
     hit: np.ndarray
@@ -51,7 +67,14 @@ class SegmentHits(NamedTuple):
 
     @classmethod
     def misses(cls, n):
-        """``n`` misses: hit False, t inf, NaN point and normal, index -1."""
+        """``n`` misses: hit False, t inf, NaN point and normal, index -1.
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.SegmentHits.misses(1)
+        SegmentHits(hit=array([False]), t=array([inf]), point=array([[nan, nan, nan]]), normal=array([[nan, nan, nan]]), index=array([-1]))
+        """
         return cls(
             np.zeros(n, dtype=bool),
             np.full(n, np.inf),
@@ -84,6 +107,16 @@ class SegmentCrossings(NamedTuple):
         True where the segment goes from outside to inside the solid there.
     inside_length : (n,) float64
         Length of each segment that lies inside the solid.
+
+    Examples
+    --------
+    A segment through a sphere enters and leaves; one beside it crosses nothing:
+
+    >>> import geom
+    >>> c = geom.Sphere([0, 0, 0], 1.0).segment_crossings([[-2, 0, 0], [-2, 5, 0]],
+    ...                                                   [[2, 0, 0], [2, 5, 0]])
+    >>> c.offsets, c.t, c.entering, c.inside_length
+    (array([0, 2, 2]), array([0.25, 0.75]), array([ True, False]), array([2., 0.]))
     """
 
     offsets: np.ndarray
@@ -102,7 +135,15 @@ class SegmentCrossings(NamedTuple):
 
     @classmethod
     def empty(cls, n):
-        """``n`` segments without crossings (``inside_length`` 0)."""
+        """``n`` segments without crossings (``inside_length`` 0).
+
+        Examples
+        --------
+        >>> import geom
+        >>> empty = geom.SegmentCrossings.empty(2)
+        >>> empty.offsets, empty.t.shape, empty.inside_length
+        (array([0, 0, 0]), (0,), array([0., 0.]))
+        """
         return cls(np.zeros(n + 1, dtype=np.intp), np.zeros(0), np.zeros((0, 3)),
                    np.zeros((0, 3)), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool),
                    np.zeros(n))

@@ -68,6 +68,18 @@ class Shape:
     has_distance_hessian : bool
         True when :meth:`signed_distance_hessian` is available (a closed form or,
         for level sets, differences of the grid).
+
+    Examples
+    --------
+    Every shape answers the same queries, on batches or on one point:
+
+    >>> import numpy as np, geom
+    >>> shapes = [geom.Sphere([0, 0, 0], 1.0), geom.Box([0, 0, 0], [1, 1, 1]),
+    ...           geom.Capsule([0, 0, -1], [0, 0, 1], 0.5)]
+    >>> [bool(shape.contains([0, 0, 0.9])) for shape in shapes]
+    [True, True, True]
+    >>> np.round([shape.signed_distance([0, 0, 3.0]) for shape in shapes], 6)
+    array([2. , 2. , 1.5])
     """
 
     distance_is_exact = True
