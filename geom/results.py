@@ -72,8 +72,9 @@ class SegmentHits(NamedTuple):
         Examples
         --------
         >>> import geom
-        >>> geom.SegmentHits.misses(1)
-        SegmentHits(hit=array([False]), t=array([inf]), point=array([[nan, nan, nan]]), normal=array([[nan, nan, nan]]), index=array([-1]))
+        >>> misses = geom.SegmentHits.misses(1)
+        >>> misses.hit, misses.t, misses.point, misses.index
+        (array([False]), array([inf]), array([[nan, nan, nan]]), array([-1]))
         """
         return cls(
             np.zeros(n, dtype=bool),

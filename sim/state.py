@@ -147,7 +147,8 @@ class State:
         Examples
         --------
         >>> import sim
-        >>> sim.State([[0, 0, 0], [1, 0, 0]], v=[[3, 4, 0], [1, 0, 0]], mass=[2, 1]).kinetic_energy()
+        >>> state = sim.State([[0, 0, 0], [1, 0, 0]], v=[[3, 4, 0], [1, 0, 0]], mass=[2, 1])
+        >>> state.kinetic_energy()
         25.5
         """
         free = ~self.pinned
