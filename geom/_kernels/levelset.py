@@ -12,7 +12,7 @@ sum).
 
 import numpy as np
 
-from geom._jit import njit, pjit, prange
+from geom._jit import njit, prange, serial_and_parallel
 
 # Direction used where the gradient vanishes (must match geom.levelset).
 FALLBACK = (0.0, 0.0, 1.0)
@@ -111,32 +111,18 @@ def value(values, origin, spacing, x, y, z):
     return result
 
 
-@pjit
-def evaluate(values, origin, spacing, points, out):
+def _evaluate(values, origin, spacing, points, out):
     """``out[p]`` = extended interpolant at ``points[p]``; ``points (n, 3)``, ``out (n,)``."""
     for p in prange(points.shape[0]):
         out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2])
 
 
-@njit
-def evaluate_serial(values, origin, spacing, points, out):
-    """:func:`evaluate` on one thread (small batches: no thread start-up)."""
-    for p in range(points.shape[0]):
-        out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2])
 
-
-@pjit
-def evaluate_contains(values, origin, spacing, points, out):
+def _evaluate_contains(values, origin, spacing, points, out):
     """``out[p]`` = interpolant < 0 at ``points[p]``; ``out (n,)`` bool."""
     for p in prange(points.shape[0]):
         out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2]) < 0.0
 
-
-@njit
-def evaluate_contains_serial(values, origin, spacing, points, out):
-    """:func:`evaluate_contains` on one thread."""
-    for p in range(points.shape[0]):
-        out[p] = value(values, origin, spacing, points[p, 0], points[p, 1], points[p, 2]) < 0.0
 
 
 @njit(inline="always")
@@ -156,18 +142,11 @@ def _normal_one(values, origin, spacing, points, p, out):
     out[p, 0], out[p, 1], out[p, 2] = _normalise(gx, gy, gz)
 
 
-@pjit
-def evaluate_normal(values, origin, spacing, points, out):
+def _evaluate_normal(values, origin, spacing, points, out):
     """``out[p]`` = unit gradient of the extended interpolant; ``out (n, 3)``."""
     for p in prange(points.shape[0]):
         _normal_one(values, origin, spacing, points, p, out)
 
-
-@njit
-def evaluate_normal_serial(values, origin, spacing, points, out):
-    """:func:`evaluate_normal` on one thread."""
-    for p in range(points.shape[0]):
-        _normal_one(values, origin, spacing, points, p, out)
 
 
 @njit
@@ -195,8 +174,7 @@ def _closest_one(values, origin, spacing, points, p, max_iterations, out_points,
     out_cells[p] = cell
 
 
-@pjit
-def closest_points(values, origin, spacing, points, max_iterations, out_points, out_cells):
+def _closest_points(values, origin, spacing, points, max_iterations, out_points, out_cells):
     """Newton projection ``q <- q - phi grad phi / |grad phi|^2`` onto the zero set.
 
     Stops when a step is below 1e-12 of the smallest spacing or after
@@ -206,13 +184,6 @@ def closest_points(values, origin, spacing, points, max_iterations, out_points, 
     for p in prange(points.shape[0]):
         _closest_one(values, origin, spacing, points, p, max_iterations, out_points, out_cells)
 
-
-@njit
-def closest_points_serial(values, origin, spacing, points, max_iterations, out_points,
-                          out_cells):
-    """:func:`closest_points` on one thread."""
-    for p in range(points.shape[0]):
-        _closest_one(values, origin, spacing, points, p, max_iterations, out_points, out_cells)
 
 
 @njit
@@ -492,8 +463,7 @@ def _crossing_one(values, origin, spacing, lipschitz, starts, ends, p, out_t, ou
     out_normal[p, 0], out_normal[p, 1], out_normal[p, 2] = nx, ny, nz
 
 
-@pjit
-def first_crossings(values, origin, spacing, lipschitz, starts, ends, out_t, out_cell,
+def _first_crossings(values, origin, spacing, lipschitz, starts, ends, out_t, out_cell,
                     out_normal):
     """First crossing of each segment with the interpolated zero set.
 
@@ -506,14 +476,6 @@ def first_crossings(values, origin, spacing, lipschitz, starts, ends, out_t, out
         _crossing_one(values, origin, spacing, lipschitz, starts, ends, p, out_t, out_cell,
                       out_normal)
 
-
-@njit
-def first_crossings_serial(values, origin, spacing, lipschitz, starts, ends, out_t, out_cell,
-                           out_normal):
-    """:func:`first_crossings` on one thread."""
-    for p in range(starts.shape[0]):
-        _crossing_one(values, origin, spacing, lipschitz, starts, ends, p, out_t, out_cell,
-                      out_normal)
 
 
 @njit
@@ -657,3 +619,12 @@ def reinitialize(phi, hx, hy, hz, max_rounds, tolerance):
         if change <= tolerance:
             break
     return distance, rounds
+
+
+# Each batched kernel twice, on one thread (``<name>_serial``, for small batches: no thread
+# start-up) and in parallel (``<name>``), from one source.
+evaluate_serial, evaluate = serial_and_parallel(_evaluate)
+evaluate_contains_serial, evaluate_contains = serial_and_parallel(_evaluate_contains)
+evaluate_normal_serial, evaluate_normal = serial_and_parallel(_evaluate_normal)
+closest_points_serial, closest_points = serial_and_parallel(_closest_points)
+first_crossings_serial, first_crossings = serial_and_parallel(_first_crossings)
