@@ -34,6 +34,17 @@ import time
 import numpy as np
 
 
+def _peer(module, label):
+    """The peer's module, or None (with a note) when it cannot be imported."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except Exception as error:  # noqa: BLE001 - a peer that cannot load is skipped
+        print(f"  {label} skipped: {error}")
+        return None
+
+
 def _timed(function, *args, repeat=1):
     best = np.inf
     result = None
@@ -149,10 +160,8 @@ def _ours(vertices, faces, queries, out):
 
 
 def _open3d(vertices, faces, queries, out, closed):
-    try:
-        import open3d as o3d
-    except Exception as error:  # noqa: BLE001 - a peer that cannot load is skipped
-        print(f"  open3d skipped: {error}")
+    o3d = _peer("open3d", "open3d")
+    if o3d is None:
         return
     scene = o3d.t.geometry.RaycastingScene()
     t0 = time.perf_counter()
@@ -181,10 +190,8 @@ def _open3d(vertices, faces, queries, out, closed):
 
 
 def _fcpw(vertices, faces, queries, out, closed):
-    try:
-        import fcpw
-    except Exception as error:  # noqa: BLE001
-        print(f"  fcpw skipped: {error}")
+    fcpw = _peer("fcpw", "fcpw")
+    if fcpw is None:
         return
     t0 = time.perf_counter()
     scene = fcpw.scene_3D()
@@ -218,21 +225,15 @@ def _fcpw(vertices, faces, queries, out, closed):
                          length.astype(np.float32))
     # FCPW's signed distance is its closest point plus contains: timed as closest point only
     calls = {"closest point": closest, "contains": contains, "segments": segments}
-    for row, kind, points, ends in ROWS:
-        if kind not in calls or (kind == "contains" and not closed):
-            continue
-        seconds, _ = _timed(calls[kind], prepared[points],
-                            None if ends is None else prepared[ends], repeat=3)
-        out[row] = len(queries[points]) / seconds
+    _run_rows(calls, prepared, out, closed=closed)
 
 
 def _embree(vertices, faces, queries, out):
     """Embree through embreex (float32, one thread): first hits only."""
-    try:
-        from embreex import mesh_construction, rtcore_scene
-    except Exception as error:  # noqa: BLE001
-        print(f"  embreex skipped: {error}")
+    embreex = _peer("embreex", "embreex")
+    if embreex is None:
         return
+    from embreex import mesh_construction, rtcore_scene
     scene = rtcore_scene.EmbreeScene()
     mesh_construction.TriangleMesh(scene, vertices[faces].astype(np.float32))
 
@@ -246,10 +247,8 @@ def _embree(vertices, faces, queries, out):
 
 
 def _igl(vertices, faces, queries, out):
-    try:
-        import igl
-    except Exception as error:  # noqa: BLE001
-        print(f"  libigl skipped: {error}")
+    igl = _peer("igl", "libigl")
+    if igl is None:
         return
     f = faces.astype(np.int64)
     n_sub = max(len(queries["uniform"]) // 10, 1000)
@@ -271,10 +270,8 @@ def _trimesh(vertices, faces, queries, out, n_sub, closed):
 
 
 def _fcl(vertices, faces, queries, out, n_sub):
-    try:
-        import fcl
-    except Exception as error:  # noqa: BLE001
-        print(f"  python-fcl skipped: {error}")
+    fcl = _peer("fcl", "python-fcl")
+    if fcl is None:
         return
     model = fcl.BVHModel()
     model.beginModel(len(vertices), len(faces))
