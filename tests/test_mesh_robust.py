@@ -446,6 +446,20 @@ def test_tiny_entries_are_accepted_but_not_a_tiny_scale():
         TriangleMesh(vertices * 1e-35, faces)
 
 
+def test_contains_one_ulp_off_a_face_in_a_coordinate_plane(fixtures_dir):
+    # two_objects.obj: a tetrahedron inside a cube, sharing its corner and three faces'
+    # planes; (0.5, 5e-324, 0.5) is one ulp above the bottom face (inside the cube) and just
+    # outside the tetrahedron's slanted face x + y + z = 1: inside by parity. It was
+    # answered False when the exact predicates lost the subnormal y.
+    from geom.testing import oracles
+
+    mesh = TriangleMesh.load(fixtures_dir / "two_objects.obj")
+    points = np.array([[0.5, 5e-324, 0.5], [0.5, 0.5, 5e-324], [5e-324, 0.5, 0.5],
+                       [0.5, -5e-324, 0.5], [0.5, 1e-320, 0.5], [0.25, 5e-324, 0.75]])
+    np.testing.assert_array_equal(mesh.contains(points), oracles.contains(mesh, points))
+    assert mesh.contains(points).tolist()[:4] == [True, True, True, False]
+
+
 @pytest.mark.parametrize("value", [1e31, -1e300])
 def test_coordinates_outside_the_range_are_rejected(value):
     vertices, faces = _sphere(1)

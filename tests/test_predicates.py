@@ -173,6 +173,33 @@ def test_orient3d_tiny_differences_near_large_coordinates(rng):
     check_orient3d(cases)
 
 
+# one ulp off a face in the plane y = 0 is y = 5e-324: subnormal coordinates next to ones
+# near 1 used to lose their bits in the fallback's per-axis scaling (orient3d answered 0)
+_WIDE_VALUES = [0.0, 5e-324, 1e-320, 1e-310, 2.0**-1022, 3 * 2.0**-1021, 1e-300, 2.0**-600,
+                0.25, 0.5, 0.75, 1.0, float(np.nextafter(1.0, 2.0)), 3.0, 1e10, 1e300]
+
+
+def test_orient3d_subnormal_next_to_normal_coordinates():
+    a, b, c = np.eye(3)
+    assert exact_orient3d(a, b, c, [0.5, 5e-324, 0.5]) == -1
+    assert kernels.orient3d(a, b, c, np.array([0.5, 5e-324, 0.5])) == -1
+    assert kernels.orient3d(a, b, c, np.array([0.5, -5e-324, 0.5])) == 1
+
+
+def test_orient3d_and_orient2d_over_every_range_of_magnitudes(rng):
+    values = np.array(_WIDE_VALUES)
+    cases = []
+    for _ in range(3000):
+        points = rng.choice(values, (4, 3)) * rng.choice([1.0, 1.0, -1.0], (4, 3))
+        if rng.random() < 0.5:  # d shares a's x and y: many determinants near zero
+            points[3, :2] = points[0, :2]
+        cases.append(tuple(points))
+    check_orient3d(cases)
+    a, b, c = (np.array([case[i][:2] for case in cases]) for i in range(3))
+    want = [exact_orient2d(*(case[i][:2] for i in range(3))) for case in cases]
+    np.testing.assert_array_equal(predicates.orient2d(a, b, c), want)
+
+
 def test_orient2d_collinear_up_to_rounding(rng):
     for scale in (1.0, 1e6, 1e-300, 1e300):
         a = rng.uniform(-1, 1, (500, 2)) * scale

@@ -37,9 +37,12 @@ valid for tiny inputs, which then go to the exact stages. The exact fallback fir
 each axis by a power of two so that the largest coordinate on it lies in [0.5, 1):
 scaling a column of the determinant by a positive number keeps its sign, and it removes
 overflow (coordinates near 1e300 are fine) and underflow of uniformly tiny inputs (near
-1e-300). The fallback is exact when, after that scaling, no
-partial product underflows, which holds when on every axis each nonzero coordinate is at
-least about 2**-250 times the largest one on that axis among the points of the predicate.
+1e-300). That fallback is exact when the scaling loses no bits and no partial product
+underflows, which holds when on every axis each nonzero coordinate is at least about
+2**-250 times the largest one on that axis among the points of the predicate; otherwise (a
+subnormal coordinate next to one near 1, as one ulp off a face in a coordinate plane) the
+sign comes from :func:`_determinant_sign_wide`, which keeps the exponents of its products
+apart and is exact for every finite input whose coordinate differences are finite.
 
 Cost per scalar orient3d call (benchmarks/bench_predicates.py on a shared 2-core machine,
 varying with its load): about 20 ns when the filter decides (random input: always), about
@@ -269,6 +272,106 @@ def _axis_exponent(v0, v1, v2, v3):
     return math.frexp(m)[1]
 
 
+# ---- the exact sign for any range of magnitudes ----------------------------------------
+#
+# The expansion stages scale each axis so that its largest coordinate lies in [0.5, 1). That
+# is exact, and keeps every partial product a normal float, while the coordinates of one axis
+# span less than about 2**750; a subnormal coordinate next to one near 1 (a point one ulp off
+# a face in the plane y = 0 has y = 5e-324) loses bits when scaled, and products of such tiny
+# components underflow. For those inputs the determinant is evaluated as a sum of monomials
+# (products of one component of each row's exact difference), each written as a product of
+# frexp mantissas (an expansion of at most four components in [2**-162, 1), never tiny) times
+# a power of two kept apart as an integer exponent. The monomials are added from the largest
+# exponent down; once the running sum is nonzero and larger than all the monomials left can
+# be together, its sign is the determinant's. Nothing is rounded, so the sign is exact for
+# any finite inputs whose differences are finite.
+
+# (columns of rows 0, 1, 2 and the permutation's sign) for the 3 x 3 and 2 x 2 determinants
+_PERMUTATIONS3 = np.array([[0, 1, 2, 1], [1, 2, 0, 1], [2, 0, 1, 1],
+                           [0, 2, 1, -1], [1, 0, 2, -1], [2, 1, 0, -1]], dtype=np.int64)
+_PERMUTATIONS2 = np.array([[0, 1, 0, 1], [1, 0, 0, -1]], dtype=np.int64)
+
+
+@njit
+def _determinant_sign_wide(heads, tails, k, permutations):
+    """Exact sign of det(heads + tails) for a k x k matrix (k = 2 or 3) whose entries are
+    exact sums ``heads[r, c] + tails[r, c]`` of two floats, for any magnitudes."""
+    n = permutations.shape[0] << k
+    exponents = np.empty(n, dtype=np.int64)
+    parts = np.zeros((n, 4))
+    lengths = np.zeros(n, dtype=np.int64)
+    buf = np.empty(8)
+    count = 0
+    for p in range(permutations.shape[0]):
+        for choice in range(1 << k):
+            mantissa, exponent = 1.0, 0
+            for r in range(k):
+                x = tails[r, permutations[p, r]] if (choice >> r) & 1 else \
+                    heads[r, permutations[p, r]]
+                if x == 0.0:
+                    mantissa = 0.0
+                    break
+                f, e = math.frexp(x)
+                exponent += e
+                if r == 0:
+                    mantissa = f
+            if mantissa == 0.0:
+                continue
+            # the product of the k mantissas (each in [0.5, 1)) as an expansion
+            buf[0] = mantissa * permutations[p, 3]
+            length = 1
+            for r in range(1, k):
+                x = tails[r, permutations[p, r]] if (choice >> r) & 1 else \
+                    heads[r, permutations[p, r]]
+                length = _scale_expansion(buf, 0, length, math.frexp(x)[0], 4)
+                for i in range(length):
+                    buf[i] = buf[4 + i]
+            exponents[count] = exponent
+            lengths[count] = length
+            for i in range(length):
+                parts[count, i] = buf[i]
+            count += 1
+    order = np.argsort(-exponents[:count], kind="mergesort")
+    size = 4 * n + 1  # the sum's, the monomial's and the new sum's regions
+    total = np.empty(3 * size)
+    total[0] = 0.0
+    total_len = 1
+    base = 0  # the running sum's value is total * 2**base
+    for j in range(count):
+        m = order[j]
+        s = exponents[m]
+        top = total[total_len - 1]
+        if top == 0.0:
+            base = s
+        elif s < base:
+            # what is left is below (count - j) * 2**s < 2**(s + 7); the sum exceeds
+            # |top| (1 - 2**-52) > 2**(frexp(top) - 2) times 2**base
+            if math.frexp(top)[1] - 2 + base >= s + 7:
+                break
+            for i in range(total_len):  # scaled up by less than 2**9: exact, finite
+                total[i] = math.ldexp(total[i], base - s)
+            base = s
+        for i in range(lengths[m]):
+            total[size + i] = parts[m, i]
+        new_len = _expansion_sum(total, 0, total_len, size, lengths[m], 2 * size)
+        for i in range(new_len):
+            total[i] = total[2 * size + i]
+        total_len = new_len
+    top = total[total_len - 1]
+    return int(top > 0.0) - int(top < 0.0)
+
+
+@njit
+def _lossless_axis(values, e):
+    """Whether scaling every value by 2**-e is exact and leaves no nonzero value tiny."""
+    for v in values:
+        if v != 0.0:
+            scaled = math.ldexp(v, -e)
+            if math.ldexp(scaled, e) != v or abs(scaled) < _DIFFERENCE_MIN:
+                return False
+    return True
+
+
 # ---- orient2d ---------------------------------------------------------------------------
 
 
@@ -305,6 +408,8 @@ def _orient2d_exact(ax, ay, bx, by, cx, cy):
 def _orient2d_expansion(ax, ay, bx, by, cx, cy):
     ex = _axis_exponent(ax, bx, cx, 0.0)
     ey = _axis_exponent(ay, by, cy, 0.0)
+    if not (_lossless_axis((ax, bx, cx), ex) and _lossless_axis((ay, by, cy), ey)):
+        return _orient2d_wide(ax, ay, bx, by, cx, cy)
     ax = math.ldexp(ax, -ex)
     bx = math.ldexp(bx, -ex)
     cx = math.ldexp(cx, -ex)
@@ -319,6 +424,18 @@ def _orient2d_expansion(ax, ay, bx, by, cx, cy):
     bcy_len = _difference(buf, by, cy, 6)
     det_len = _minor2(buf, 0, acx_len, 6, bcy_len, 4, acy_len, 2, bcx_len, 8, 64)
     return _expansion_sign(buf, 8, det_len)
+
+
+@njit
+def _orient2d_wide(ax, ay, bx, by, cx, cy):
+    """:func:`orient2d`'s exact sign by :func:`_determinant_sign_wide` (rows a - c, b - c)."""
+    heads = np.empty((2, 2))
+    tails = np.empty((2, 2))
+    heads[0, 0], tails[0, 0] = _two_diff(ax, cx)
+    heads[0, 1], tails[0, 1] = _two_diff(ay, cy)
+    heads[1, 0], tails[1, 0] = _two_diff(bx, cx)
+    heads[1, 1], tails[1, 1] = _two_diff(by, cy)
+    return _determinant_sign_wide(heads, tails, 2, _PERMUTATIONS2)
 
 
 @njit
@@ -393,10 +510,13 @@ def _orient3d_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
 
 @njit
 def _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
-    """Sign and rounded value of the determinant by expansion arithmetic."""
+    """Sign and rounded value of the determinant by expansion arithmetic (the sign by
+    :func:`_determinant_sign_wide` where scaling an axis would lose bits)."""
     ex = _axis_exponent(ax, bx, cx, dx)
     ey = _axis_exponent(ay, by, cy, dy)
     ez = _axis_exponent(az, bz, cz, dz)
+    wide = not (_lossless_axis((ax, bx, cx, dx), ex) and _lossless_axis((ay, by, cy, dy), ey)
+                and _lossless_axis((az, bz, cz, dz), ez))
     buf = np.empty(720)
     # differences of a, b, c from d at 6*point + 2*axis (two slots each), lengths in lens
     lens = np.empty(9, dtype=np.int64)
@@ -440,7 +560,27 @@ def _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
     value = 0.0
     for i in range(total_len):  # nonoverlapping, increasing: summing upwards is accurate
         value += buf[total + i]
-    return _expansion_sign(buf, total, total_len), math.ldexp(value, ex + ey + ez)
+    value = math.ldexp(value, ex + ey + ez)
+    if wide:
+        return _orient3d_wide(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz), value
+    return _expansion_sign(buf, total, total_len), value
+
+
+@njit
+def _orient3d_wide(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
+    """orient3d's exact sign by :func:`_determinant_sign_wide` (rows a - d, b - d, c - d)."""
+    heads = np.empty((3, 3))
+    tails = np.empty((3, 3))
+    heads[0, 0], tails[0, 0] = _two_diff(ax, dx)
+    heads[0, 1], tails[0, 1] = _two_diff(ay, dy)
+    heads[0, 2], tails[0, 2] = _two_diff(az, dz)
+    heads[1, 0], tails[1, 0] = _two_diff(bx, dx)
+    heads[1, 1], tails[1, 1] = _two_diff(by, dy)
+    heads[1, 2], tails[1, 2] = _two_diff(bz, dz)
+    heads[2, 0], tails[2, 0] = _two_diff(cx, dx)
+    heads[2, 1], tails[2, 1] = _two_diff(cy, dy)
+    heads[2, 2], tails[2, 2] = _two_diff(cz, dz)
+    return _determinant_sign_wide(heads, tails, 3, _PERMUTATIONS3)
 
 
 @njit(inline="always")
