@@ -14,8 +14,16 @@ and reports particle-steps per second, the share of the step spent inside the
 shape's queries (instrumented), and the goal ratio
 ``(collide - free) / one query`` (goal: <= 1.5).
 
+``moving`` (issue 14): the same particles against the icosphere mesh at rest, rotating
+(a rigid ``motion``, 0.5 rad/s about its vertical axis) and deforming (the breathing
+sphere, vertices ``c + (v - c) (1 + 0.3 sin t)``), the three stepped in turn (round robin,
+so that load on a shared machine hits all three alike); it reports each step's median
+time, particle-steps per second and the ratio moving / static (goal: <= 2), and the
+static collider's particle-steps per second (issue 17's goal: >= 5M with 100k
+particles).
+
     /work/venv/bin/python benchmarks/bench_sim.py [--quick] [--particles N] [--steps K]
-        [--only mesh heightfield sphere]
+        [--only mesh heightfield sphere moving]
 
 On a machine shared by many processes, run with NUMBA_NUM_THREADS=1 as well: each
 parallel numba region then starts in microseconds instead of the tens of
@@ -141,21 +149,61 @@ def bench(make, n, steps, dt, rng):
               + ", ".join(f"{k} {c:g}" for k, c in calls.items()))
 
 
+def bench_moving(n, steps, dt, rng):
+    shape, name = make_mesh()
+    base = np.asarray(shape.vertices)
+    centre = np.array([5.0, 1.0, 5.0])
+    x, v = particles(n, rng, shape)
+    n = x.shape[0]
+
+    def rotating(t):
+        c, s = np.cos(0.5 * t), np.sin(0.5 * t)
+        rotation = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        return rotation, centre - rotation @ centre
+
+    def breathing(t):
+        return centre + (base - centre) * (1.0 + 0.3 * np.sin(t))
+
+    system = sim.SecondOrder([sim.Gravity((0.0, -9.81, 0.0))])
+    runs = {"static": None, "rotating": rotating, "deforming": breathing}
+    colliders = {label: [sim.Collider(make_mesh()[0], 0.5, 0.3, motion=motion)]
+                 for label, motion in runs.items()}
+    states = {}
+    for label, c in colliders.items():  # warm-up, and a state known to be clear of c
+        states[label] = sim.step(system, sim.State(x, v), dt, colliders=c)
+    times = {label: [] for label in runs}
+    for _ in range(steps):
+        for label, c in colliders.items():
+            start = time.perf_counter()
+            states[label] = sim.step(system, states[label], dt, colliders=c)
+            times[label].append(time.perf_counter() - start)
+    static = float(np.median(times["static"]))
+    print(f"\nmoving {name} ({shape.faces.shape[0]} faces): {n} particles, dt = {dt}, "
+          f"{steps} timed steps each, round robin")
+    for label in runs:
+        per_step = float(np.median(times[label]))
+        print(f"  {label:10s} {per_step * 1e3:8.2f} ms   {n / per_step / 1e6:6.2f} M "
+              f"particle-steps/s   moving / static = {per_step / static:4.2f}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="20k particles, 3 steps")
     parser.add_argument("--particles", type=int, default=None)
     parser.add_argument("--steps", type=int, default=None)
-    parser.add_argument("--only", nargs="+", choices=("mesh", "heightfield", "sphere"),
+    parser.add_argument("--only", nargs="+",
+                        choices=("mesh", "heightfield", "sphere", "moving"),
                         help="run only these colliders")
     args = parser.parse_args()
     n = args.particles or (20_000 if args.quick else 100_000)
     steps = args.steps or (3 if args.quick else 10)
     rng = np.random.default_rng(7)
     makers = {"mesh": make_mesh, "heightfield": make_heightfield, "sphere": make_sphere}
-    makers = [makers[name] for name in (args.only or makers)]
-    for make in makers:
-        bench(make, n, steps, 0.01, rng)
+    for name in args.only or (*makers, "moving"):
+        if name == "moving":
+            bench_moving(n, steps, 0.01, rng)
+        else:
+            bench(makers[name], n, steps, 0.01, rng)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ from scipy.sparse.linalg import MatrixRankWarning, spsolve
 from geom.validation import as_positive
 
 from .collide import Collider, resolve_collisions
-from .moving import mesh_at, resolve_all
+from .moving import pose_at, resolve_all
 from .state import FirstOrder, SecondOrder, State, nonfinite_particles, particle_list
 
 __all__ = ["step", "METHODS"]
@@ -249,8 +249,8 @@ def step(system, state, dt, method="symplectic_euler", colliders=(), *, toleranc
                          f"(t={state.t:g})")
     moving = [c for c in colliders if c.motion is not None]
     for c in moving:  # validated before anything is computed: a bad motion changes nothing
-        mesh_at(c, state.t)
-        mesh_at(c, state.t + dt)
+        pose_at(c, state.t)
+        pose_at(c, state.t + dt)
     tolerance = as_positive(tolerance, "tolerance")
     if int(max_iterations) < 1:
         raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")

@@ -48,13 +48,14 @@ collider moves.
 
 import numpy as np
 
-__all__ = ["evaluate_motion", "resolve_moving"]
+__all__ = ["evaluate_motion", "resolve_moving", "first_contacts", "overlapping"]
 
 _ROTATION_TOLERANCE = 1e-9
 
 
 def evaluate_motion(motion, base_vertices, t):
-    """Vertices ``(V, 3)`` of a moving mesh at time ``t``; ValueError naming ``motion``."""
+    """``(vertices (V, 3), rigid)`` of a moving mesh at time ``t``: ``rigid`` when
+    ``motion(t)`` gave a rigid pose; ValueError naming ``motion``."""
     value = motion(t)
     n_vertices = base_vertices.shape[0]
     if isinstance(value, tuple):
@@ -76,7 +77,7 @@ def evaluate_motion(motion, base_vertices, t):
                              f"(|R R^T - I| = {error:.3g}, det = "
                              f"{np.linalg.det(rotation):.6g}); expected orthonormal to "
                              f"{_ROTATION_TOLERANCE:g} with determinant +1")
-        return np.ascontiguousarray(base_vertices @ rotation.T + translation)
+        return np.ascontiguousarray(base_vertices @ rotation.T + translation), True
     vertices = np.asarray(value, dtype=np.float64)
     if vertices.shape != (n_vertices, 3):
         raise ValueError(f"motion({t!r}) returned an array of shape {vertices.shape}; "
@@ -84,7 +85,7 @@ def evaluate_motion(motion, base_vertices, t):
                          f"translation (3,))")
     if not np.isfinite(vertices).all():
         raise ValueError(f"motion({t!r}) returned non-finite vertices")
-    return np.ascontiguousarray(vertices)
+    return np.ascontiguousarray(vertices), False
 
 
 def _barycentric(points, a, b, c):
@@ -114,10 +115,97 @@ def _unit(vectors):
     return vectors / np.where(length > 0, length, 1.0)[:, None], length > 0
 
 
-def _face_boxes(vertices0, vertices1, faces):
-    """``(lower, upper) (F, 3)``: each face's box over the step (its six corners)."""
-    corners = np.concatenate([vertices0[faces], vertices1[faces]], axis=1)
-    return corners.min(axis=1), corners.max(axis=1)
+def overlapping(starts, ends, lower, upper):
+    """``(k,) intp``: the rows whose path box meets the closed box ``[lower, upper]``.
+
+    The path box of row ``i`` is the box of ``starts[i]`` and ``ends[i]`` (it holds the
+    whole linear path); exact comparisons, per axis (no ``(n, 3)`` temporaries of minima
+    and maxima): the path box misses the box along an axis exactly when both ends lie
+    beyond the same side.
+    """
+    keep = None
+    for k in range(starts.shape[1]):
+        a, b = starts[:, k], ends[:, k]
+        beyond = (a > upper[k]) & (b > upper[k])
+        beyond |= (a < lower[k]) & (b < lower[k])
+        keep = ~beyond if keep is None else keep & ~beyond
+    return np.flatnonzero(keep)
+
+
+class _SweptFaces:
+    """An :class:`geom.AABBTree` over a moving mesh's faces swept over a step, refitted
+    (never rebuilt) each step; the broad phase of :func:`first_contacts`."""
+
+    def __init__(self, faces):
+        self.faces = faces
+        self.corners = [np.ascontiguousarray(faces[:, k]) for k in range(3)]
+        self.tree = None
+
+    def refit(self, vertices0, vertices1):
+        """Each face's box over the step: the box of its six corner positions, the one of
+        :func:`geom.mesh_ccd` (minima and maxima only: exact, in any order)."""
+        from geom import AABBTree
+
+        low, high = np.minimum(vertices0, vertices1), np.maximum(vertices0, vertices1)
+        a, b, c = self.corners
+        lower = np.minimum(np.minimum(low[a], low[b]), low[c])
+        upper = np.maximum(np.maximum(high[a], high[b]), high[c])
+        if self.tree is None:
+            self.tree = AABBTree(lower, upper)
+        else:
+            self.tree.refit(lower, upper)
+
+
+def first_contacts(swept, vertices0, vertices1, starts, ends, at_rest=False):
+    """First time of impact of each path with the moving mesh; ``geom.mesh_ccd``'s answer.
+
+    Parameters
+    ----------
+    swept : _SweptFaces
+        Refitted to this step's ``vertices0 -> vertices1``.
+    vertices0, vertices1 : (V, 3) float64
+    starts, ends : (k, 3) float64
+    at_rest : bool
+        Test against the mesh resting at ``vertices1`` instead (the pairs found through the
+        swept boxes are narrowed to the faces' boxes at ``vertices1``).
+
+    Returns
+    -------
+    rows : (h,) intp
+        The paths that touch the mesh, increasing.
+    t : (h,) float64, face : (h,) intp
+        The earliest time of impact in ``[0, 1]`` and its face (the smallest index among
+        faces with that time).
+
+    Notes
+    -----
+    The candidate pairs are those whose swept face box and path box overlap (closed boxes,
+    exact comparisons), each through :func:`geom.point_triangle_ccd`: the pairs and the
+    rule of :func:`geom.mesh_ccd`, so the answers are its answers (no false negatives), bit
+    for bit. Its swept boxes are made here from one minimum and maximum per vertex and
+    three gathers (faster than its per-face reduction), for the refitted tree of ``swept``.
+    """
+    from geom import point_triangle_ccd
+
+    pairs = swept.tree.query(np.minimum(starts, ends), np.maximum(starts, ends))
+    rows, face = pairs[:, 0], pairs[:, 1]
+    corners = swept.faces[face]
+    if at_rest:
+        triangles = vertices1[corners]
+        lo, hi = np.minimum(starts[rows], ends[rows]), np.maximum(starts[rows], ends[rows])
+        meet = np.all((triangles.min(axis=1) <= hi) & (triangles.max(axis=1) >= lo), axis=1)
+        rows, face, triangles = rows[meet], face[meet], triangles[meet]
+        hit, t = point_triangle_ccd(starts[rows], ends[rows], triangles, triangles)
+    else:
+        hit, t = point_triangle_ccd(starts[rows], ends[rows], vertices0[corners],
+                                    vertices1[corners])
+    rows, face, t = rows[hit], face[hit], t[hit]
+    # per path: the earliest time, then the smallest face (mesh_ccd's order)
+    order = np.lexsort((face, t, rows))
+    rows, face, t = rows[order], face[order], t[order]
+    first = np.ones(rows.shape[0], dtype=bool)
+    first[1:] = rows[1:] != rows[:-1]
+    return rows[first], t[first], face[first]
 
 
 def _surface_velocity(vertices0, vertices1, faces, face, bary, dt):
@@ -126,17 +214,23 @@ def _surface_velocity(vertices0, vertices1, faces, face, bary, dt):
     return np.einsum("kj,kjd->kd", bary, velocity[corners])
 
 
-def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  # noqa: PLR0913
+def _orientation(collider, pose0, pose1):
+    """``face_orientation (F,) int8`` of the mesh at ``t + dt``: the collider's own for a
+    rigid motion (a proper rigid motion turns no face inside out), else the mesh's."""
+    if pose0.rigid and pose1.rigid:
+        return np.asarray(collider.shape.face_orientation)
+    return np.asarray(pose1.mesh.face_orientation)
+
+
+def resolve_moving(collider, pose0, pose1, x0, x, v, free, dt):  # noqa: PLR0913, PLR0915
     """Resolve the paths ``x0 -> x`` against one moving mesh; update ``x, v`` in place.
 
     Parameters
     ----------
     collider : sim.Collider
         Its restitution, friction and margin are used.
-    vertices0, vertices1 : (V, 3) float64
-        The mesh's vertices at the start and the end of the step.
-    mesh1 : geom.TriangleMesh
-        The mesh at the end of the step (``vertices1``).
+    pose0, pose1 : _Pose
+        The mesh at the start and the end of the step.
     x0 : (n, 3) float64
         Positions at the start of the step.
     x, v : (n, 3) float64
@@ -147,22 +241,28 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
     Returns
     -------
     (n,) bool
-        The particles that were moved.
+        The free particles whose path touches the moving mesh (all that may end inside it:
+        a path that does not touch it starts and so ends outside).
     """
-    from geom import AABBTree, mesh_ccd
-
     from .collide import _place_outside, _respond
 
-    faces = np.asarray(mesh1.faces)
+    vertices0, vertices1 = pose0.vertices, pose1.vertices
+    faces = collider._faces
     e, mu, margin = collider.restitution, collider.friction, collider.margin
-    moved = np.zeros(x.shape[0], dtype=bool)
-    if collider._ccd_tree is None:
-        # one tree over the swept faces, refitted by mesh_ccd in later steps (no rebuild)
-        collider._ccd_tree = AABBTree(*_face_boxes(vertices0, vertices1, faces))
-    hit, tau, face = mesh_ccd(vertices0, vertices1, faces, x0, x, tree=collider._ccd_tree)
-    rows = np.flatnonzero(hit & free)
+    touched = np.zeros(x.shape[0], dtype=bool)
+    # broad prefilter: only paths whose box meets the mesh's box over the step can touch it
+    near = overlapping(x0, x, np.minimum(pose0.lower, pose1.lower),
+                       np.maximum(pose0.upper, pose1.upper))
+    near = near[free[near]]
+    if near.size == 0:
+        return touched
+    swept = collider._swept
+    swept.refit(vertices0, vertices1)
+    rows, tau, face = first_contacts(swept, vertices0, vertices1, x0[near], x[near])
+    rows = near[rows]
+    touched[rows] = True
     if rows.size:
-        tau, face = tau[rows], face[rows]
+        mesh1 = pose1.mesh
         corners = faces[face]
         s = tau[:, None, None]
         tri = (1.0 - s) * vertices0[corners] + s * vertices1[corners]
@@ -174,7 +274,7 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
         relative = path / dt - w  # the particle's velocity relative to the surface point
         approach = np.sum(relative * normal, axis=1)
         if mesh1.is_closed:
-            normal = normal * np.asarray(mesh1.face_orientation)[face][:, None]
+            normal = normal * _orientation(collider, pose0, pose1)[face][:, None]
         else:  # an open sheet: outward is the side the particle comes from
             normal = normal * np.where(approach > 0, -1.0, 1.0)[:, None]
         entering = ok & (np.sum(relative * normal, axis=1) < 0)
@@ -189,7 +289,6 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
             rows[entering], tau[entering], face[entering], bary[entering], w[entering],
             normal[entering], relative[entering], gap[entering])
     if rows.size:
-        moved[rows] = True
         v[rows] = w + _respond(v[rows] - w, normal, e, mu)
         rest = _respond((1.0 - tau)[:, None] * dt * relative, normal, e, mu)
         rest -= (e * gap)[:, None] * normal
@@ -206,41 +305,38 @@ def resolve_moving(collider, vertices0, vertices1, mesh1, x0, x, v, free, dt):  
             start = anchor + normal1 * (margin + 4.0 * np.spacing(scale))[:, None]
         end = start + rest
         # the rest of the step, in the frame of the surface at t + dt: one more crossing
-        # (mesh_ccd against the resting surface: its tree is refitted, never rebuilt)
-        if collider._rest_tree is None:
-            collider._rest_tree = AABBTree(*_face_boxes(vertices1, vertices1, faces))
-        again, t2, face2 = mesh_ccd(vertices1, vertices1, faces, start, end,
-                                    tree=collider._rest_tree)
-        stop = np.flatnonzero(again)
+        # (the CCD against the resting surface, through the same refitted tree)
+        stop, t2, face2 = first_contacts(swept, vertices1, vertices1, start, end, at_rest=True)
         if stop.size:
-            tri2 = vertices1[faces[face2[stop]]]
+            tri2 = vertices1[faces[face2]]
             n2, ok2 = _unit(np.cross(tri2[:, 1] - tri2[:, 0], tri2[:, 2] - tri2[:, 0]))
             step2 = end[stop] - start[stop]
             if mesh1.is_closed:
-                n2 = n2 * np.asarray(mesh1.face_orientation)[face2[stop]][:, None]
+                n2 = n2 * _orientation(collider, pose0, pose1)[face2][:, None]
             else:
                 n2 = n2 * np.where(np.sum(step2 * n2, axis=1) > 0, -1.0, 1.0)[:, None]
             into = ok2 & (np.sum(step2 * n2, axis=1) < 0)
-            stop, n2 = stop[into], n2[into]
-            point = start[stop] + t2[stop][:, None] * (end[stop] - start[stop])
+            stop, n2, t2 = stop[into], n2[into], t2[into]
+            point = start[stop] + t2[:, None] * (end[stop] - start[stop])
             placed = _place_outside(mesh1, point, n2, margin) if mesh1.is_closed \
                 else point + n2 * margin
             end[stop] = placed
             v[rows[stop]] = w[stop] + _respond(v[rows[stop]] - w[stop], n2, e, mu)
         x[rows] = end
-    return moved
+    return touched
 
 
-def _push_out_moving(collider, vertices0, vertices1, mesh1, x, v, free, dt):
-    """Free particles inside ``mesh1``: out along its normal by the margin, relative response."""
+def _push_out_moving(collider, pose0, pose1, x, v, rows, dt):
+    """Free particles ``rows`` inside the mesh at ``t + dt``: out along its normal by the
+    margin, relative response (``x, v`` in place)."""
     from .collide import _place_outside, _respond
 
-    moved = np.zeros(x.shape[0], dtype=bool)
-    inside = np.flatnonzero(free & mesh1.contains(x))
+    vertices0, vertices1 = pose0.vertices, pose1.vertices
+    mesh1 = pose1.mesh
+    inside = rows[mesh1.contains(x[rows])]
     if inside.size == 0:
-        return moved
-    moved[inside] = True
-    faces = np.asarray(mesh1.faces)
+        return
+    faces = collider._faces
     closest = mesh1.closest_point(x[inside])
     normals = mesh1.normal(x[inside])
     corners = faces[closest.index]
@@ -249,20 +345,39 @@ def _push_out_moving(collider, vertices0, vertices1, mesh1, x, v, free, dt):
     w = _surface_velocity(vertices0, vertices1, faces, closest.index, bary, dt)
     x[inside] = _place_outside(mesh1, closest.point, normals, collider.margin)
     v[inside] = w + _respond(v[inside] - w, normals, collider.restitution, collider.friction)
-    return moved
 
 
-def mesh_at(collider, t):
-    """``(vertices, mesh)`` of a moving collider at time ``t`` (the last two are cached)."""
+class _Pose:
+    """A moving mesh at one time: its vertices ``(V, 3)``, their box, the mesh on demand."""
+
+    def __init__(self, collider, vertices, rigid):
+        self.collider = collider
+        self.vertices = vertices
+        self.rigid = rigid
+        self.lower = vertices.min(axis=0)
+        self.upper = vertices.max(axis=0)
+        self._mesh = None
+
+    @property
+    def mesh(self):
+        # the collider's mesh with the new vertices, its trees refitted (not rebuilt): it
+        # answers every query bit for bit like TriangleMesh(vertices, faces); made only when
+        # a step needs it (a contact, a particle to check), so a collider far from every
+        # particle costs its motion and a box per step
+        if self._mesh is None:
+            self._mesh = self.collider.shape.with_vertices(self.vertices)
+        return self._mesh
+
+
+def pose_at(collider, t):
+    """The :class:`_Pose` of a moving collider at time ``t`` (the last two are cached);
+    ValueError naming ``motion`` for a bad ``motion(t)``."""
     cache = collider._poses
     key = float(t)
     for k, value in cache:
         if k == key:
             return value
-    vertices = evaluate_motion(collider.motion, collider._base_vertices, key)
-    # the collider's mesh with the new vertices, its trees refitted (not rebuilt): it
-    # answers every query bit for bit like TriangleMesh(vertices, faces)
-    value = (vertices, collider.shape.with_vertices(vertices))
+    value = _Pose(collider, *evaluate_motion(collider.motion, collider._base_vertices, key))
     cache.append((key, value))
     del cache[:-2]
     return value
@@ -281,35 +396,60 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
 
     Moving colliders are resolved first (:func:`resolve_moving`), then the static ones
     by :func:`sim.collide.resolve_collisions` on the paths from ``x0`` to the moved
-    positions, then a final pass pushes every free particle found inside any collider at
+    positions, then a final pass pushes the free particles found inside a collider at
     ``t + dt`` out of it (moving ones first, with the relative response, then the union
     of all of them, :func:`sim.collide.push_out_of_union`).
+
+    Which particles the final pass tests: a path that touches no moving mesh (no CCD
+    contact, which has no false negatives) starts outside it and so ends outside it; a
+    particle whose final position is the integrator's also ended a path that entered no
+    static collider (their crossings' contract). So only the particles with a CCD contact,
+    and with several colliders those that some response moved, can end inside; every free
+    particle is tested when a collider asks to ``verify``.
     """
-    from .collide import inside_any, push_out_of_union, push_starts_out, resolve_collisions
+    from .collide import push_out_of_union, push_starts_out, resolve_collisions
 
     t1 = t0 + dt
     moving = [c for c in colliders if c.motion is not None]
     static = tuple(c for c in colliders if c.motion is None)
-    at0 = [mesh_at(c, t0) for c in moving]
-    at1 = [mesh_at(c, t1) for c in moving]
+    at0 = [pose_at(c, t0) for c in moving]
+    at1 = [pose_at(c, t1) for c in moving]
+    several = len(colliders) > 1
     x, v = x1, v1
+    integrated = x1.copy() if several else None
     starts = x0
     if not known_clear:  # particles that start inside any collider (at t): out of the union
-        now = static + tuple(_static_copy(c, m) for c, (_, m) in zip(moving, at0, strict=True))
+        now = static + tuple(_static_copy(c, p.mesh) for c, p in zip(moving, at0, strict=True))
         starts, _ = push_starts_out(now, x0, x, v, free)
-    for c, (vertices0, _), (vertices1, mesh1) in zip(moving, at0, at1, strict=True):
-        resolve_moving(c, vertices0, vertices1, mesh1, starts, x, v, free, dt)
+    touched = [resolve_moving(c, p0, p1, starts, x, v, free, dt)
+               for c, p0, p1 in zip(moving, at0, at1, strict=True)]
     if static:
         x, v = resolve_collisions(static, starts, x, v, free, known_clear=True)
+    verify = any(c.verify for c in colliders)
+    if several:
+        changed = free & np.any(x != integrated, axis=1)
     # the safety net at t + dt: out of each closed moving mesh with the relative response,
     # then (with several colliders, where one push may land inside another) of the union
-    for c, (vertices0, _), (vertices1, mesh1) in zip(moving, at0, at1, strict=True):
-        if mesh1.is_closed:
-            _push_out_moving(c, vertices0, vertices1, mesh1, x, v, free, dt)
-    if len(colliders) == 1:
+    for c, p0, p1, mine in zip(moving, at0, at1, touched, strict=True):
+        if not c.shape.is_closed:
+            continue
+        if verify:  # every free particle in the box of the vertices (outside it: outside)
+            rows = np.flatnonzero(free)
+            rows = rows[np.all((x[rows] >= p1.lower) & (x[rows] <= p1.upper), axis=1)]
+        else:
+            rows = np.flatnonzero(mine | changed if several else mine)
+        if rows.size:
+            _push_out_moving(c, p0, p1, x, v, rows, dt)
+    if not several:
         return x, v
-    later = static + tuple(_static_copy(c, m) for c, (_, m) in zip(moving, at1, strict=True))
-    inside = inside_any(later, x, free)
-    if inside.any():
-        push_out_of_union(later, x, v, np.flatnonzero(inside))
+    # the particles some response moved (the nets included) or that touched a moving mesh
+    rows = np.flatnonzero(free if verify else
+                          free & (np.any(x != integrated, axis=1) | np.any(touched, axis=0)))
+    if rows.size:
+        later = static + tuple(_static_copy(c, p.mesh) for c, p in zip(moving, at1, strict=True))
+        inside = np.zeros(rows.size, dtype=bool)
+        for c in later:
+            inside |= c.shape.contains(x[rows])
+        if inside.any():
+            push_out_of_union(later, x, v, rows[inside])
     return x, v
