@@ -113,10 +113,10 @@ class Collider:
     motion : callable or None, keyword-only
         ``motion(t)`` for a moving collider (see :mod:`sim.moving`): either
         ``(rotation (3, 3), translation (3,))``, a rigid motion of the shape as
-        given, or (a deforming mesh) its vertices ``(V, 3)`` at time ``t``.
-        Supported for :class:`geom.TriangleMesh` only; other shapes raise
-        ``NotImplementedError`` (posed primitives come later). ``None`` (the
-        default): a static collider, resolved exactly as without this option.
+        given (any shape: at ``t`` the collider is ``shape.posed(rotation,
+        translation)``), or, for a :class:`geom.TriangleMesh` (a deforming mesh),
+        its vertices ``(V, 3)`` at time ``t``. ``None`` (the default): a static
+        collider, resolved exactly as without this option.
 
     Examples
     --------
@@ -133,24 +133,20 @@ class Collider:
                  motion=None):
         if not isinstance(shape, Shape):
             raise ValueError(f"shape must be a geom.Shape, got {shape!r}")
-        if motion is not None:
-            if not callable(motion):
-                raise ValueError(f"motion must be callable or None, got {motion!r}")
-            import geom
-
-            if not isinstance(shape, geom.TriangleMesh):
-                raise NotImplementedError(
-                    f"motion is supported for geom.TriangleMesh colliders only (rigid or "
-                    f"deforming); posed {type(shape).__name__} colliders come later: use "
-                    f"a mesh of the shape (e.g. from trimesh) to move it")
+        if motion is not None and not callable(motion):
+            raise ValueError(f"motion must be callable or None, got {motion!r}")
         self.motion = motion
         if motion is not None:
-            self._base_vertices = np.array(shape.vertices, dtype=np.float64)
-            self._faces = np.array(shape.faces, dtype=np.intp)
-            self._poses = []
-            from .moving import _SweptFaces
+            import geom
 
-            self._swept = _SweptFaces(self._faces)  # the CCD tree, refitted every step
+            self._poses = []
+            self._faces = None  # a rigid shape (sim.moving.resolve_posed)
+            if isinstance(shape, geom.TriangleMesh):
+                from .moving import _SweptFaces
+
+                self._base_vertices = np.array(shape.vertices, dtype=np.float64)
+                self._faces = np.array(shape.faces, dtype=np.intp)
+                self._swept = _SweptFaces(self._faces)  # the CCD tree, refitted every step
         restitution = as_finite_scalar(restitution, "restitution")
         if not 0.0 <= restitution <= 1.0:
             raise ValueError(f"restitution must lie in [0, 1], got {restitution}")

@@ -53,30 +53,36 @@ __all__ = ["evaluate_motion", "resolve_moving", "first_contacts", "overlapping"]
 _ROTATION_TOLERANCE = 1e-9
 
 
+def _rigid_pose(value, t, expected):
+    """``(rotation (3, 3), translation (3,))`` from ``motion(t)``'s tuple, checked."""
+    if len(value) != 2:
+        raise ValueError(f"motion({t!r}) returned a tuple of {len(value)} items; expected "
+                         f"{expected}")
+    rotation = np.asarray(value[0], dtype=np.float64)
+    translation = np.asarray(value[1], dtype=np.float64)
+    if rotation.shape != (3, 3) or translation.shape != (3,):
+        raise ValueError(f"motion({t!r}) returned a rotation of shape {rotation.shape} "
+                         f"and a translation of shape {translation.shape}; expected "
+                         f"(3, 3) and (3,)")
+    if not (np.isfinite(rotation).all() and np.isfinite(translation).all()):
+        raise ValueError(f"motion({t!r}) returned a non-finite rotation or translation")
+    error = np.max(np.abs(rotation @ rotation.T - np.eye(3)))
+    if error > _ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:
+        raise ValueError(f"motion({t!r}) returned a rotation that is not proper "
+                         f"(|R R^T - I| = {error:.3g}, det = "
+                         f"{np.linalg.det(rotation):.6g}); expected orthonormal to "
+                         f"{_ROTATION_TOLERANCE:g} with determinant +1")
+    return rotation, translation
+
+
 def evaluate_motion(motion, base_vertices, t):
     """``(vertices (V, 3), rigid)`` of a moving mesh at time ``t``: ``rigid`` when
     ``motion(t)`` gave a rigid pose; ValueError naming ``motion``."""
     value = motion(t)
     n_vertices = base_vertices.shape[0]
     if isinstance(value, tuple):
-        if len(value) != 2:
-            raise ValueError(f"motion({t!r}) returned a tuple of {len(value)} items; expected "
-                             f"(rotation (3, 3), translation (3,)) or vertices "
-                             f"({n_vertices}, 3)")
-        rotation = np.asarray(value[0], dtype=np.float64)
-        translation = np.asarray(value[1], dtype=np.float64)
-        if rotation.shape != (3, 3) or translation.shape != (3,):
-            raise ValueError(f"motion({t!r}) returned a rotation of shape {rotation.shape} "
-                             f"and a translation of shape {translation.shape}; expected "
-                             f"(3, 3) and (3,)")
-        if not (np.isfinite(rotation).all() and np.isfinite(translation).all()):
-            raise ValueError(f"motion({t!r}) returned a non-finite rotation or translation")
-        error = np.max(np.abs(rotation @ rotation.T - np.eye(3)))
-        if error > _ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:
-            raise ValueError(f"motion({t!r}) returned a rotation that is not proper "
-                             f"(|R R^T - I| = {error:.3g}, det = "
-                             f"{np.linalg.det(rotation):.6g}); expected orthonormal to "
-                             f"{_ROTATION_TOLERANCE:g} with determinant +1")
+        rotation, translation = _rigid_pose(
+            value, t, f"(rotation (3, 3), translation (3,)) or vertices ({n_vertices}, 3)")
         return np.ascontiguousarray(base_vertices @ rotation.T + translation), True
     vertices = np.asarray(value, dtype=np.float64)
     if vertices.shape != (n_vertices, 3):
@@ -86,6 +92,21 @@ def evaluate_motion(motion, base_vertices, t):
     if not np.isfinite(vertices).all():
         raise ValueError(f"motion({t!r}) returned non-finite vertices")
     return np.ascontiguousarray(vertices), False
+
+
+def posed_at_motion(shape, motion, t):
+    """``shape.posed(*motion(t))``, checked; ValueError naming ``motion``."""
+    value = motion(t)
+    if not isinstance(value, tuple):
+        raise ValueError(f"motion({t!r}) returned {type(value).__name__}; a moving "
+                         f"{type(shape).__name__} collider needs a tuple (rotation (3, 3), "
+                         f"translation (3,))")
+    rotation, translation = _rigid_pose(value, t, "(rotation (3, 3), translation (3,))")
+    try:
+        return shape.posed(rotation, translation)
+    except ValueError as error:
+        raise ValueError(f"motion({t!r}) returned a pose that shape.posed rejects: "
+                         f"{error}") from None
 
 
 def _barycentric(points, a, b, c):
@@ -347,6 +368,97 @@ def _push_out_moving(collider, pose0, pose1, x, v, rows, dt):
     v[inside] = w + _respond(v[inside] - w, normals, collider.restitution, collider.friction)
 
 
+def _box_of_paths(starts, ends, shape):
+    """The rows whose path box meets ``shape.bounds()`` widened by rounding (all rows for a
+    shape with infinite bounds)."""
+    lower, upper = shape.bounds()
+    if not (np.isfinite(lower).all() and np.isfinite(upper).all()):
+        return np.arange(starts.shape[0])
+    # the bounds are rounded (a sphere's centre + radius): widen them by a relative 1e-12
+    pad = 1e-12 * (1.0 + np.max(np.abs(np.concatenate([lower, upper]))))
+    return overlapping(starts, ends, lower - pad, upper + pad)
+
+
+def _material_velocity(pose0, pose1, local, dt):
+    """``(k, 3)``: the world velocity over the step of the collider's points ``local``."""
+    return (pose1.shape.to_world(local) - pose0.shape.to_world(local)) / dt
+
+
+def resolve_posed(collider, pose0, pose1, x0, x, v, free, dt):  # noqa: PLR0913
+    """Resolve the paths ``x0 -> x`` against one moving rigid shape; ``x, v`` in place.
+
+    The particle's path relative to the shape is the segment, in the shape's own frame,
+    from its position relative to the shape at ``t`` to that at ``t + dt``; its first
+    crossing is the shape's own ``intersect_segments`` there (exact in its decisions for
+    primitives). The response (as :func:`resolve_moving`) acts on the velocity relative
+    to the contact's material point, which moves from its place at ``t`` to its place at
+    ``t + dt`` over the step; the particle is put at that point at ``t + dt``, outside by
+    the margin, and moved on by the rest of its relative displacement after the response
+    (checked against the shape at ``t + dt``).
+
+    Returns
+    -------
+    (n,) bool
+        The free particles whose relative path touches the shape.
+    """
+    from .collide import _clean_normals, _place_outside, _respond
+
+    posed0, posed1 = pose0.shape, pose1.shape
+    base = posed1.base
+    e, mu, margin = collider.restitution, collider.friction, collider.margin
+    touched = np.zeros(x.shape[0], dtype=bool)
+    y0, y1 = posed0.to_local(x0), posed1.to_local(x)
+    near = _box_of_paths(y0, y1, base)
+    near = near[free[near]]
+    if near.size == 0:
+        return touched
+    hits = base.intersect_segments(y0[near], y1[near])
+    rows = near[hits.hit]
+    touched[rows] = True
+    local_path = y1[rows] - y0[rows]
+    normal_local = _clean_normals(base, hits.point[hits.hit], hits.normal[hits.hit])
+    entering = np.sum(local_path * normal_local, axis=1) < 0
+    rows, tau = rows[entering], hits.t[hits.hit][entering]
+    if rows.size == 0:
+        return touched
+    contact = hits.point[hits.hit][entering]  # in the shape's frame
+    rotation1 = posed1.rotation
+    normal = normal_local[entering] @ rotation1.T  # outward at t + dt, world axes
+    relative = local_path[entering] @ rotation1.T  # the relative displacement, world axes
+    w = _material_velocity(pose0, pose1, contact, dt)
+    v[rows] = w + _respond(v[rows] - w, normal, e, mu)
+    rest = _respond((1.0 - tau)[:, None] * relative, normal, e, mu)
+    start = _place_outside(posed1, posed1.to_world(contact), normal, margin)
+    end = start + rest
+    # the rest of the step, against the shape at t + dt: one more crossing
+    again = posed1.intersect_segments(start, end)
+    stop = np.flatnonzero(again.hit)
+    if stop.size:
+        n2 = _clean_normals(posed1, again.point[stop], again.normal[stop])
+        into = np.sum((end[stop] - start[stop]) * n2, axis=1) < 0
+        stop, n2 = stop[into], n2[into]
+        end[stop] = _place_outside(posed1, again.point[stop], n2, margin)
+        v[rows[stop]] = w[stop] + _respond(v[rows[stop]] - w[stop], n2, e, mu)
+    x[rows] = end
+    return touched
+
+
+def _push_out_posed(collider, pose0, pose1, x, v, rows, dt):
+    """Free particles ``rows`` inside the shape at ``t + dt``: out along its normal by the
+    margin, response relative to the material point there (``x, v`` in place)."""
+    from .collide import _place_outside, _respond
+
+    posed1 = pose1.shape
+    inside = rows[posed1.contains(x[rows])]
+    if inside.size == 0:
+        return
+    closest = posed1.closest_point(x[inside]).point
+    normals = posed1.normal(x[inside])
+    w = _material_velocity(pose0, pose1, posed1.to_local(closest), dt)
+    x[inside] = _place_outside(posed1, closest, normals, collider.margin)
+    v[inside] = w + _respond(v[inside] - w, normals, collider.restitution, collider.friction)
+
+
 class _Pose:
     """A moving mesh at one time: its vertices ``(V, 3)``, their box, the mesh on demand."""
 
@@ -359,7 +471,7 @@ class _Pose:
         self._mesh = None
 
     @property
-    def mesh(self):
+    def shape(self):
         # the collider's mesh with the new vertices, its trees refitted (not rebuilt): it
         # answers every query bit for bit like TriangleMesh(vertices, faces); made only when
         # a step needs it (a contact, a particle to check), so a collider far from every
@@ -368,16 +480,29 @@ class _Pose:
             self._mesh = self.collider.shape.with_vertices(self.vertices)
         return self._mesh
 
+    mesh = shape
+
+
+class _RigidPose:
+    """A moving shape (not a mesh) at one time: ``shape.posed(rotation, translation)``."""
+
+    def __init__(self, collider, t):
+        self.shape = posed_at_motion(collider.shape, collider.motion, t)
+
 
 def pose_at(collider, t):
-    """The :class:`_Pose` of a moving collider at time ``t`` (the last two are cached);
-    ValueError naming ``motion`` for a bad ``motion(t)``."""
+    """The pose of a moving collider at time ``t`` (the last two are cached): a
+    :class:`_Pose` for a mesh, a :class:`_RigidPose` for other shapes; ValueError naming
+    ``motion`` for a bad ``motion(t)``."""
     cache = collider._poses
     key = float(t)
     for k, value in cache:
         if k == key:
             return value
-    value = _Pose(collider, *evaluate_motion(collider.motion, collider._base_vertices, key))
+    if collider._faces is None:
+        value = _RigidPose(collider, key)
+    else:
+        value = _Pose(collider, *evaluate_motion(collider.motion, collider._base_vertices, key))
     cache.append((key, value))
     del cache[:-2]
     return value
@@ -419,10 +544,10 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
     integrated = x1.copy() if several else None
     starts = x0
     if not known_clear:  # particles that start inside any collider (at t): out of the union
-        now = static + tuple(_static_copy(c, p.mesh) for c, p in zip(moving, at0, strict=True))
+        now = static + tuple(_static_copy(c, p.shape) for c, p in zip(moving, at0, strict=True))
         starts, _ = push_starts_out(now, x0, x, v, free)
-    touched = [resolve_moving(c, p0, p1, starts, x, v, free, dt)
-               for c, p0, p1 in zip(moving, at0, at1, strict=True)]
+    touched = [(resolve_posed if isinstance(p0, _RigidPose) else resolve_moving)(
+        c, p0, p1, starts, x, v, free, dt) for c, p0, p1 in zip(moving, at0, at1, strict=True)]
     if static:
         x, v = resolve_collisions(static, starts, x, v, free, known_clear=True)
     verify = any(c.verify for c in colliders)
@@ -431,22 +556,21 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
     # the safety net at t + dt: out of each closed moving mesh with the relative response,
     # then (with several colliders, where one push may land inside another) of the union
     for c, p0, p1, mine in zip(moving, at0, at1, touched, strict=True):
-        if not c.shape.is_closed:
+        rigid = isinstance(p0, _RigidPose)
+        if not (rigid or c.shape.is_closed):
             continue
-        if verify:  # every free particle in the box of the vertices (outside it: outside)
-            rows = np.flatnonzero(free)
+        rows = np.flatnonzero(free if verify else mine | changed if several else mine)
+        if verify and not rigid:  # outside the box of the vertices, outside the mesh
             rows = rows[np.all((x[rows] >= p1.lower) & (x[rows] <= p1.upper), axis=1)]
-        else:
-            rows = np.flatnonzero(mine | changed if several else mine)
         if rows.size:
-            _push_out_moving(c, p0, p1, x, v, rows, dt)
+            (_push_out_posed if rigid else _push_out_moving)(c, p0, p1, x, v, rows, dt)
     if not several:
         return x, v
     # the particles some response moved (the nets included) or that touched a moving mesh
     rows = np.flatnonzero(free if verify else
                           free & (np.any(x != integrated, axis=1) | np.any(touched, axis=0)))
     if rows.size:
-        later = static + tuple(_static_copy(c, p.mesh) for c, p in zip(moving, at1, strict=True))
+        later = static + tuple(_static_copy(c, p.shape) for c, p in zip(moving, at1, strict=True))
         inside = np.zeros(rows.size, dtype=bool)
         for c in later:
             inside |= c.shape.contains(x[rows])

@@ -205,8 +205,10 @@ def test_bad_motion_raises_and_leaves_the_state(name):
 def test_motion_argument_checks():
     with pytest.raises(ValueError, match="motion"):
         sim.Collider(box_mesh([1.0, 1.0, 1.0]), motion=3.0)
-    with pytest.raises(NotImplementedError, match="TriangleMesh"):
-        sim.Collider(geom.Sphere((0, 0, 0), 1.0), motion=lambda t: (np.eye(3), np.zeros(3)))
+    # a moving analytic shape needs a rigid pose (tests/test_moving_shapes.py)
+    sphere = sim.Collider(geom.Sphere((0, 0, 0), 1.0), motion=lambda t: np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="motion"):
+        sim.step(sim.SecondOrder([]), sim.State(np.ones((1, 3))), 0.1, colliders=[sphere])
 
 
 def test_static_collider_has_no_motion():
