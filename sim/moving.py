@@ -1,24 +1,27 @@
-"""Moving colliders: kinematic (rigid) and deforming triangle meshes.
+"""Moving colliders: kinematic (rigid) shapes and deforming triangle meshes.
 
 A :class:`sim.Collider` built with ``motion=`` moves. ``motion(t)`` returns either
 
-- ``(rotation (3, 3), translation (3,))``: a rigid motion of the mesh's vertices as given
+- ``(rotation (3, 3), translation (3,))``: a rigid motion of the shape as given
   (``x -> rotation @ x + translation``); the rotation must be proper (orthonormal to
-  1e-9, determinant +1), or
-- ``vertices (V, 3)``: the mesh's vertex positions at ``t`` (a deforming mesh, same faces).
+  1e-9, determinant +1); any shape, or
+- ``vertices (V, 3)``: for a :class:`geom.TriangleMesh`, its vertex positions at ``t`` (a
+  deforming mesh, same faces).
 
-Only :class:`geom.TriangleMesh` colliders can move; posed analytic primitives come later
-(``Collider`` raises ``NotImplementedError`` for them).
-
+Meshes (rigid or deforming)
+---------------------------
 Model of a step from ``t`` to ``t + dt`` (the standard assumption of continuous collision
 detection): every vertex moves linearly from its position at ``t`` to that at ``t + dt``,
 also for rigid motions, whose per-step rotation is then a chord (the vertices cut across
 the arc: the mesh shrinks slightly in the middle of a step, by ``1 - cos(angle / 2)``
 of its radius), and every particle moves linearly from ``x0`` to ``x1``.
 
-Resolution, per moving collider:
-
-1. :func:`geom.mesh_ccd` finds each particle's first time of impact ``tau`` and face.
+1. Broad phase: only the paths whose box meets the box of the mesh's vertices at ``t``
+   and ``t + dt`` (exact comparisons) go on, against a tree of the faces' boxes swept over
+   the step (:class:`geom.AABBTree`, refitted each step); each candidate pair goes
+   through :func:`geom.point_triangle_ccd` (:func:`first_contacts`: the pairs and the
+   answers of :func:`geom.mesh_ccd`, no false negatives), giving each particle's first
+   time of impact ``tau`` and face.
 2. The surface velocity at the contact is the barycentric interpolation of the face's
    vertex velocities ``(V1 - V0) / dt`` at the contact point on the face at ``tau``.
    The contact enters when the particle's velocity relative to it points into the face
@@ -31,19 +34,47 @@ Resolution, per moving collider:
    margin measured from the surface at ``t + dt``, and moved on by the rest of its
    relative displacement after the response; that rest is checked against the mesh at
    ``t + dt`` (one more crossing, stopped outside it).
-4. Safety net: every free particle inside a closed moving mesh at ``t + dt``
-   (``contains``) is pushed out along the normal there, by the margin, with the same
-   relative response; overlaps with other colliders are then resolved by
-   :func:`sim.collide.push_out_of_union` over every collider at ``t + dt``.
+
+Other shapes (rigid motion): posed primitives and the rest
+----------------------------------------------------------
+At time ``t`` the collider is ``shape.posed(rotation, translation)`` (O(1), sharing the
+shape's data). Model of a step: the shape is rigid throughout, and each particle's path
+*relative to it* is the segment, in the shape's own frame, from its relative position at
+``t`` (``posed_t.to_local(x0)``) to that at ``t + dt`` (``posed_{t+dt}.to_local(x1)``).
+For a translating shape this is the linear world path relative to the shape (the mesh's
+model); for a rotating one the rotation over the step is followed exactly instead of by
+a chord. The first contact is then the shape's own ``intersect_segments`` on that
+segment (:func:`resolve_posed`), so the decisions are those of the static query for the
+mapped segment: **exact for the primitives** (``Sphere``, ``Box``, ``Plane``,
+``Capsule``, ``Cylinder``: closed forms, and for a sphere or plane this is the classic
+closed form of a moving sphere or plane against a linear path) and for heightfields and
+meshes; implicit functions and level sets keep their documented bounds (and ``verify``).
+The response is as for meshes, relative to the velocity of the contact's material point
+``(posed_{t+dt}.to_world(p) - posed_t.to_world(p)) / dt``; the particle is put at that
+point at ``t + dt``, outside by the margin, and moved on by the rest of its relative
+displacement (checked against the shape at ``t + dt``).
+
+Safety net and guarantee
+------------------------
+After the responses, the particles whose path touched a moving collider (and with
+several colliders the ones any response moved) are tested with ``contains`` at
+``t + dt``; those inside are pushed out along the normal there, by the margin, with the
+relative response, and overlaps between colliders are resolved by
+:func:`sim.collide.push_out_of_union`. A path that touches nothing starts outside (the
+state is clear of the colliders) and so ends outside: CCD and the static crossings have
+no false negatives. ``verify=True`` on any collider tests every free particle instead.
 
 Guarantee: after the step no free particle is inside any closed collider at ``t + dt``.
 
-Cost per step and moving mesh: the mesh at ``t + dt`` from
-:meth:`geom.TriangleMesh.with_vertices` (its trees refitted, not rebuilt), one
-:func:`geom.mesh_ccd` over all particles on a tree refitted per step, and one
-``contains`` over all particles (the safety net). Static colliders (``motion=None``)
-are resolved exactly as before, by :func:`sim.collide.resolve_collisions`, when no
-collider moves.
+Cost per step and moving mesh: its vertices (``motion``) and their box; then only when
+some path's box meets the mesh's box over the step: the swept face boxes and one tree
+refit, the tree query and the CCD over those paths; the mesh at ``t + dt``
+(:meth:`geom.TriangleMesh.with_vertices`, trees refitted) when some path touches it; for
+a deforming mesh with contacts also its face orientation at ``t + dt`` (a rigid motion
+keeps the collider's). For a moving rigid shape: two mappings of all particles into its
+frame and its ``intersect_segments`` over the paths that meet its bounds. Static
+colliders (``motion=None``) are resolved exactly as before, by
+:func:`sim.collide.resolve_collisions`, when no collider moves.
 """
 
 import numpy as np

@@ -242,3 +242,41 @@ def test_moving_sphere_squeezing_particles_against_a_static_floor(speed, seed):
         assert not (inside_after(mesh, motion, state.t, state.x) & free).any()
         assert not (floor.contains(state.x) & free).any()
     assert np.array_equal(state.x[0], x[0])
+
+
+@settings(max_examples=10)
+@given(seed=st.integers(0, 2**16), scale=st.floats(0.01, 0.5))
+def test_first_contacts_equal_mesh_ccd(seed, scale):
+    # sim's broad phase (box prefilter, its own swept tree) gives geom.mesh_ccd's answers
+    from sim.moving import _SweptFaces, first_contacts, overlapping
+
+    rng = np.random.default_rng(seed)
+    mesh = sphere_mesh()
+    v0 = np.asarray(mesh.vertices)
+    v1 = v0 * (1.0 + scale * rng.normal()) + scale * rng.normal(size=3)
+    faces = np.asarray(mesh.faces)
+    starts = rng.uniform(-1.6, 1.6, size=(400, 3))
+    ends = starts + scale * 3 * rng.normal(size=starts.shape)
+    ends[:20] = starts[:20]  # zero-length paths
+    swept = _SweptFaces(faces)
+    swept.refit(v0, v1)
+    for rest in (False, True):
+        a = v1 if rest else v0
+        hit, t, face = geom.mesh_ccd(a, v1, faces, starts, ends)
+        near = overlapping(starts, ends, np.minimum(a.min(0), v1.min(0)),
+                           np.maximum(a.max(0), v1.max(0)))
+        rows, t2, face2 = first_contacts(swept, a, v1, starts[near], ends[near], at_rest=rest)
+        assert np.array_equal(near[rows], np.flatnonzero(hit))
+        assert np.array_equal(t2, t[hit]) and np.array_equal(face2, face[hit])
+
+
+def test_overlapping_is_the_box_test():
+    rng = np.random.default_rng(0)
+    starts = rng.integers(-3, 4, size=(2000, 3)).astype(float)
+    ends = rng.integers(-3, 4, size=(2000, 3)).astype(float)
+    lower, upper = np.array([-1.0, 0.0, -2.0]), np.array([1.0, 0.0, 2.0])
+    expected = np.all((np.minimum(starts, ends) <= upper) & (np.maximum(starts, ends) >= lower),
+                      axis=1)
+    from sim.moving import overlapping
+
+    assert np.array_equal(overlapping(starts, ends, lower, upper), np.flatnonzero(expected))
