@@ -147,6 +147,7 @@ class Collider:
                 self._base_vertices = np.array(shape.vertices, dtype=np.float64)
                 self._faces = np.array(shape.faces, dtype=np.intp)
                 self._swept = _SweptFaces(self._faces)  # the CCD tree, refitted every step
+                self._one_piece = None  # sim.moving._orientation's shortcut, decided once
         restitution = as_finite_scalar(restitution, "restitution")
         if not 0.0 <= restitution <= 1.0:
             raise ValueError(f"restitution must lie in [0, 1], got {restitution}")

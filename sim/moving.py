@@ -266,11 +266,56 @@ def _surface_velocity(vertices0, vertices1, faces, face, bary, dt):
     return np.einsum("kj,kjd->kd", bary, velocity[corners])
 
 
+def _one_closed_piece(mesh):
+    """True when ``mesh`` is closed and orientable, has no face with a repeated vertex and
+    its faces form one piece (linked through edges used by exactly two faces)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    faces = np.asarray(mesh.faces)
+    if not (mesh.is_closed and mesh.is_orientable) or faces.shape[0] == 0:
+        return False
+    if np.any((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2])
+              | (faces[:, 0] == faces[:, 2])):
+        return False
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key = edges[:, 0] * np.intp(np.asarray(mesh.vertices).shape[0]) + edges[:, 1]
+    order = np.argsort(key, kind="stable")
+    _, first, uses = np.unique(key[order], return_index=True, return_counts=True)
+    twice = first[uses == 2]
+    a, b = order[twice] // 3, order[twice + 1] // 3
+    m = faces.shape[0]
+    graph = coo_matrix((np.ones(a.size), (a, b)), shape=(m, m))
+    return connected_components(graph, directed=False)[0] == 1
+
+
+def _clearly_positive_volume(faces, orientation, vertices):
+    """Six times the volume of the oriented mesh is positive by far more than the rounding
+    of any evaluation of it (ours about the origin, or ``geom``'s about a vertex)."""
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    cross = np.cross(b, c)
+    total = float(np.sum(orientation * np.sum(a * cross, axis=1)))
+    reach = 2.0 * float(np.max(np.abs(vertices)))
+    return total > 1e-10 * faces.shape[0] * reach**3
+
+
 def _orientation(collider, pose0, pose1):
-    """``face_orientation (F,) int8`` of the mesh at ``t + dt``: the collider's own for a
-    rigid motion (a proper rigid motion turns no face inside out), else the mesh's."""
+    """``face_orientation (F,) int8`` of the mesh at ``t + dt``, as ``geom`` makes it.
+
+    A proper rigid motion turns no face inside out: the collider's own. A closed mesh of
+    one piece is oriented by the sign of its volume (:func:`geom.TriangleMesh`'s rule,
+    no cavities to look for): while the collider's orientation gives it a clearly positive
+    volume, that orientation is the mesh's. Otherwise the mesh's own (which computes its
+    normals: about as long as the refit again)."""
+    shape = collider.shape
     if pose0.rigid and pose1.rigid:
-        return np.asarray(collider.shape.face_orientation)
+        return np.asarray(shape.face_orientation)
+    if collider._one_piece is None:
+        collider._one_piece = _one_closed_piece(shape) and _clearly_positive_volume(
+            collider._faces, np.asarray(shape.face_orientation), collider._base_vertices)
+    if collider._one_piece and _clearly_positive_volume(
+            collider._faces, np.asarray(shape.face_orientation), pose1.vertices):
+        return np.asarray(shape.face_orientation)
     return np.asarray(pose1.mesh.face_orientation)
 
 

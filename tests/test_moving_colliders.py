@@ -280,3 +280,29 @@ def test_overlapping_is_the_box_test():
     from sim.moving import overlapping
 
     assert np.array_equal(overlapping(starts, ends, lower, upper), np.flatnonzero(expected))
+
+
+@pytest.mark.parametrize("factor", [1.3, 0.5, -0.7, 1e-30])
+def test_orientation_shortcut_is_the_meshs_own(factor):
+    # the orientation used for a deforming mesh's contacts is geom's for the new vertices
+    # (also when the motion turns the mesh inside out or flattens it)
+    from sim.moving import _orientation, pose_at
+
+    mesh = sphere_mesh()
+    base = np.asarray(mesh.vertices)
+    collider = sim.Collider(mesh, motion=lambda t: base * (1 + (factor - 1) * t))
+    got = _orientation(collider, pose_at(collider, 0.0), pose_at(collider, 1.0))
+    fresh = geom.TriangleMesh(base * factor, mesh.faces)
+    assert np.array_equal(got, fresh.face_orientation)
+    assert collider._one_piece
+
+
+def test_two_piece_mesh_uses_the_meshs_orientation():
+    from sim.moving import _one_closed_piece
+
+    one = sphere_mesh()
+    v = np.asarray(one.vertices)
+    f = np.asarray(one.faces)
+    two = geom.TriangleMesh(np.vstack([v, v * 0.5]), np.vstack([f, f + v.shape[0]]))
+    assert _one_closed_piece(one) and not _one_closed_piece(two)
+    assert not _one_closed_piece(geom.TriangleMesh(v, f[1:]))  # open
