@@ -200,8 +200,13 @@ class _SweptFaces:
 
         low, high = np.minimum(vertices0, vertices1), np.maximum(vertices0, vertices1)
         a, b, c = self.corners
-        lower = np.minimum(np.minimum(low[a], low[b]), low[c])
-        upper = np.maximum(np.maximum(high[a], high[b]), high[c])
+        # np.take along axis 0: the same rows as low[a], a few times faster
+        lower = np.take(low, a, axis=0)
+        np.minimum(lower, np.take(low, b, axis=0), out=lower)
+        np.minimum(lower, np.take(low, c, axis=0), out=lower)
+        upper = np.take(high, a, axis=0)
+        np.maximum(upper, np.take(high, b, axis=0), out=upper)
+        np.maximum(upper, np.take(high, c, axis=0), out=upper)
         if self.tree is None:
             self.tree = AABBTree(lower, upper)
         else:
@@ -249,8 +254,9 @@ def first_contacts(swept, vertices0, vertices1, starts, ends, at_rest=False):
         rows, face, triangles = rows[meet], face[meet], triangles[meet]
         hit, t = point_triangle_ccd(starts[rows], ends[rows], triangles, triangles)
     else:
-        hit, t = point_triangle_ccd(starts[rows], ends[rows], vertices0[corners],
-                                    vertices1[corners])
+        hit, t = point_triangle_ccd(np.take(starts, rows, axis=0), np.take(ends, rows, axis=0),
+                                    np.take(vertices0, corners, axis=0),
+                                    np.take(vertices1, corners, axis=0))
     rows, face, t = rows[hit], face[hit], t[hit]
     # per path: the earliest time, then the smallest face (mesh_ccd's order)
     order = np.lexsort((face, t, rows))
@@ -355,7 +361,8 @@ def resolve_moving(collider, pose0, pose1, x0, x, v, free, dt):  # noqa: PLR0913
         return touched
     swept = collider._swept
     swept.refit(vertices0, vertices1)
-    rows, tau, face = first_contacts(swept, vertices0, vertices1, x0[near], x[near])
+    rows, tau, face = first_contacts(swept, vertices0, vertices1, np.take(x0, near, axis=0),
+                                     np.take(x, near, axis=0))
     rows = near[rows]
     touched[rows] = True
     if rows.size:
