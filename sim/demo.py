@@ -540,10 +540,10 @@ def mixer(out, quick=False, quiet=False):
     """Particles stirred by a rotating paddle and a piston; writes ``mixer.gif`` and ``mixer.png``.
 
     The container is a closed hollow box mesh (static); the paddle is a box mesh
-    rotating about the vertical axis (a rigid ``motion``), the piston a box mesh
-    sliding back and forth along x. Every frame prints the number of particles
-    found inside any collider at that time (``contains``), which must be 0: a
-    ``RuntimeError`` is raised otherwise.
+    rotating about the vertical axis (a rigid ``motion``), the piston an analytic
+    ``geom.Box`` sliding back and forth along x (a moving posed box). Every frame
+    prints the number of particles found inside any collider at that time
+    (``contains``), which must be 0: a ``RuntimeError`` is raised otherwise.
     """
     plt = _pyplot()
     from PIL import Image
@@ -558,8 +558,9 @@ def mixer(out, quick=False, quiet=False):
     paddle_vertices = paddle_vertices + [0.5, -0.55, 0.0]
     paddle = geom.TriangleMesh(paddle_vertices, paddle_faces)
     # the piston reaches into the walls: no particle passes it
-    piston_vertices, piston_faces = _box_mesh([0.15, 1.05, 1.05])
-    piston = geom.TriangleMesh(piston_vertices, piston_faces)
+    piston_half = np.array([0.15, 1.05, 1.05])
+    piston = geom.Box((0.0, 0.0, 0.0), piston_half)
+    piston_vertices = _box_mesh(piston_half)[0]  # for the drawing
     omega, stroke, frequency = 2.5, 0.25, 1.2
 
     def paddle_motion(t):
@@ -583,13 +584,16 @@ def mixer(out, quick=False, quiet=False):
     rng = np.random.default_rng(SEED)
     x = rng.uniform([-0.7, -0.2, -0.95], [1.45, 0.95, 0.95], size=(n, 3))
     def bodies(t):
+        """The paddle's and the piston's corners at ``t``, and the solids (independent of
+        the colliders: a mesh of the moved vertices, the box posed)."""
         rotation, translation = paddle_motion(t)
-        return [(paddle_vertices @ rotation.T + translation, paddle_faces),
-                (piston_vertices + piston_motion(t)[1], piston_faces)]
+        vertices = paddle_vertices @ rotation.T + translation
+        return [(vertices, geom.TriangleMesh(vertices, paddle_faces)),
+                (piston_vertices + piston_motion(t)[1], piston.posed(*piston_motion(t)))]
 
     keep = ~container.contains(x)
-    for vertices, faces in bodies(0.0):
-        keep &= ~geom.TriangleMesh(vertices, faces).contains(x)
+    for _, solid in bodies(0.0):
+        keep &= ~solid.contains(x)
     state = State(x[keep])
     system = SecondOrder([Gravity((0.0, -9.81, 0.0)), Drag(0.05)])
     size = (4.0, 3.0) if quick else (6.4, 4.8)
@@ -597,8 +601,8 @@ def mixer(out, quick=False, quiet=False):
 
     def inside_count(state):
         found = container.contains(state.x)
-        for vertices, faces in bodies(state.t):
-            found |= geom.TriangleMesh(vertices, faces).contains(state.x)
+        for _, solid in bodies(state.t):
+            found |= solid.contains(state.x)
         return int(found.sum())
 
     def draw(state):
@@ -622,7 +626,7 @@ def mixer(out, quick=False, quiet=False):
         ax.set_aspect("equal")
         ax.set_axis_off()
         ax.set_title(f"mixer (top view, colour: speed): rotating paddle and piston "
-                     f"(moving meshes), t = {state.t:.2f}",
+                     f"(moving mesh and box), t = {state.t:.2f}",
                      color="white", fontsize=9)
         fig.canvas.draw()
         picture = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB")
