@@ -640,7 +640,8 @@ def resolve_all(colliders, t0, dt, x0, x1, v1, free, known_clear):
     # then (with several colliders, where one push may land inside another) of the union
     for c, p0, p1, mine in zip(moving, at0, at1, touched, strict=True):
         rigid = isinstance(p0, _RigidPose)
-        if not (rigid or c.shape.is_closed):
+        # an open mesh (moving or posed) has no inside to push out of
+        if not getattr(p1.shape.base if rigid else c.shape, "is_closed", True):
             continue
         rows = np.flatnonzero(free if verify else mine | changed if several else mine)
         if verify and not rigid:  # outside the box of the vertices, outside the mesh

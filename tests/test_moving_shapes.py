@@ -235,3 +235,55 @@ def test_moving_sphere_and_static_floor_squeeze():
         state = sim.step(system, state, 0.5, colliders=colliders)
         assert not sphere.posed(*motion(state.t)).contains(state.x).any()
         assert not floor.contains(state.x).any()
+
+
+@settings(max_examples=5)
+@given(seed=st.integers(0, 2**16), omega=st.floats(0.5, 3.0))
+def test_moving_mesh_moving_box_and_static_floor(seed, omega):
+    # three colliders, two of them moving and overlapping the floor: nobody left inside any
+    import trimesh
+
+    rng = np.random.default_rng(seed)
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.6)
+    mesh = geom.TriangleMesh(np.array(ball.vertices), np.array(ball.faces))
+    box = geom.Box((0, 0, 0), (1.2, 0.15, 0.3))
+    floor = geom.Plane((0, 0, 0), (0, 1, 0))
+
+    def mesh_motion(t):
+        return np.eye(3), np.array([np.sin(omega * t), 0.5, 0.0])
+
+    def box_motion(t):
+        return rotation_about((0, 1, 0), omega * t), np.array([0.0, 0.1, 0.0])
+
+    colliders = [sim.Collider(floor, friction=0.3),
+                 sim.Collider(mesh, restitution=0.5, motion=mesh_motion),
+                 sim.Collider(box, friction=1.0, motion=box_motion)]
+
+    def solids(t):
+        vertices = np.asarray(mesh.vertices) + mesh_motion(t)[1]
+        return [floor, geom.TriangleMesh(vertices, mesh.faces), box.posed(*box_motion(t))]
+
+    x = rng.uniform([-1.5, 0.0, -1.0], [1.5, 1.2, 1.0], size=(300, 3))
+    for solid in solids(0.0):
+        x = x[~solid.contains(x)]
+    state = sim.State(x)
+    system = sim.SecondOrder([sim.Gravity((0, -G, 0))])
+    for _ in range(8):
+        state = sim.step(system, state, 0.1, colliders=colliders)
+        for solid in solids(state.t):
+            assert not solid.contains(state.x).any()
+
+
+def test_moving_heightfield():
+    # a terrain rising through resting particles lifts them: none ends below its surface
+    heights = np.add.outer(np.sin(np.linspace(0, 3, 9)), np.cos(np.linspace(0, 2, 9))) * 0.2
+    field = geom.Heightfield(heights, spacing=(0.5, 0.5), origin=(-2.0, -1.0, -2.0))
+
+    def motion(t):
+        return np.eye(3), np.array([0.0, 0.8 * t, 0.0])
+
+    rng = np.random.default_rng(1)
+    x = rng.uniform([-1.9, -0.6, -1.9], [1.9, 0.4, 1.9], size=(200, 3))
+    x = x[~field.contains(x)]
+    state = run_never_inside(field, motion, x, np.zeros_like(x), 0.25, 8, friction=0.5)
+    assert np.all(state.x[:, 1] > -1.0)
