@@ -205,8 +205,10 @@ def test_bad_motion_raises_and_leaves_the_state(name):
 def test_motion_argument_checks():
     with pytest.raises(ValueError, match="motion"):
         sim.Collider(box_mesh([1.0, 1.0, 1.0]), motion=3.0)
-    with pytest.raises(NotImplementedError, match="TriangleMesh"):
-        sim.Collider(geom.Sphere((0, 0, 0), 1.0), motion=lambda t: (np.eye(3), np.zeros(3)))
+    # a moving analytic shape needs a rigid pose (tests/test_moving_shapes.py)
+    sphere = sim.Collider(geom.Sphere((0, 0, 0), 1.0), motion=lambda t: np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="motion"):
+        sim.step(sim.SecondOrder([]), sim.State(np.ones((1, 3))), 0.1, colliders=[sphere])
 
 
 def test_static_collider_has_no_motion():
@@ -240,3 +242,67 @@ def test_moving_sphere_squeezing_particles_against_a_static_floor(speed, seed):
         assert not (inside_after(mesh, motion, state.t, state.x) & free).any()
         assert not (floor.contains(state.x) & free).any()
     assert np.array_equal(state.x[0], x[0])
+
+
+@settings(max_examples=10)
+@given(seed=st.integers(0, 2**16), scale=st.floats(0.01, 0.5))
+def test_first_contacts_equal_mesh_ccd(seed, scale):
+    # sim's broad phase (box prefilter, its own swept tree) gives geom.mesh_ccd's answers
+    from sim.moving import _SweptFaces, first_contacts, overlapping
+
+    rng = np.random.default_rng(seed)
+    mesh = sphere_mesh()
+    v0 = np.asarray(mesh.vertices)
+    v1 = v0 * (1.0 + scale * rng.normal()) + scale * rng.normal(size=3)
+    faces = np.asarray(mesh.faces)
+    starts = rng.uniform(-1.6, 1.6, size=(400, 3))
+    ends = starts + scale * 3 * rng.normal(size=starts.shape)
+    ends[:20] = starts[:20]  # zero-length paths
+    swept = _SweptFaces(faces)
+    swept.refit(v0, v1)
+    for rest in (False, True):
+        a = v1 if rest else v0
+        hit, t, face = geom.mesh_ccd(a, v1, faces, starts, ends)
+        near = overlapping(starts, ends, np.minimum(a.min(0), v1.min(0)),
+                           np.maximum(a.max(0), v1.max(0)))
+        rows, t2, face2 = first_contacts(swept, a, v1, starts[near], ends[near], at_rest=rest)
+        assert np.array_equal(near[rows], np.flatnonzero(hit))
+        assert np.array_equal(t2, t[hit]) and np.array_equal(face2, face[hit])
+
+
+def test_overlapping_is_the_box_test():
+    rng = np.random.default_rng(0)
+    starts = rng.integers(-3, 4, size=(2000, 3)).astype(float)
+    ends = rng.integers(-3, 4, size=(2000, 3)).astype(float)
+    lower, upper = np.array([-1.0, 0.0, -2.0]), np.array([1.0, 0.0, 2.0])
+    expected = np.all((np.minimum(starts, ends) <= upper) & (np.maximum(starts, ends) >= lower),
+                      axis=1)
+    from sim.moving import overlapping
+
+    assert np.array_equal(overlapping(starts, ends, lower, upper), np.flatnonzero(expected))
+
+
+@pytest.mark.parametrize("factor", [1.3, 0.5, -0.7, 1e-30])
+def test_orientation_shortcut_is_the_meshs_own(factor):
+    # the orientation used for a deforming mesh's contacts is geom's for the new vertices
+    # (also when the motion turns the mesh inside out or flattens it)
+    from sim.moving import _orientation, pose_at
+
+    mesh = sphere_mesh()
+    base = np.asarray(mesh.vertices)
+    collider = sim.Collider(mesh, motion=lambda t: base * (1 + (factor - 1) * t))
+    got = _orientation(collider, pose_at(collider, 0.0), pose_at(collider, 1.0))
+    fresh = geom.TriangleMesh(base * factor, mesh.faces)
+    assert np.array_equal(got, fresh.face_orientation)
+    assert collider._one_piece
+
+
+def test_two_piece_mesh_uses_the_meshs_orientation():
+    from sim.moving import _one_closed_piece
+
+    one = sphere_mesh()
+    v = np.asarray(one.vertices)
+    f = np.asarray(one.faces)
+    two = geom.TriangleMesh(np.vstack([v, v * 0.5]), np.vstack([f, f + v.shape[0]]))
+    assert _one_closed_piece(one) and not _one_closed_piece(two)
+    assert not _one_closed_piece(geom.TriangleMesh(v, f[1:]))  # open
