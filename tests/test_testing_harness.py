@@ -128,8 +128,9 @@ def test_heightfields_and_level_sets(field, level_set):
     assert isinstance(field, geom.Heightfield) and 2 <= field.ys.shape[0] <= 4
     assert np.all(np.isfinite(field.ys))
     assert isinstance(level_set, geom.LevelSet)
-    # the sampled solid is inside the grid: its values change sign
+    # the sampled solid is inside the grid, a node at its centre: its values change sign
     assert level_set.values.min() < 0 < level_set.values.max()
+    assert all(n % 2 == 1 for n in level_set.values.shape)
 
 
 @settings(max_examples=30)

@@ -326,9 +326,10 @@ def heightfields(draw, max_size=6):
 @st.composite
 def level_sets(draw, max_nodes=8):
     """:class:`geom.LevelSet` sampling a sphere's or a box's exact signed distance on a grid
-    of 3..max_nodes nodes per axis that covers the solid with a margin."""
+    of an odd number of nodes per axis (3..max_nodes) that covers the solid with a margin;
+    the middle node is the solid's centre, so the values change sign."""
     kind = draw(st.sampled_from(["sphere", "box"]))
-    n = draw(st.integers(3, max_nodes))
+    n = draw(st.sampled_from(range(3, max(max_nodes, 3) + 1, 2)))
     shape = draw(spheres(0.5, 1.0) if kind == "sphere" else boxes(0.5, 1.0, rotated=False))
     lower, upper = shape.bounds()
     spacing = (upper - lower + 1.0) / (n - 1)
