@@ -70,15 +70,15 @@ def main():
 
     rows.append(("whole mesh, normals computed", build, timed(refit_and_normals, args.repeat)))
 
-    lower, upper = mesh.tree_lower, mesh.tree_upper
-    node_lower = np.empty_like(mesh.tree_node_lower)
-    node_upper = np.empty_like(mesh.tree_node_upper)
+    tree = mesh.face_tree
+    lower, upper = mesh.tree.lower, mesh.tree.upper
+    node_lower = np.empty_like(tree.node_lower)
+    node_upper = np.empty_like(tree.node_upper)
     tree_build = timed(lambda: _bvh.build_sah(lower, upper, 4, numba.get_num_threads()),
                        args.repeat)
     tree_refit = timed(lambda: _bvh.refit_nodes_sorted(
-        mesh.tree_sorted_lower, mesh.tree_sorted_upper, node_lower, node_upper,
-        mesh.tree_node_left, mesh.tree_node_right, mesh.tree_node_start,
-        mesh.tree_node_count), args.repeat)
+        tree.sorted_lower, tree.sorted_upper, node_lower, node_upper, tree.node_left,
+        tree.node_right, tree.node_start, tree.node_count), args.repeat)
     rows.append(("tree only (build_sah / refit_nodes_sorted)", tree_build, tree_refit))
 
     geometry = timed(lambda: _mesh.face_geometry(mesh.vertices, faces), args.repeat)

@@ -1,7 +1,7 @@
 """Axis-aligned bounding-box tree (bounding-volume hierarchy) over many boxes.
 
-The tree is a handful of flat NumPy arrays (layout in :mod:`geom._kernels.bvh`, which also
-documents how other kernels traverse it). Build and queries are numba kernels; batched queries
+The tree is one record of flat NumPy arrays, :class:`geom._kernels.tree.FlatTree` (layout in
+:mod:`geom._kernels.bvh`, which also documents how other kernels traverse it). Build and queries are numba kernels; batched queries
 run in parallel over the query rows.
 """
 
@@ -13,6 +13,7 @@ from geom import _array
 from geom._jit import n_chunks
 from geom._kernels import bvh as _k
 from geom._kernels.kdtree import spatial_order
+from geom._kernels.tree import FlatTree, frozen
 from geom.kdtree import distance_bound
 
 # query batches at least this large are processed in Morton order (measured 3x faster
@@ -68,6 +69,9 @@ class AABBTree:
     ----------
     lower, upper : (n, 3) float64
         The item boxes (as given; :meth:`refit` replaces them).
+    flat : geom._kernels.tree.FlatTree
+        The tree itself, one record of the arrays below (what kernels take); the other
+        attributes read it.
     node_lower, node_upper : (m, 3) float64
         Node boxes; root is node 0.
     node_left, node_right : (m,) intp
@@ -92,7 +96,7 @@ class AABBTree:
     results are the same as for any order.
     Pickles as its arrays; nothing is rebuilt on unpickling.
 
-    Other kernels traverse the tree through its arrays: see :mod:`geom._kernels.bvh` for the
+    Other kernels traverse the tree through its record :attr:`flat`: see :mod:`geom._kernels.bvh` for the
     layout, the leaf-iterator API (nearest primitive, segments, boxes) and a kernel template.
 
     Examples
@@ -115,20 +119,38 @@ class AABBTree:
         # read-only, and copies where the caller's arrays could change later
         self.lower, self.upper = _array.frozen(lo, lower), _array.frozen(hi, upper)
         self.leaf_size = int(leaf_size)
-        (
-            self.node_lower,
-            self.node_upper,
-            self.node_left,
-            self.node_right,
-            self.node_start,
-            self.node_count,
-            self.order,
-            self.sorted_lower,
-            self.sorted_upper,
-            max_depth,
-        ) = _k.build_sah(self.lower, self.upper, self.leaf_size, numba.get_num_threads())
-        self.max_depth = int(max_depth)
+        flat = _k.build_sah(self.lower, self.upper, self.leaf_size, numba.get_num_threads())
+        self.flat = frozen(flat._replace(max_depth=int(flat.max_depth)))
         _array.freeze_attributes(self)
+
+    @classmethod
+    def from_flat(cls, flat: FlatTree, leaf_size: int = 4) -> "AABBTree":
+        """The tree of a record ``flat`` (built by this class), without rebuilding anything.
+
+        Its item boxes in item order, :attr:`lower` and :attr:`upper`, are made from the
+        record's ``sorted_lower`` and ``sorted_upper``.
+        """
+        tree = cls.__new__(cls)
+        lower = np.empty_like(flat.sorted_lower)
+        upper = np.empty_like(flat.sorted_upper)
+        lower[flat.order] = flat.sorted_lower
+        upper[flat.order] = flat.sorted_upper
+        tree.lower, tree.upper, tree.leaf_size, tree.flat = lower, upper, int(leaf_size), flat
+        _array.freeze_attributes(tree)
+        return tree
+
+    # -- the record's arrays ------------------------------------------------------------
+
+    node_lower = property(lambda self: self.flat.node_lower)
+    node_upper = property(lambda self: self.flat.node_upper)
+    node_left = property(lambda self: self.flat.node_left)
+    node_right = property(lambda self: self.flat.node_right)
+    node_start = property(lambda self: self.flat.node_start)
+    node_count = property(lambda self: self.flat.node_count)
+    order = property(lambda self: self.flat.order)
+    sorted_lower = property(lambda self: self.flat.sorted_lower)
+    sorted_upper = property(lambda self: self.flat.sorted_upper)
+    max_depth = property(lambda self: self.flat.max_depth)
 
     # -- basic properties ---------------------------------------------------------------
 
@@ -156,19 +178,6 @@ class AABBTree:
     def bounds(self):
         """``(2, 3)`` float64: lower and upper corner of all items (inf, -inf when empty)."""
         return np.stack([self.node_lower[0], self.node_upper[0]])
-
-    def _arrays(self):
-        return (
-            self.sorted_lower,
-            self.sorted_upper,
-            self.node_lower,
-            self.node_upper,
-            self.node_left,
-            self.node_right,
-            self.node_start,
-            self.node_count,
-            self.order,
-        )
 
     # -- queries ------------------------------------------------------------------------
 
@@ -206,9 +215,8 @@ class AABBTree:
         pieces = [[] for _ in range(len(begin))]  # per chunk: row blocks in query order
         chunk_ids = np.arange(len(begin))
         while len(begin):
-            pool, used, stop, counts = _k.pairs_round(kind, a, b, *self._arrays(),
-                                                      self.max_depth, begin, end, capacity,
-                                                      counts)
+            pool, used, stop, counts = _k.pairs_round(kind, a, b, self.flat, begin, end,
+                                                      capacity, counts)
             for r, chunk in enumerate(chunk_ids):
                 pieces[chunk].append(pool[r * capacity:r * capacity + used[r]])
             left = stop < end
@@ -288,8 +296,7 @@ class AABBTree:
             perm = self._spatial_order(p)
             if perm is not None:
                 p = p[perm]
-            d2, i = _k.nearest_boxes(p, *self._arrays(), self.max_depth, bound * bound,
-                                     n_chunks(q))
+            d2, i = _k.nearest_boxes(p, self.flat, bound * bound, n_chunks(q))
             if perm is not None:
                 d2[perm], i[perm] = d2.copy(), i.copy()
             d = np.sqrt(d2)
@@ -329,7 +336,7 @@ class AABBTree:
             perm = self._spatial_order(0.5 * s + 0.5 * e)
             if perm is not None:
                 s, e = s[perm], e[perm]
-            t, i = _k.segments_boxes_first(s, e, *self._arrays(), self.max_depth, n_chunks(q))
+            t, i = _k.segments_boxes_first(s, e, self.flat, n_chunks(q))
             if perm is not None:
                 t[perm], i[perm] = t.copy(), i.copy()
         if single:
@@ -349,12 +356,5 @@ class AABBTree:
         if lo.shape[0] != self.n:
             raise ValueError(f"lower must have {self.n} rows (the tree's items), got {lo.shape[0]}")
         self.lower, self.upper = _array.frozen(lo, lower), _array.frozen(hi, upper)
-        self.sorted_lower = lo[self.order]
-        self.sorted_upper = hi[self.order]
-        self.node_lower = self.node_lower.copy()
-        self.node_upper = self.node_upper.copy()
-        _k.refit_nodes_sorted(self.sorted_lower, self.sorted_upper, self.node_lower,
-                              self.node_upper, self.node_left, self.node_right, self.node_start,
-                              self.node_count)
-        _array.freeze_attributes(self)
+        self.flat = _k.refitted(self.flat, lo[self.order], hi[self.order])
         return self

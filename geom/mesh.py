@@ -152,11 +152,13 @@ class TriangleMesh(Shape):
         ``edge_normals[f, k]``: pseudonormal of face ``f``'s edge opposite its corner ``k``
         (the sum of the unit normals of all faces on that edge, normalised).
     tree : geom.AABBTree
-        Bounding-volume hierarchy over the face boxes.
+        Bounding-volume hierarchy over the face boxes; kept as its record ``face_tree``
+        (:class:`geom._kernels.tree.FlatTree`, what the kernels take).
     winding_parts : int
         The per-node data of the hierarchical winding number (:mod:`geom._kernels.winding`)
-        is kept as attributes ``winding_0 ... winding_<parts-1>``, built on the first call of
-        ``winding_number`` (or of ``contains`` for a mesh that is not closed); 0 until then.
+        is kept as the record ``winding_data`` (:class:`geom._kernels.tree.WindingData`) of
+        ``winding_parts`` arrays, built on the first call of ``winding_number`` (or of
+        ``contains`` for a mesh that is not closed); 0 until then.
         A pickle holds it once built: query one point before pickling an open mesh for many
         workers to save each of them the build (about 1.2 microseconds per face).
 
@@ -451,9 +453,8 @@ class TriangleMesh(Shape):
 
         v, f = self.vertices, self.faces
         lower, upper, unit, angles, volume_terms, self.repeated_index = _k.face_geometry(v, f)
-        # the tree's arrays are kept as plain attributes tree_<name> (see the tree property)
-        for name, value in vars(AABBTree(lower, upper)).items():
-            setattr(self, "tree_" + name, value)
+        # the tree is kept as its record (see the tree property)
+        self.face_tree = AABBTree(lower, upper).flat
 
         # closed for parity: every edge used an even number of times, whatever the
         # orientation (a topological property: with_vertices reuses the edge ids)
@@ -467,10 +468,8 @@ class TriangleMesh(Shape):
         self._set_normals(unit, angles, volume_terms)
 
     def _set_bounds(self):
-        self._bounds = np.stack([self.tree_node_lower[0], self.tree_node_upper[0]])
+        self._bounds = np.stack([self.face_tree.node_lower[0], self.face_tree.node_upper[0]])
         self.scale = float(max(np.abs(self._bounds).max(), np.finfo(float).tiny))
-        # winding data (open meshes) is built on first use: see _winding
-        self.winding_parts = 0
 
     def _set_normals(self, unit, angles, volume_terms):
         from ._kernels import mesh as _k
@@ -479,7 +478,7 @@ class TriangleMesh(Shape):
         # only normals turn); outward depends on the positions, so a refit redoes it
         flip, closed, consistent, orientable = _k.orient_faces(
             self.vertices, self.faces, self.repeated_index, self.edge_id, self.n_edges,
-            *self._tree_arrays())
+            self.face_tree)
         self.is_closed = bool(closed)
         self.is_consistently_oriented = bool(consistent)
         self.is_orientable = bool(orientable)
@@ -551,7 +550,7 @@ class TriangleMesh(Shape):
                              f"vertices as the mesh), got {vertices.shape}")
         _array.check_magnitudes(vertices, "new_vertices")
         from ._kernels import mesh as _k
-        from ._kernels.bvh import refit_nodes_sorted
+        from ._kernels.bvh import refitted
 
         mesh = TriangleMesh.__new__(TriangleMesh)
         mesh.vertices = _array.frozen(vertices, source)
@@ -559,30 +558,20 @@ class TriangleMesh(Shape):
         for name in ("faces", "repeated_index", "edge_id", "n_edges", "is_closed"):
             setattr(mesh, name, getattr(self, name))
         # the tree: topology shared, boxes refitted from the leaves up
-        for name in ("node_left", "node_right", "node_start", "node_count", "order",
-                     "max_depth", "leaf_size"):
-            setattr(mesh, "tree_" + name, getattr(self, "tree_" + name))
-        sorted_lower, sorted_upper = _k.refit_boxes(mesh.vertices, self.faces, self.tree_order)
-        node_lower = np.empty_like(self.tree_node_lower)
-        node_upper = np.empty_like(self.tree_node_upper)
-        refit_nodes_sorted(sorted_lower, sorted_upper, node_lower, node_upper,
-                           self.tree_node_left, self.tree_node_right, self.tree_node_start,
-                           self.tree_node_count)
-        # (the boxes in face order, tree_lower and tree_upper, follow on use: see tree)
-        mesh.tree_node_lower, mesh.tree_node_upper = node_lower, node_upper
-        mesh.tree_sorted_lower, mesh.tree_sorted_upper = sorted_lower, sorted_upper
+        tree = self.face_tree
+        mesh.face_tree = refitted(tree, *_k.refit_boxes(mesh.vertices, self.faces, tree.order))
         mesh._set_bounds()
         mesh.normals_pending = True  # see __getattr__
-        if "wide_nodes" in self.__dict__:  # the segment search's tree, refitted likewise
+        if "wide_tree" in self.__dict__:  # the segment search's tree, refitted likewise
             from ._kernels.widebvh import aligned_nodes, refit_packed
 
-            corners = mesh.vertices[self.faces[self.wide_order]].reshape(-1, 9)
-            nodes = aligned_nodes(self.wide_nodes.shape[0])
-            nodes[...] = self.wide_nodes
+            wide = self.wide_tree
+            corners = mesh.vertices[self.faces[wide.order]].reshape(-1, 9)
+            nodes = aligned_nodes(wide.nodes.shape[0])
+            nodes[...] = wide.nodes
             children = nodes.view(np.int32)
             refit_packed(nodes, children, corners)
-            mesh.wide_order, mesh.wide_depth = self.wide_order, self.wide_depth
-            mesh.wide_corners, mesh.wide_nodes, mesh.wide_children = corners, nodes, children
+            mesh.wide_tree = wide._replace(corners=corners, nodes=nodes, children=children)
         return mesh
 
     def rebuild(self):
@@ -614,25 +603,17 @@ class TriangleMesh(Shape):
     def tree(self):
         """The :class:`geom.AABBTree` over the face boxes (item ``i`` is face ``i``).
 
-        Its arrays live on the mesh as plain attributes ``tree_<name>`` (so a pickle holds
-        arrays only); this reassembles the tree around them without rebuilding anything.
+        The mesh keeps the tree as its record ``face_tree`` (so a pickle holds arrays only);
+        this wraps an AABBTree around it without rebuilding anything (a new one on each
+        access: its face boxes in face order are made from the record).
         """
-        if "tree_lower" not in self.__dict__:  # made by with_vertices: boxes in face order
-            lower = np.empty_like(self.tree_sorted_lower)
-            upper = np.empty_like(self.tree_sorted_upper)
-            lower[self.tree_order] = self.tree_sorted_lower
-            upper[self.tree_order] = self.tree_sorted_upper
-            self.tree_lower, self.tree_upper = lower, upper
-        tree = AABBTree.__new__(AABBTree)
-        tree.__dict__.update({name[5:]: value for name, value in vars(self).items()
-                              if name.startswith("tree_")})
-        return tree
+        return AABBTree.from_flat(self.face_tree)
 
-    def _tree_arrays(self):
-        return (self.tree_node_lower, self.tree_node_upper, self.tree_node_left,
-                self.tree_node_right, self.tree_node_start, self.tree_node_count,
-                self.tree_order, self.tree_max_depth, self.tree_sorted_lower,
-                self.tree_sorted_upper)
+    @property
+    def winding_parts(self):
+        """Arrays of the winding number's record ``winding_data``; 0 until it is built."""
+        data = self.__dict__.get("winding_data")
+        return 0 if data is None else len(data)
 
     # -- queries --------------------------------------------------------------------------
 
@@ -659,7 +640,7 @@ class TriangleMesh(Shape):
         from ._kernels import mesh as _k
 
         def kernel(p):
-            return _k.closest_points(p, self.vertices, self.faces, *self._tree_arrays(),
+            return _k.closest_points(p, self.vertices, self.faces, self.face_tree,
                                      n_chunks(p.shape[0]))
 
         return self._in_spatial_order(kernel, points)
@@ -712,20 +693,18 @@ class TriangleMesh(Shape):
 
     def _winding(self):
         # per-node data of the hierarchical winding number, built on first use and kept as
-        # plain attributes winding_<k> (so it travels with a pickle once built)
-        if self.winding_parts == 0:
+        # the record winding_data (so it travels with a pickle once built)
+        if "winding_data" not in self.__dict__:
             from ._kernels.winding import build_winding_data
 
-            data = build_winding_data(self.vertices, self._oriented_faces(), self.tree)
-            for k, part in enumerate(data):
-                setattr(self, f"winding_{k}", part)
-            self.winding_parts = len(data)
-        return tuple(getattr(self, f"winding_{k}") for k in range(self.winding_parts))
+            self.winding_data = build_winding_data(self.vertices, self._oriented_faces(),
+                                                   self.face_tree)
+        return self.winding_data
 
     def _winding_number(self, points, beta=2.0, return_bound=False):
         from ._kernels.winding import evaluate_winding
 
-        return evaluate_winding(points, self.vertices, self._oriented_faces(), self.tree,
+        return evaluate_winding(points, self.vertices, self._oriented_faces(), self.face_tree,
                                 self._winding(),
                                 beta=beta, return_bound=return_bound)
 
@@ -735,7 +714,7 @@ class TriangleMesh(Shape):
         from ._kernels.winding import winding_at_least
 
         def kernel(p):
-            return (winding_at_least(p, self.vertices, self._oriented_faces(), self.tree,
+            return (winding_at_least(p, self.vertices, self._oriented_faces(), self.face_tree,
                                      self._winding()),)
 
         return self._in_spatial_order(kernel, points)[0]
@@ -744,7 +723,7 @@ class TriangleMesh(Shape):
         from ._kernels import mesh as _k
 
         return _k.contains_closed(p, self.vertices, self.faces, self.repeated_index,
-                                  *self._tree_arrays(), n_chunks(p.shape[0]))
+                                  self.face_tree, n_chunks(p.shape[0]))
 
     def _contains(self, points):
         if not self.is_closed:  # the winding number: the range applies
@@ -761,8 +740,8 @@ class TriangleMesh(Shape):
         from ._kernels import mesh as _k
 
         def kernel(p):  # both queries on one spatial order of the points
-            distance = np.sqrt(_k.closest_points(p, self.vertices, self.faces,
-                                                 *self._tree_arrays(), n_chunks(p.shape[0]))[1])
+            distance = np.sqrt(_k.closest_points(p, self.vertices, self.faces, self.face_tree,
+                                                 n_chunks(p.shape[0]))[1])
             return (_signed(distance, self._contains_closed(p)),)
 
         return self._in_spatial_order(kernel, points)[0]
@@ -850,35 +829,28 @@ class TriangleMesh(Shape):
 
     def _first_hit_arrays(self):
         """The arguments of the segment kernel ``geom._kernels.mesh.first_hits`` after the
-        segments: the faces' corners in tree order, face normals, root box, and the
-        eight-wide face tree (:mod:`geom._kernels.widebvh`) with its face order.
+        segments: the eight-wide face tree (:mod:`geom._kernels.widebvh`) with the faces'
+        corners in its order, the face normals and the root box.
 
-        Made on first use and kept as plain attributes ``wide_order``, ``wide_corners``,
-        ``wide_nodes``, ``wide_children``, ``wide_depth``: the tree is collapsed from a
+        The wide tree is made on first use and kept as the record ``wide_tree``
+        (:class:`geom._kernels.tree.WideTree`): it is collapsed from a
         binary tree over the face boxes with leaves of up to eight faces (not the
         closest-point tree's four: its wide nodes come out fuller, 5.3 -> 6.1-6.4 lanes, and
-        1M segments ran 3-16% faster on 20k-328k faces), then packed. ``wide_corners (m,
+        1M segments ran 3-16% faster on 20k-328k faces), then packed. Its ``corners (m,
         9)`` copies the three corners of every face in tree order (72 bytes a face), so the
         search reads one row where it would look up the face and then its three vertices.
         """
-        if not hasattr(self, "wide_nodes"):
+        if "wide_tree" not in self.__dict__:
+            from ._kernels.tree import WideTree
             from ._kernels.widebvh import WIDTH, collapse, pack
 
-            lower = np.empty_like(self.tree_sorted_lower)
-            upper = np.empty_like(self.tree_sorted_upper)
-            lower[self.tree_order] = self.tree_sorted_lower  # face boxes, in face order
-            upper[self.tree_order] = self.tree_sorted_upper
-            tree = AABBTree(lower, upper, leaf_size=WIDTH)
-            boxes, child, _, depth = collapse(
-                tree.node_lower, tree.node_upper, tree.node_left, tree.node_right,
-                tree.node_start, tree.node_count, tree.sorted_lower, tree.sorted_upper)
-            self.wide_order = tree.order
-            self.wide_corners = self.vertices[self.faces[tree.order]].reshape(-1, 9)
-            self.wide_nodes, self.wide_children = pack(boxes, child)
-            self.wide_depth = depth
-        return (self.wide_corners, self.fallback_normals, self.tree_node_lower[0],
-                self.tree_node_upper[0], self.wide_order, self.wide_nodes, self.wide_children,
-                self.wide_depth)
+            faces = self.tree  # the face boxes, in face order
+            tree = AABBTree(faces.lower, faces.upper, leaf_size=WIDTH)
+            boxes, child, _, depth = collapse(tree.flat)
+            corners = self.vertices[self.faces[tree.order]].reshape(-1, 9)
+            self.wide_tree = WideTree(corners, tree.order, *pack(boxes, child), int(depth))
+        return (self.wide_tree, self.fallback_normals, self.face_tree.node_lower[0],
+                self.face_tree.node_upper[0])
 
     def _intersect_segments(self, starts, ends):
         _array.check_magnitudes(starts, "starts", low=0.0)

@@ -165,8 +165,8 @@ def test_open_mesh_winding_data_is_lazy_and_pickled(monkeypatch):
     restored = pickle.loads(pickle.dumps(mesh))
     assert restored.winding_parts == mesh.winding_parts
     for k in range(mesh.winding_parts):
-        np.testing.assert_array_equal(np.asarray(getattr(restored, f"winding_{k}")),
-                                      np.asarray(getattr(mesh, f"winding_{k}")))
+        np.testing.assert_array_equal(np.asarray(restored.winding_data[k]),
+                                      np.asarray(mesh.winding_data[k]))
 
     def no_rebuild(*args):
         raise AssertionError("winding data rebuilt after unpickling")

@@ -60,7 +60,7 @@ def test_first_hits_equal_brute_force(parallel, subdivisions):
     starts, ends = _segments(mesh, 3000, np.random.default_rng(subdivisions))
     kernel = mesh_kernels._FIRST_HITS[1 if parallel else 0]
     out = empty_segment_hits(len(starts))
-    kernel(starts, ends, *mesh._first_hit_arrays(), 7, *out)
+    kernel(starts, ends, *mesh._first_hit_arrays(), 7, out)
     hit, t, point, normal, face = out
     best_t, best_face = _brute_first_hits(starts, ends, mesh.vertices, mesh.faces)
     assert hit.sum() > 1000
@@ -88,7 +88,7 @@ def test_first_hits_do_not_depend_on_which_segments_share_a_thread(n_chunks):
     assert 5 < (best_face >= 0).sum() < 34
     for kernel in mesh_kernels._FIRST_HITS:
         out = empty_segment_hits(len(starts))
-        kernel(starts, ends, *mesh._first_hit_arrays(), n_chunks, *out)
+        kernel(starts, ends, *mesh._first_hit_arrays(), n_chunks, out)
         np.testing.assert_array_equal(out[4], best_face)
         np.testing.assert_array_equal(out[1], best_t)
 

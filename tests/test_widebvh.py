@@ -133,9 +133,7 @@ def _outward32(lower, upper):
 
 
 def _check_collapse(tree):
-    boxes, child, count, depth = collapse(
-        tree.node_lower, tree.node_upper, tree.node_left, tree.node_right, tree.node_start,
-        tree.node_count, tree.sorted_lower, tree.sorted_upper)
+    boxes, child, count, depth = collapse(tree.flat)
     assert boxes.dtype == np.float32
     k = boxes.shape[0]
     seen_items = np.zeros(len(tree.order), int)
@@ -200,9 +198,7 @@ def test_collapse_of_big_leaves_and_tiny_trees(rng):
 def test_pack_puts_boxes_and_children_side_by_side(rng):
     sphere = trimesh.creation.icosphere(3)
     tree = AABBTree(*_face_boxes(sphere), leaf_size=WIDTH)
-    boxes, child, count, _ = collapse(tree.node_lower, tree.node_upper, tree.node_left,
-                                      tree.node_right, tree.node_start, tree.node_count,
-                                      tree.sorted_lower, tree.sorted_upper)
+    boxes, child, count, _ = collapse(tree.flat)
     nodes, children = pack(boxes, child)
     assert nodes.shape == (len(boxes), NODE_ROWS, WIDTH) and nodes.dtype == np.float32
     assert nodes.flags.c_contiguous and nodes.ctypes.data % 64 == 0

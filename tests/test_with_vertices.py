@@ -91,17 +91,17 @@ def test_bit_identical_to_a_fresh_build(kind, segments_first):
     original = geom.TriangleMesh(vertices, faces)
     if segments_first:  # the eight-wide segment tree exists and is refitted too
         original.intersect_segments([0, 0, -5.0], [0, 0, 5.0])
-        assert hasattr(original, "wide_nodes")
+        assert hasattr(original, "wide_tree")
     differs = []
     for k, (_, moved) in enumerate(_deformations(vertices, seed=len(kind))):
         refitted = original.with_vertices(moved)
         fresh = geom.TriangleMesh(moved, faces)
         assert refitted.is_closed == fresh.is_closed == (kind == "closed")
         assert refitted.orientation == fresh.orientation
-        assert hasattr(refitted, "wide_nodes") == segments_first
+        assert hasattr(refitted, "wide_tree") == segments_first
         # (the refitted tree is another tree than the fresh one: checked below)
-        differs.append(not np.array_equal(refitted.tree_order, fresh.tree_order))
-        assert refitted.tree_order is original.tree_order
+        differs.append(not np.array_equal(refitted.face_tree.order, fresh.face_tree.order))
+        assert refitted.face_tree.order is original.face_tree.order
         _assert_same_answers(refitted, fresh, *_queries(fresh, seed=k))
         for attribute in ("face_normals", "vertex_normals", "edge_normals",
                           "fallback_normals", "repeated_index"):
@@ -128,11 +128,11 @@ def test_refitted_boxes_hold_their_faces():
         np.testing.assert_array_equal(tree.node_upper[node], tree.upper[items].max(axis=0))
     # the wide tree: each item lane holds its face's box rounded outward to float32
     refitted = mesh.with_vertices(moved)
-    lanes = refitted.wide_children[:, 6]
+    lanes = refitted.wide_tree.children[:, 6]
     node, lane = np.nonzero(lanes < 0)
-    face = refitted.wide_order[-1 - lanes[node, lane]]
-    low = refitted.wide_nodes[node, :3, lane]
-    high = refitted.wide_nodes[node, 3:6, lane]
+    face = refitted.wide_tree.order[-1 - lanes[node, lane]]
+    low = refitted.wide_tree.nodes[node, :3, lane]
+    high = refitted.wide_tree.nodes[node, 3:6, lane]
     assert np.all(low <= tree.lower[face]) and np.all(high >= tree.upper[face])
     np.testing.assert_allclose(low, tree.lower[face], rtol=2.0**-22, atol=1e-30)
     np.testing.assert_allclose(high, tree.upper[face], rtol=2.0**-22, atol=1e-30)
@@ -167,8 +167,8 @@ def test_chained_refits_and_rebuild():
     fresh = geom.TriangleMesh(positions, faces)
     _assert_same_answers(current, fresh, *_queries(fresh, seed=4, n=1200))
     rebuilt = current.rebuild()
-    assert rebuilt.tree_order is not current.tree_order
-    np.testing.assert_array_equal(rebuilt.tree_order, fresh.tree_order)
+    assert rebuilt.face_tree.order is not current.face_tree.order
+    np.testing.assert_array_equal(rebuilt.face_tree.order, fresh.face_tree.order)
     _assert_same_answers(rebuilt, fresh, *_queries(fresh, seed=5, n=1200))
     copy = pickle.loads(pickle.dumps(current))
     _assert_same_answers(copy, fresh, *_queries(fresh, seed=6, n=600))

@@ -131,6 +131,7 @@ items is the only other work.
 import numpy as np
 
 from geom._jit import chunk_bounds, njit, pjit, prange
+from geom._kernels.tree import FlatTree, frozen
 
 __all__ = [
     "EPS",
@@ -148,6 +149,7 @@ __all__ = [
     "segment_box_entry_row",
     "build_sah",
     "refit_nodes_sorted",
+    "refitted",
     "box_init",
     "box_next_leaf",
     "nearest_init",
@@ -600,12 +602,9 @@ def build_sah(lower, upper, leaf_size, n_threads):
 
     Returns
     -------
-    node_lower, node_upper : (m, 3) float64
-    node_left, node_right, node_start, node_count : (m,) intp
-    order : (n,) intp
-    sorted_lower, sorted_upper : (n, 3) float64
-        ``lower[order]``, ``upper[order]``.
-    max_depth : int
+    geom._kernels.tree.FlatTree
+        Its arrays writable (the caller freezes them: :func:`geom._kernels.tree.frozen`);
+        ``sorted_lower, sorted_upper`` are ``lower[order]``, ``upper[order]``.
 
     Notes
     -----
@@ -657,9 +656,9 @@ def build_sah(lower, upper, leaf_size, n_threads):
                                              task_depth, task_cbox, 0)
     if n_tasks == 0:
         m = n_top
-        return (node_lower[:m].copy(), node_upper[:m].copy(), node_left[:m].copy(),
-                node_right[:m].copy(), node_start[:m].copy(), node_count[:m].copy(), order,
-                lo, hi, max_depth)
+        return FlatTree(node_lower[:m].copy(), node_upper[:m].copy(), node_left[:m].copy(),
+                        node_right[:m].copy(), node_start[:m].copy(), node_count[:m].copy(),
+                        order, lo, hi, max_depth)
 
     # reserve node ranges: a subtree of c >= 1 items has at most 2c - 2 nodes below its root
     task_base = np.empty(n_tasks, np.intp)
@@ -721,8 +720,8 @@ def build_sah(lower, upper, leaf_size, n_threads):
         out_right[new] = remap[node_right[k]] if node_right[k] >= 0 else -1
         out_start[new] = node_start[k]
         out_count[new] = node_count[k]
-    return out_lower, out_upper, out_left, out_right, out_start, out_count, order, lo, hi, \
-        max_depth
+    return FlatTree(out_lower, out_upper, out_left, out_right, out_start, out_count, order, lo,
+                    hi, max_depth)
 
 
 @njit
@@ -753,6 +752,29 @@ def refit_nodes_sorted(sorted_lower, sorted_upper, node_lower, node_upper, node_
             for a in range(3):
                 node_lower[node, a] = min(node_lower[left, a], node_lower[right, a])
                 node_upper[node, a] = max(node_upper[left, a], node_upper[right, a])
+
+
+def refitted(tree, sorted_lower, sorted_upper):
+    """``tree`` over new item boxes, same topology, node boxes refitted (a new record).
+
+    Parameters
+    ----------
+    tree : geom._kernels.tree.FlatTree
+    sorted_lower, sorted_upper : (n, 3) float64
+        The new item boxes in tree order (``sorted_lower[j]`` is item ``order[j]``'s), as
+        many as the tree's items; kept, made read-only.
+
+    Returns
+    -------
+    geom._kernels.tree.FlatTree
+        The topology arrays shared with ``tree``, every array read-only.
+    """
+    node_lower = np.empty_like(tree.node_lower)
+    node_upper = np.empty_like(tree.node_upper)
+    refit_nodes_sorted(sorted_lower, sorted_upper, node_lower, node_upper, tree.node_left,
+                       tree.node_right, tree.node_start, tree.node_count)
+    return frozen(tree._replace(node_lower=node_lower, node_upper=node_upper,
+                                sorted_lower=sorted_lower, sorted_upper=sorted_upper))
 
 
 # ----------------------------------------------------------------------------------------
@@ -888,10 +910,11 @@ KIND_SEGMENT = 1
 
 
 @njit
-def _pairs_one(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
-               node_start, node_count, order, stack_nodes, stack_keys, out, offset, limit):
+def _pairs_one(kind, a, b, tree, stack_nodes, stack_keys, out, offset, limit):
     # the items one query box / segment meets, written to out[offset:, 1] while the row is
     # below `limit`; returns how many there are (also those not written)
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order, lower, \
+        upper, _ = tree
     found = 0
     if kind == KIND_BOX:
         top = box_init(stack_nodes)
@@ -920,8 +943,7 @@ def _pairs_one(kind, a, b, lower, upper, node_lower, node_upper, node_left, node
 
 
 @pjit
-def pairs_round(kind, a, b, lower, upper, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, order, max_depth, begin, end, capacity, counts):
+def pairs_round(kind, a, b, tree, begin, end, capacity, counts):
     """One round of a single-pass pair query over chunks of query rows.
 
     Chunk ``c`` handles query rows ``begin[c]:end[c]`` and writes its items into its own
@@ -929,7 +951,8 @@ def pairs_round(kind, a, b, lower, upper, node_lower, node_upper, node_left, nod
     caller). It stops before the first query whose items do not fit, so a chunk's block holds
     the complete results of rows ``begin[c]:stop[c]``, in order. ``kind`` is ``KIND_BOX``
     (rows of ``a, b (q, 3)`` are closed query boxes lower, upper) or ``KIND_SEGMENT``
-    (segment starts, ends; conservative :func:`segment_box` test).
+    (segment starts, ends; conservative :func:`segment_box` test); ``tree`` is a
+    :class:`geom._kernels.tree.FlatTree`.
 
     Returns
     -------
@@ -941,6 +964,7 @@ def pairs_round(kind, a, b, lower, upper, node_lower, node_upper, node_left, nod
     counts : the argument, with the item count of every finished query row set
     """
     n_chunks = begin.shape[0]
+    max_depth = tree.max_depth
     pool = np.empty((n_chunks * capacity, 2), np.intp)
     used = np.zeros(n_chunks, np.intp)
     stop = end.copy()
@@ -951,9 +975,8 @@ def pairs_round(kind, a, b, lower, upper, node_lower, node_upper, node_left, nod
         limit = base + capacity
         row = base
         for i in range(begin[c], end[c]):
-            found = _pairs_one(kind, a[i], b[i], lower, upper, node_lower, node_upper,
-                               node_left, node_right, node_start, node_count, order,
-                               stack_nodes, stack_keys, pool, row, limit)
+            found = _pairs_one(kind, a[i], b[i], tree, stack_nodes, stack_keys, pool, row,
+                               limit)
             if row + found > limit:
                 stop[c] = i
                 break
@@ -964,12 +987,14 @@ def pairs_round(kind, a, b, lower, upper, node_lower, node_upper, node_left, nod
 
 
 @pjit
-def nearest_boxes(points, lower, upper, node_lower, node_upper, node_left, node_right,
-                  node_start, node_count, order, max_depth, max_d2, n_chunks):
+def nearest_boxes(points, tree, max_d2, n_chunks):
     """Nearest item box to each point: ``(d2 (q,), item (q,))``; smallest index among ties.
 
-    Items farther than ``sqrt(max_d2)`` are not reported (d2 inf, item -1).
+    Items farther than ``sqrt(max_d2)`` are not reported (d2 inf, item -1). ``tree`` is a
+    :class:`geom._kernels.tree.FlatTree`.
     """
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order, lower, \
+        upper, max_depth = tree
     q = points.shape[0]
     best_d2 = np.full(q, np.inf)
     best_item = np.full(q, -1, np.intp)
@@ -1001,12 +1026,14 @@ def nearest_boxes(points, lower, upper, node_lower, node_upper, node_left, node_
 
 
 @pjit
-def segments_boxes_first(starts, ends, lower, upper, node_lower, node_upper, node_left,
-                         node_right, node_start, node_count, order, max_depth, n_chunks):
+def segments_boxes_first(starts, ends, tree, n_chunks):
     """First item box each segment touches (conservative entry parameter), ``(t (q,), item)``.
 
     ``t`` is :func:`segment_box_entry` of the item box (inf and -1 for none); ties by index.
+    ``tree`` is a :class:`geom._kernels.tree.FlatTree`.
     """
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order, lower, \
+        upper, max_depth = tree
     q = starts.shape[0]
     best_t = np.full(q, np.inf)
     best_item = np.full(q, -1, np.intp)

@@ -1,7 +1,8 @@
 """Numba kernels of :class:`geom.TriangleMesh`: closest points, exact inside test, segments.
 
 All batched kernels take the mesh as ``vertices (v, 3) float64`` and ``faces (m, 3) intp``,
-the face tree as its flat arrays (layout in :mod:`geom._kernels.bvh`) and ``n_chunks``: the
+the face tree as one record ``tree`` (:class:`geom._kernels.tree.FlatTree`, layout in
+:mod:`geom._kernels.bvh`) and ``n_chunks``: the
 outer ``prange`` runs over contiguous chunks of query rows so that every chunk allocates its
 traversal stack once.
 """
@@ -45,9 +46,8 @@ __all__ = [
 
 
 @njit
-def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, node_right,
-                      node_start, node_count, order, sorted_lower, sorted_upper, stack_nodes,
-                      stack_keys, out_q, out_bary, seed_face=-1):
+def closest_point_one(p, vertices, faces, tree, stack_nodes, stack_keys, out_q, out_bary,
+                      seed_face=-1):
     """Closest point of the mesh to ``p (3,)``; fills ``out_q (3,)``, ``out_bary (3,)``.
 
     Returns ``(d2, face)``: the squared distance and the face holding the closest point (the
@@ -65,6 +65,8 @@ def closest_point_one(p, vertices, faces, node_lower, node_upper, node_left, nod
     box's computed distance. So a refitted tree (``TriangleMesh.with_vertices``) gives
     the same bits as a freshly built one.
     """
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order, \
+        sorted_lower, sorted_upper, _ = tree
     best_d2 = np.inf
     best_face = -1
     # coordinate magnitude of the query and the mesh (the root box holds every vertex)
@@ -144,9 +146,7 @@ def _face_distance2(p, vertices, faces, f, out_q, out_bary):
 
 
 @pjit
-def closest_points(points, vertices, faces, node_lower, node_upper, node_left, node_right,
-                   node_start, node_count, order, max_depth, sorted_lower, sorted_upper,
-                   n_chunks):
+def closest_points(points, vertices, faces, tree, n_chunks):
     """Closest mesh point to each query point.
 
     Parameters
@@ -171,15 +171,13 @@ def closest_points(points, vertices, faces, node_lower, node_upper, node_left, n
     bary = np.empty((n, 3))
     bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
-        size = stack_size(max_depth)
+        size = stack_size(tree.max_depth)
         stack_nodes = np.empty(size, np.intp)
         stack_keys = np.empty(size)
         seed = -1  # the previous answer of the chunk: queries come in spatial order
         for i in range(bounds[c], bounds[c + 1]):
-            d2[i], face[i] = closest_point_one(points[i], vertices, faces, node_lower,
-                                               node_upper, node_left, node_right, node_start,
-                                               node_count, order, sorted_lower, sorted_upper,
-                                               stack_nodes, stack_keys, q[i], bary[i], seed)
+            d2[i], face[i] = closest_point_one(points[i], vertices, faces, tree, stack_nodes,
+                                               stack_keys, q[i], bary[i], seed)
             seed = face[i]
     return q, d2, face, bary
 
@@ -252,8 +250,7 @@ def _ray_crossing(p, far, axis, vertices, ia, ib, ic):
 
 
 @njit
-def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, node_right,
-                 node_start, node_count, order, sorted_lower, sorted_upper, stack, far):
+def contains_one(p, vertices, faces, skip, tree, stack, far):
     """Whether ``p (3,)`` lies strictly inside the closed mesh (exact).
 
     Counts the crossings of an axis-parallel segment from ``p`` to a point ``far`` beyond
@@ -264,8 +261,10 @@ def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, no
     parity of the count decides (any ray gives the same parity under the symbolic
     perturbation). A point on a face (exact :func:`point_on_triangle`) is on the surface:
     not inside. Faces with ``skip[f]`` (a repeated vertex index) are left out.
-    ``sorted_lower/upper (m, 3)`` are the face boxes in tree order.
+    ``tree`` is the face tree (:class:`geom._kernels.tree.FlatTree`).
     """
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order, \
+        sorted_lower, sorted_upper, _ = tree
     axis = 0
     direction = 1
     best = np.inf
@@ -324,9 +323,7 @@ def contains_one(p, vertices, faces, skip, node_lower, node_upper, node_left, no
     return crossings % 2 == 1
 
 
-def _contains_closed(points, vertices, faces, skip, node_lower, node_upper, node_left,
-                     node_right, node_start, node_count, order, max_depth, sorted_lower,
-                     sorted_upper, n_chunks):
+def _contains_closed(points, vertices, faces, skip, tree, n_chunks):
     """Exact strict inside test of a closed mesh for each point: ``(n,)`` bool.
 
     ``skip (m,)`` bool marks faces left out of the count (a repeated vertex index).
@@ -334,20 +331,18 @@ def _contains_closed(points, vertices, faces, skip, node_lower, node_upper, node
     """
     n = points.shape[0]
     inside = np.zeros(n, np.bool_)
-    lo = node_lower[0]
-    hi = node_upper[0]
+    lo = tree.node_lower[0]
+    hi = tree.node_upper[0]
     bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
-        stack = np.empty(stack_size(max_depth), np.intp)
+        stack = np.empty(stack_size(tree.max_depth), np.intp)
         far = np.empty(3)
         for i in range(bounds[c], bounds[c + 1]):
             p = points[i]
             if (p[0] <= lo[0] or p[0] >= hi[0] or p[1] <= lo[1] or p[1] >= hi[1]
                     or p[2] <= lo[2] or p[2] >= hi[2]):
                 continue  # not strictly inside the bounds: not strictly inside the solid
-            inside[i] = contains_one(p, vertices, faces, skip, node_lower, node_upper,
-                                     node_left, node_right, node_start, node_count, order,
-                                     sorted_lower, sorted_upper, stack, far)
+            inside[i] = contains_one(p, vertices, faces, skip, tree, stack, far)
     return inside
 
 
@@ -466,8 +461,7 @@ def _start_search(starts, ends, i, root_lower, root_upper, slot, near_row, axis)
     return True
 
 
-def _first_hits(starts, ends, corners, face_normals, root_lower, root_upper, order, nodes,
-                children, wide_depth, n_chunks, hit, t_out, point, normal, face):
+def _first_hits(starts, ends, wide, face_normals, root_lower, root_upper, n_chunks, out):
     """First face each segment meets (see :func:`_search_step`), written to result arrays.
 
     Each thread searches ``_INTERLEAVED`` segments at a time, a node step of each in turn.
@@ -475,19 +469,16 @@ def _first_hits(starts, ends, corners, face_normals, root_lower, root_upper, ord
     Parameters
     ----------
     starts, ends : (n, 3) float64
-    corners : (m, 9) float64
-        The corners a, b, c of the face of each item of the wide tree, in tree order.
+    wide : geom._kernels.tree.WideTree
+        The wide face tree (:func:`geom._kernels.widebvh.collapse`, then
+        :func:`geom._kernels.widebvh.pack`) with its faces' corners and order.
     face_normals : (m, 3) float64
         The unit normal reported for a hit on each face.
     root_lower, root_upper : (3,) float64
         The box of all faces.
-    order : (m,) intp
-        Faces in the order of the wide tree's items.
-    nodes, children, wide_depth
-        The wide face tree (:func:`geom._kernels.widebvh.collapse`, then
-        :func:`geom._kernels.widebvh.pack`).
-    hit, t_out, point, normal, face
-        The result arrays, filled here (:func:`geom._kernels.results.empty_segment_hits`):
+    out : tuple
+        The result arrays ``(hit, t_out, point, normal, face)``, filled here
+        (:func:`geom._kernels.results.empty_segment_hits`):
 
         - ``hit (n,) bool``;
         - ``t_out (n,) float64``: smallest segment parameter of a hit (inf on a miss);
@@ -495,6 +486,8 @@ def _first_hits(starts, ends, corners, face_normals, root_lower, root_upper, ord
         - ``normal (n, 3) float64``: ``face_normals`` of the face hit (NaN on a miss);
         - ``face (n,) intp``: the face hit there (smallest index among ties; -1 on a miss).
     """
+    corners, order, nodes, children, wide_depth = wide
+    hit, t_out, point, normal, face = out
     n = starts.shape[0]
     bounds = chunk_bounds(n, n_chunks)
     for c in prange(n_chunks):
@@ -748,9 +741,7 @@ def match_edges(faces, n_vertices):
 
 
 @njit
-def orient_faces(vertices, faces, repeated, edge_id, n_edges, node_lower, node_upper,
-                 node_left, node_right, node_start, node_count, order, max_depth, sorted_lower,
-                 sorted_upper):
+def orient_faces(vertices, faces, repeated, edge_id, n_edges, tree):
     """Closedness, orientation and a consistent outward orientation of a mesh's faces.
 
     Faces with a repeated vertex index (``repeated``) take no part: they are never crossed
@@ -777,8 +768,8 @@ def orient_faces(vertices, faces, repeated, edge_id, n_edges, node_lower, node_u
     edge_id : (3 m,) intp
     n_edges : int
         From :func:`match_edges`.
-    node_lower ... sorted_upper
-        The face tree (:class:`geom.AABBTree` arrays, as for :func:`contains_closed`).
+    tree : geom._kernels.tree.FlatTree
+        The face tree (as for :func:`contains_closed`).
 
     Returns
     -------
@@ -934,7 +925,7 @@ def orient_faces(vertices, faces, repeated, edge_id, n_edges, node_lower, node_u
                 largest[s] = f
 
     skip = repeated.copy()
-    stack = np.empty(stack_size(max_depth), np.intp)
+    stack = np.empty(stack_size(tree.max_depth), np.intp)
     far = np.empty(3)
     centroid = np.empty(3)
     for s in range(n_pieces):
@@ -947,9 +938,7 @@ def orient_faces(vertices, faces, repeated, edge_id, n_edges, node_lower, node_u
                                    + vertices[faces[f, 2], d]) / 3.0
                 for j in range(piece_start[s], piece_start[s + 1]):
                     skip[members[j]] = True
-                cavity = contains_one(centroid, vertices, faces, skip, node_lower, node_upper,
-                                      node_left, node_right, node_start, node_count, order,
-                                      sorted_lower, sorted_upper, stack, far)
+                cavity = contains_one(centroid, vertices, faces, skip, tree, stack, far)
                 for j in range(piece_start[s], piece_start[s + 1]):
                     skip[members[j]] = False
             turn = (volume[s] < 0.0) != cavity
@@ -1059,5 +1048,5 @@ def first_hits(starts, ends, *args):
     segments."""
     serial, parallel = _FIRST_HITS
     out = empty_segment_hits(starts.shape[0])
-    (serial if starts.shape[0] < PARALLEL_MIN_ROWS else parallel)(starts, ends, *args, *out)
+    (serial if starts.shape[0] < PARALLEL_MIN_ROWS else parallel)(starts, ends, *args, out)
     return out

@@ -25,7 +25,9 @@ node of its own. A leaf of more than ``WIDTH`` items (all centroids equal) is sp
 ``WIDTH`` runs. Every wide box is a binary node's box or the exact union of item boxes
 (rounded outward), so a search that skips lanes only by conservative slab tests finds what
 the binary tree finds. :class:`geom.TriangleMesh` collapses a tree with leaves of up to
-``WIDTH`` faces built for the purpose (see ``TriangleMesh._first_hit_arrays``).
+``WIDTH`` faces built for the purpose (see ``TriangleMesh._first_hit_arrays``) and keeps it
+as a :class:`geom._kernels.tree.WideTree` (the packed nodes with the faces' corners and
+order).
 """
 
 import numpy as np
@@ -82,11 +84,10 @@ def _grown(boxes, child, count):
 
 
 @njit
-def collapse(node_lower, node_upper, node_left, node_right, node_start, node_count,
-             sorted_lower, sorted_upper):
-    """The wide tree (layout above) of a binary tree in the flat layout of
-    :mod:`geom._kernels.bvh` with item boxes ``sorted_lower, sorted_upper (n, 3)`` in tree
-    order.
+def collapse(tree):
+    """The wide tree (layout above) of a binary tree ``tree``
+    (:class:`geom._kernels.tree.FlatTree`, layout in :mod:`geom._kernels.bvh`; its item boxes
+    ``sorted_lower, sorted_upper (n, 3)`` in tree order give the items' lanes).
 
     Returns
     -------
@@ -98,6 +99,8 @@ def collapse(node_lower, node_upper, node_left, node_right, node_start, node_cou
     wide_depth : int
         Edges on the longest root-to-node path of the wide tree.
     """
+    node_lower, node_upper, node_left, node_right, node_start, node_count, _, sorted_lower, \
+        sorted_upper, _ = tree
     n_items = sorted_lower.shape[0]
     # each wide node but the root is one lane holding a binary node or a run of items: at
     # most (binary nodes) + (items) / 7 of them; arrays grow by doubling from a guess

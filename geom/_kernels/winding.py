@@ -11,7 +11,7 @@ How the mesh module calls it (plain Python, validated float64 / intp arrays)::
 
     from geom._kernels.winding import build_winding_data, evaluate_winding
 
-    data = build_winding_data(vertices, faces, tree)   # once per mesh; a tuple of arrays
+    data = build_winding_data(vertices, faces, tree)   # once per mesh; a WindingData
     w = evaluate_winding(points, vertices, faces, tree, data, beta=2.0)      # (n,) float64
     w, bound = evaluate_winding(points, vertices, faces, tree, data, beta=2.0,
                                 return_bound=True)     # plus (n,) float64 error bounds
@@ -20,11 +20,10 @@ How the mesh module calls it (plain Python, validated float64 / intp arrays)::
     inside = winding_at_least(points, vertices, faces, tree, data)  # (n,) bool, w >= 1/2
 
 where ``vertices`` is (v, 3) float64, ``faces`` (m, 3) intp, ``points`` (n, 3)
-float64 and ``tree`` the :class:`geom.AABBTree` of the faces' bounding boxes
-(item ``i`` of the tree is face ``i``; only its flat arrays ``node_lower``,
-``node_upper``, ``node_left``, ``node_right``, ``node_start``, ``node_count`` and
-``order`` are read, so any object with those attributes works; ``data`` must come
-from the same tree). ``data`` holds only numpy arrays and an
+float64 and ``tree`` the :class:`geom.AABBTree` of the faces' bounding boxes or its
+record :class:`geom._kernels.tree.FlatTree` (item ``i`` of the tree is face ``i``; the
+kernels take the record; ``data`` must come from the same tree).
+``data`` (:class:`geom._kernels.tree.WindingData`) holds only numpy arrays and an
 int, so it pickles cheaply; ``beta=None`` (or inf) is exact: with a tree, by the
 hierarchical exact method below; with ``tree`` and ``data`` None, by brute force.
 
@@ -121,6 +120,7 @@ import numpy as np
 
 from geom._jit import njit, pjit, prange
 from geom._kernels.predicates import orient3d_xyz
+from geom._kernels.tree import WindingData
 
 __all__ = [
     "triangle_half_solid_angle",
@@ -689,10 +689,15 @@ def _far_field_bound(area, radius, gap, expansion):
 
 
 @njit
-def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left, node_right,
-                 node_start, node_count, order, table, edge_offsets, edge_pairs, edge_nets,
-                 anchors, beta, expansion, cap_limit, stack):
-    """Hierarchical winding number and its far-field error bound at one point."""
+def _winding_one(px, py, pz, vertices, faces, tree, data, mode, stack):
+    """Hierarchical winding number and its far-field error bound at one point.
+
+    ``tree`` the face tree, ``data`` its :class:`geom._kernels.tree.WindingData`, ``mode``
+    the ``(beta, expansion, cap_limit)`` of :func:`winding_numbers`.
+    """
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order = tree[:7]
+    table, _, edge_offsets, edge_pairs, edge_nets, anchors = data
+    beta, expansion, cap_limit = mode
     half_angles = 0.0  # sum of Omega / 2 over exactly evaluated faces and caps
     far = 0.0  # 4 pi times the far-field terms
     bound = 0.0  # 2 pi times the error bound
@@ -751,9 +756,7 @@ def _winding_one(px, py, pz, vertices, faces, node_lower, node_upper, node_left,
 
 
 @pjit
-def winding_numbers(points, vertices, faces, node_lower, node_upper, node_left, node_right,
-                    node_start, node_count, order, table, max_depth, edge_offsets, edge_pairs,
-                    edge_nets, anchors, beta, expansion, cap_limit):
+def winding_numbers(points, vertices, faces, tree, data, beta, expansion, cap_limit):
     """Hierarchical generalized winding numbers, parallel over points.
 
     Every node is, in this order of preference: replaced by its far-field expansion when
@@ -767,17 +770,10 @@ def winding_numbers(points, vertices, faces, node_lower, node_upper, node_left, 
     points : (n, 3) float64
     vertices : (v, 3) float64
     faces : (m, 3) intp
-    node_lower, node_upper : (k, 3) float64
-        The AABBTree's node boxes (they contain the node's faces).
-    node_left, node_right, node_start, node_count : (k,) intp
-        The AABBTree's flat layout over the faces (root 0, leaves have children -1).
-    order : (m,) intp
-    table : (k, 28) float64
-        The packed far-field data (:func:`build_winding_data`'s first item).
-    max_depth : int
-        Levels of the tree (from :func:`winding_precompute`).
-    edge_offsets, edge_pairs, edge_nets, anchors
-        The output of :func:`winding_boundaries` for this tree.
+    tree : geom._kernels.tree.FlatTree
+        The face tree (item ``i`` is face ``i``; its node boxes contain the node's faces).
+    data : geom._kernels.tree.WindingData
+        Built from this tree by :func:`build_winding_data`.
     beta : float
         Accuracy: a cluster is approximated when ``|centroid - p| > beta * radius``;
         must exceed 1; ``inf`` never approximates (the result is exact).
@@ -798,16 +794,15 @@ def winding_numbers(points, vertices, faces, node_lower, node_upper, node_left, 
     n = points.shape[0]
     winding = np.zeros(n)
     bound = np.zeros(n)
-    if node_left.shape[0] == 0:
+    if tree.node_left.shape[0] == 0:
         return winding, bound
+    mode = (beta, expansion, cap_limit)
     chunks = (n + _CHUNK - 1) // _CHUNK
     for chunk in prange(chunks):
-        stack = np.empty(max_depth + 1, dtype=np.intp)
+        stack = np.empty(data.max_depth + 1, dtype=np.intp)
         for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
             winding[i], bound[i] = _winding_one(
-                points[i, 0], points[i, 1], points[i, 2], vertices, faces, node_lower,
-                node_upper, node_left, node_right, node_start, node_count, order, table,
-                edge_offsets, edge_pairs, edge_nets, anchors, beta, expansion, cap_limit,
+                points[i, 0], points[i, 1], points[i, 2], vertices, faces, tree, data, mode,
                 stack,
             )
     return winding, bound
@@ -841,14 +836,9 @@ def winding_numbers_exact(points, vertices, faces):
     return winding
 
 
-def _tree_arrays(tree):
-    return (
-        np.ascontiguousarray(tree.node_left, dtype=np.intp),
-        np.ascontiguousarray(tree.node_right, dtype=np.intp),
-        np.ascontiguousarray(tree.node_start, dtype=np.intp),
-        np.ascontiguousarray(tree.node_count, dtype=np.intp),
-        np.ascontiguousarray(tree.order, dtype=np.intp),
-    )
+def _flat(tree):
+    # the record of an AABBTree, or the record itself
+    return getattr(tree, "flat", tree)
 
 
 def build_winding_data(vertices, faces, tree):
@@ -858,12 +848,12 @@ def build_winding_data(vertices, faces, tree):
     ----------
     vertices : (v, 3) float64
     faces : (m, 3) intp
-    tree : AABBTree
+    tree : geom.AABBTree or geom._kernels.tree.FlatTree
         Built over the faces' boxes (item i = face i); only its flat node arrays are read.
 
     Returns
     -------
-    tuple
+    geom._kernels.tree.WindingData
         ``(table (k,28), max_depth int, edge_offsets (k+1,), edge_pairs (e,2),
         edge_nets (e,), anchors (k,))``: the packed far-field data (from
         :func:`winding_precompute`), and the output of :func:`winding_boundaries`; plain
@@ -874,10 +864,11 @@ def build_winding_data(vertices, faces, tree):
     faces = np.ascontiguousarray(faces, dtype=np.intp)
     if vertices.shape[0] >= 2**31:
         raise ValueError(f"vertices: at most 2**31 - 1 rows supported, got {vertices.shape[0]}")
-    arrays = _tree_arrays(tree)
+    flat = _flat(tree)
+    arrays = (flat.node_left, flat.node_right, flat.node_start, flat.node_count, flat.order)
     *moments, max_depth = winding_precompute(vertices, faces, *arrays)
     boundaries = winding_boundaries(faces, vertices.shape[0], *arrays)
-    return (_pack_far_field(*moments), max_depth, *boundaries)
+    return WindingData(_pack_far_field(*moments), max_depth, *boundaries)
 
 
 def _cap_limit(beta):
@@ -893,9 +884,9 @@ def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound
     points : (n, 3) float64
     vertices : (v, 3) float64
     faces : (m, 3) intp
-    tree : AABBTree or None
+    tree : geom.AABBTree, geom._kernels.tree.FlatTree or None
         The tree ``data`` was built from.
-    data : tuple or None
+    data : geom._kernels.tree.WindingData or None
         The output of :func:`build_winding_data`.
     beta : float or None
         Accuracy parameter (Barill et al. 2018 use 2): clusters farther than
@@ -944,11 +935,9 @@ def evaluate_winding(points, vertices, faces, tree, data, beta=2.0, return_bound
     else:
         if cap_limit is None:
             cap_limit = _cap_limit(beta)
-        winding, bound = winding_numbers(
-            points, vertices, faces, np.ascontiguousarray(tree.node_lower, dtype=np.float64),
-            np.ascontiguousarray(tree.node_upper, dtype=np.float64), *_tree_arrays(tree),
-            *data, beta, int(expansion), int(cap_limit),
-        )
+        winding, bound = winding_numbers(points, vertices, faces, _flat(tree),
+                                         WindingData(*data), beta,
+                                         int(expansion), int(cap_limit))
     if return_bound:
         return winding, bound
     return winding
