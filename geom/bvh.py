@@ -1,8 +1,8 @@
 """Axis-aligned bounding-box tree (bounding-volume hierarchy) over many boxes.
 
 The tree is one record of flat NumPy arrays, :class:`geom._kernels.tree.FlatTree` (layout in
-:mod:`geom._kernels.bvh`, which also documents how other kernels traverse it). Build and queries are numba kernels; batched queries
-run in parallel over the query rows.
+:mod:`geom._kernels.bvh`, which also documents how other kernels traverse it). Build and
+queries are numba kernels; batched queries run in parallel over the query rows.
 """
 
 import numba
@@ -96,8 +96,9 @@ class AABBTree:
     results are the same as for any order.
     Pickles as its arrays; nothing is rebuilt on unpickling.
 
-    Other kernels traverse the tree through its record :attr:`flat`: see :mod:`geom._kernels.bvh` for the
-    layout, the leaf-iterator API (nearest primitive, segments, boxes) and a kernel template.
+    Other kernels traverse the tree through its record :attr:`flat`: see
+    :mod:`geom._kernels.bvh` for the layout, the leaf-iterator API (nearest primitive,
+    segments, boxes) and a kernel template.
 
     Examples
     --------
@@ -121,6 +122,12 @@ class AABBTree:
         self.leaf_size = int(leaf_size)
         flat = _k.build_sah(self.lower, self.upper, self.leaf_size, numba.get_num_threads())
         self.flat = frozen(flat._replace(max_depth=int(flat.max_depth)))
+        _array.freeze_attributes(self)
+
+    def __setstate__(self, state):
+        # unpickled arrays come back writable: read-only again (one numba type per kernel)
+        self.__dict__.update(state)
+        self.flat = frozen(self.flat)
         _array.freeze_attributes(self)
 
     @classmethod

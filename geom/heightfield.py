@@ -416,13 +416,13 @@ class Heightfield(Shape):
         check_magnitudes(ends, "ends", low=0.0)
         if starts.shape[0] < _COHERENT_BATCH:
             out = empty_segment_hits(starts.shape[0])
-            kernels.first_hits(*self._tree(), starts, ends, *out)
+            kernels.first_hits(*self._tree(), starts, ends, out)
             return SegmentHits(*out)
         # in tile order (sequential reads and writes), then back in the callers' order
         low, high = self.level_bounds[self.level_offset[-2]]  # the root block's heights
         rows = kernels.segment_order(self.xs, self.zs, low, high, starts, ends)
         in_order = empty_segment_hits(starts.shape[0])
-        kernels.first_hits(*self._tree(), starts[rows], ends[rows], *in_order)
+        kernels.first_hits(*self._tree(), starts[rows], ends[rows], in_order)
         return SegmentHits(*unpermute_segment_hits(rows, *in_order))
 
     def closed_mesh(self, bottom):

@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 from geom import _array
 from geom._jit import n_chunks
 from geom._kernels import kdtree as _k
+from geom._kernels.tree import frozen
 
 __all__ = ["KDTree"]
 
@@ -66,6 +67,9 @@ class KDTree:
     leafsize : int
     maxes, mins : (m,) float64
         Bounding box of the points.
+    flat : geom._kernels.tree.FlatKDTree
+        The tree itself, one record of the arrays below (what kernels take); the other
+        attributes read it.
     node_lower, node_upper : (k, m) float64
         Tight box of every node; root is node 0.
     node_left, node_right, node_start, node_count : (k,) intp
@@ -115,19 +119,26 @@ class KDTree:
         _array.check_magnitudes(array, "data", entrywise=True)
         self.data = _array.frozen(array, data)
         self.leafsize = int(leafsize)
-        (
-            self.node_lower,
-            self.node_upper,
-            self.node_left,
-            self.node_right,
-            self.node_start,
-            self.node_count,
-            self.order,
-            self.sorted_data,
-            max_depth,
-        ) = _k.build_kdtree(self.data, self.leafsize)
-        self.max_depth = int(max_depth)
+        flat = _k.build_kdtree(self.data, self.leafsize)
+        self.flat = frozen(flat._replace(max_depth=int(flat.max_depth)))
         _array.freeze_attributes(self)
+
+    def __setstate__(self, state):
+        # unpickled arrays come back writable: read-only again (one numba type per kernel)
+        self.__dict__.update(state)
+        self.flat = frozen(self.flat)
+        _array.freeze_attributes(self)
+
+    # the record's arrays (kernels take the record, self.flat)
+    node_lower = property(lambda self: self.flat.node_lower)
+    node_upper = property(lambda self: self.flat.node_upper)
+    node_left = property(lambda self: self.flat.node_left)
+    node_right = property(lambda self: self.flat.node_right)
+    node_start = property(lambda self: self.flat.node_start)
+    node_count = property(lambda self: self.flat.node_count)
+    order = property(lambda self: self.flat.order)
+    sorted_data = property(lambda self: self.flat.sorted_data)
+    max_depth = property(lambda self: self.flat.max_depth)
 
     @property
     def n(self):
@@ -158,18 +169,6 @@ class KDTree:
 
     def __repr__(self):
         return f"KDTree(n={self.n}, m={self.m}, leafsize={self.leafsize})"
-
-    def _nodes(self):
-        return (
-            self.sorted_data,
-            self.order,
-            self.node_lower,
-            self.node_upper,
-            self.node_left,
-            self.node_right,
-            self.node_start,
-            self.node_count,
-        )
 
     def _spatial_order(self, queries):
         """A Morton-curve order of large query batches (cache-friendly traversals), or None."""
@@ -248,7 +247,7 @@ class KDTree:
             perm = self._spatial_order(queries)
             if perm is not None:
                 queries = queries[perm]
-            d2, idx = _k.knn(queries, kmax, bound2, *self._nodes(), self.max_depth,
+            d2, idx = _k.knn(queries, kmax, bound2, self.flat,
                              n_chunks(q))
             if perm is not None:
                 d2[perm], idx[perm] = d2.copy(), idx.copy()
@@ -289,15 +288,14 @@ class KDTree:
         # in another round with larger blocks (usually one round); then a counting sort by i
         chunks = n_chunks(self.n)
         max_points = max(self.leafsize, self.n // (8 * chunks))
-        nodes = self._nodes()
+        tree = self.flat
         if scale_exponent:
             # exact rescaling (see _pair_scale): positions and boxes times 2**k
-            nodes = (np.ldexp(self.sorted_data, scale_exponent), self.order,
-                     np.ldexp(self.node_lower, scale_exponent),
-                     np.ldexp(self.node_upper, scale_exponent), *nodes[4:])
-        node_lower, node_upper = nodes[2], nodes[3]
-        tasks = _k.pair_tasks(r2, node_lower, node_upper, self.node_left,
-                              self.node_right, self.node_count, max_points)
+            tree = frozen(tree._replace(sorted_data=np.ldexp(tree.sorted_data, scale_exponent),
+                                        node_lower=np.ldexp(tree.node_lower, scale_exponent),
+                                        node_upper=np.ldexp(tree.node_upper, scale_exponent)))
+        tasks = _k.pair_tasks(r2, tree.node_lower, tree.node_upper, tree.node_left,
+                              tree.node_right, tree.node_count, max_points)
         # tasks come breadth first (big self pairs together): deal them out round-robin so
         # that every chunk gets a similar mix
         tasks = tasks[np.argsort(np.arange(len(tasks)) % chunks, kind="stable")]
@@ -306,8 +304,7 @@ class KDTree:
         capacity = int(_PAIR_ROWS * self.n / max(1, len(begin))) + _PAIR_SLACK
         rounds = []  # (pool_i, pool_j, starts, used) of each round
         while len(begin):
-            pool_i, pool_j, used, stop = _k.pairs_round(r2, *nodes, self.max_depth,
-                                                        tasks, begin, end, capacity,
+            pool_i, pool_j, used, stop = _k.pairs_round(r2, tree, tasks, begin, end, capacity,
                                                         _PAIR_NODE_POINTS)
             rounds.append((pool_i, pool_j, np.arange(len(used)) * capacity, used))
             left = stop < end
@@ -344,10 +341,9 @@ class KDTree:
             return np.empty(0, np.intp), offsets, lead
         min_index = np.full(q, -1, np.intp)
         chunks = n_chunks(q)
-        counts = _k.count_ball(queries, r2, min_index, *self._nodes(), self.max_depth, chunks)
+        counts = _k.count_ball(queries, r2, min_index, self.flat, chunks)
         np.cumsum(counts, out=offsets[1:])
-        flat = _k.fill_ball(queries, r2, min_index, *self._nodes(), self.max_depth, offsets,
-                            chunks)
+        flat = _k.fill_ball(queries, r2, min_index, self.flat, offsets, chunks)
         return flat, offsets, lead
 
     def query_ball_point(self, x, r, p=2, eps=0, workers=None, return_sorted=None,

@@ -2,7 +2,10 @@
 
 Flat node layout
 ----------------
-A tree over ``n`` item boxes is a set of flat arrays (``m`` nodes, root is node 0):
+A tree over ``n`` item boxes is one record of flat arrays, a
+:class:`geom._kernels.tree.FlatTree` (``m`` nodes, root is node 0), built by
+:func:`build_sah` and passed to kernels as one argument ``tree`` (numba types a NamedTuple of
+arrays as one argument; a kernel unpacks the fields it reads):
 
 - ``node_lower (m, 3)``, ``node_upper (m, 3)`` float64: the node's box (closed; it contains
   every item box below it exactly, no padding);
@@ -10,11 +13,14 @@ A tree over ``n`` item boxes is a set of flat arrays (``m`` nodes, root is node 
 - ``node_start (m,)``, ``node_count (m,)`` intp: a leaf's items are
   ``order[node_start[k] : node_start[k] + node_count[k]]`` (for an inner node they are the
   items of its whole subtree: subtrees own contiguous ranges of ``order``);
-- ``order (n,)`` intp: item indices, permuted so that every node's items are contiguous.
+- ``order (n,)`` intp: item indices, permuted so that every node's items are contiguous;
+- ``sorted_lower (n, 3)``, ``sorted_upper (n, 3)`` float64: the item boxes in tree order
+  (``sorted_lower[j]`` is the box of item ``order[j]``: leaf scans read memory in sequence);
+- ``max_depth`` int (below).
 
 An empty tree (n = 0) has one leaf node with ``node_count[0] == 0`` and an empty box
 (lower = +inf, upper = -inf), so every traversal below finds nothing without a special case.
-``max_depth`` (an attribute of :class:`geom.AABBTree`) is the number of edges on the longest
+``max_depth`` (also an attribute of :class:`geom.AABBTree`) is the number of edges on the longest
 root-to-leaf path; a depth-first stack never holds more than ``max_depth + 1`` entries, so
 ``stack_size(max_depth)`` entries are always enough.
 
@@ -106,8 +112,9 @@ function taking scalars or row indices)::
     from geom._kernels.bvh import nearest_init, nearest_next_leaf, stack_size
 
     @pjit
-    def closest_items(points, my_data, node_lower, node_upper, node_left, node_right,
-                      node_start, node_count, order, max_depth, n_chunks):
+    def closest_items(points, my_data, tree, n_chunks):
+        node_lower, node_upper, node_left, node_right, node_start, node_count, order, \
+            sorted_lower, sorted_upper, max_depth = tree
         q = points.shape[0]
         best = np.full(q, -1, np.intp)
         for c in prange(n_chunks):                          # chunks of query rows
@@ -118,7 +125,7 @@ function taking scalars or row indices)::
                 ...                                         # the loop above
         return best
 
-called with the tree's arrays (``tree.node_lower, ..., tree.order, tree.max_depth``) and e.g.
+called with the tree's record (``geom.AABBTree(...).flat``, ``TriangleMesh.face_tree``) and e.g.
 ``n_chunks = min(q, 8 * numba.get_num_threads())`` (at least 1).
 
 Boxes ``[qlo, qhi]`` (closed: touching counts; no ordering): ``box_init(stack_nodes)`` and

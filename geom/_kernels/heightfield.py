@@ -550,9 +550,10 @@ def _block_box(xs, zs, level_bounds, level_offset, level_dims, level, bi, bk):
 
 
 @njit
-def _push_children(stack_level, stack_bi, stack_bk, stack_key, top, level, keys, child_bi,
-                   child_bk, count):
-    """Push ``count`` children of one level so that the smallest key is popped first."""
+def _push_children(scratch, top, level, count):
+    """Push ``count`` children of one level so that the smallest key is popped first
+    (``scratch`` from :func:`_scratch`: the children's keys and blocks onto its stack)."""
+    _, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = scratch
     # insertion sort by decreasing key (at most four entries)
     for a in range(1, count):
         key, ci, ck = keys[a], child_bi[a], child_bk[a]
@@ -584,7 +585,9 @@ _CHUNK = 64
 
 @njit
 def _scratch(levels):
-    """Scratch arrays of one traversal: a triangle (3, 3) and the depth-first stack.
+    """Scratch arrays of one traversal, one tuple: a triangle ``tri (3, 3)``, the depth-first
+    stack ``stack_level, stack_bi, stack_bk`` (intp) and ``stack_key`` (float64), and the
+    children of one block ``keys (4,)``, ``child_bi, child_bk (4,)`` intp.
 
     The stack holds at most 3 entries per level below the start plus one (each expansion
     pops one block and pushes at most four children), so ``4 * levels + 4`` is enough.
@@ -596,8 +599,7 @@ def _scratch(levels):
 
 
 @njit
-def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
-                 stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
+def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, scratch):
     """Closest point of the solid's surface (top triangles and walls) to ``p (3,)``.
 
     Returns ``(qx, qy, qz, u, v, w, d2, index)``: the point, its barycentric coordinates in
@@ -605,9 +607,10 @@ def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
     and the squared distance; on a wall ``index`` is the wall's (``-2 - w``) and ``u = v =
     w = 0``. Ties go to the triangle with the smallest index, then to a wall. The walls are
     tried first (a few comparisons unless ``p`` is nearer to one than to the triangle under
-    it), so that their distance prunes the descent. The remaining arguments are scratch
-    arrays (:func:`_scratch`).
+    it), so that their distance prunes the descent. ``scratch`` is the tuple of scratch
+    arrays of :func:`_scratch`.
     """
+    _, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = scratch
     levels = level_dims.shape[0]
     cells_z = zs.shape[0] - 1
 
@@ -665,8 +668,7 @@ def _closest_one(xs, zs, ys, level_bounds, level_offset, level_dims, p, tri,
                     child_bi[count] = ci
                     child_bk[count] = ck
                     count += 1
-        top = _push_children(stack_level, stack_bi, stack_bk, stack_key, top, child, keys,
-                             child_bi, child_bk, count)
+        top = _push_children(scratch, top, child, count)
     qx, qy, qz, u, v, w = best
     return qx, qy, qz, u, v, w, best_d2, best_index
 
@@ -682,12 +684,10 @@ def closest_points(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     distance = np.empty(n)
     index = np.empty(n, np.intp)
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
-        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
-            level_dims.shape[0])
+        scratch = _scratch(level_dims.shape[0])
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             qx, qy, qz, _, _, _, d2, face = _closest_one(
-                xs, zs, ys, level_bounds, level_offset, level_dims, points[j], tri,
-                stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
+                xs, zs, ys, level_bounds, level_offset, level_dims, points[j], scratch
             )
             closest[j, 0] = qx
             closest[j, 1] = qy
@@ -707,12 +707,11 @@ def signed_distances(xs, zs, ys, level_bounds, level_offset, level_dims, points)
     n = points.shape[0]
     out = np.empty(n)
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
-        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
-            level_dims.shape[0])
+        scratch = _scratch(level_dims.shape[0])
+        tri = scratch[0]
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             d2 = _closest_one(
-                xs, zs, ys, level_bounds, level_offset, level_dims, points[j], tri,
-                stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
+                xs, zs, ys, level_bounds, level_offset, level_dims, points[j], scratch
             )[6]
             distance = np.sqrt(d2)
             if _contains_one(xs, zs, ys, points[j], tri):
@@ -851,13 +850,12 @@ def normals(xs, zs, ys, level_bounds, level_offset, level_dims, points):
     z_first, z_last = zs[0], zs[zs.shape[0] - 1]
     cells_z = zs.shape[0] - 1
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
-        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
-            level_dims.shape[0])
+        scratch = _scratch(level_dims.shape[0])
+        tri = scratch[0]
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             p = points[j]
             qx, qy, qz, u, v, w, d2, face = _closest_one(
-                xs, zs, ys, level_bounds, level_offset, level_dims, p, tri, stack_level,
-                stack_bi, stack_bk, stack_key, keys, child_bi, child_bk
+                xs, zs, ys, level_bounds, level_offset, level_dims, p, scratch
             )
             distance = np.sqrt(d2)
             scale = max(abs(p[0]), abs(p[1]), abs(p[2]), abs(qx), abs(qy), abs(qz))
@@ -946,8 +944,7 @@ def _start_block(xs, zs, levels, s, e):
 
 
 @njit
-def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, stack_level,
-                   stack_bi, stack_bk, stack_key, keys, child_bi, child_bk):
+def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, scratch):
     """First crossing of the segment ``s -> e`` with the surface: ``(t, index, corner)``.
 
     ``t = inf`` and ``index = -1`` on a miss; ``corner`` is :func:`_wall_hit`'s for a wall
@@ -964,9 +961,10 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
     that leaves it comes after all of them and is the answer only if the top is not hit.
     Among the triangles the smallest ``t`` wins, then the smallest index. The descent starts
     at the smallest block holding the segment's xz bounding box (a vertical segment starts
-    at its cell), so short segments skip the upper levels. The remaining arguments are
-    scratch arrays (see :func:`_scratch`).
+    at its cell), so short segments skip the upper levels. ``scratch`` is
+    the tuple of scratch arrays of :func:`_scratch`.
     """
+    _, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = scratch
     levels = level_dims.shape[0]
     cells_z = zs.shape[0] - 1
     leave_t = np.inf
@@ -1056,18 +1054,17 @@ def _first_hit_one(xs, zs, ys, level_bounds, level_offset, level_dims, s, e, sta
                     child_bi[count] = ci
                     child_bk[count] = ck
                     count += 1
-        top = _push_children(stack_level, stack_bi, stack_bk, stack_key, top, child, keys,
-                             child_bi, child_bk, count)
+        top = _push_children(scratch, top, child, count)
     if best_index == -1:
         return leave_t, leave_index, leave_corner
     return best_t, best_index, -1
 
 
 @pjit
-def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends, hit, t_out,
-               point, normal, index_out):
+def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends, out):
     """First crossings of the segments ``starts (n, 3) -> ends (n, 3)``, written to the
-    arrays of :class:`geom.results.SegmentHits`
+    arrays ``out = (hit, t_out, point, normal, index_out)`` of
+    :class:`geom.results.SegmentHits`
     (:func:`geom._kernels.results.empty_segment_hits`): ``hit (n,)`` bool, ``t_out (n,)``
     float64 (inf on a miss), ``point (n, 3)``, ``normal (n, 3)`` (the triangle's upward
     unit normal, or the wall's horizontal outward one, on a corner line the unit mean of both
@@ -1075,17 +1072,16 @@ def first_hits(xs, zs, ys, level_bounds, level_offset, level_dims, starts, ends,
     wall ``w``, -1 on a miss). A wall's point has its plane coordinate exactly (on a corner
     line both horizontal coordinates).
     """
+    hit, t_out, point, normal, index_out = out
     n = starts.shape[0]
     cells_z = zs.shape[0] - 1
     half = np.sqrt(0.5)
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
-        tri, stack_level, stack_bi, stack_bk, stack_key, keys, child_bi, child_bk = _scratch(
-            level_dims.shape[0])
+        scratch = _scratch(level_dims.shape[0])
+        tri = scratch[0]
         for j in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n)):
             t, index, corner = _first_hit_one(xs, zs, ys, level_bounds, level_offset,
-                                              level_dims, starts[j], ends[j], stack_level,
-                                              stack_bi, stack_bk, stack_key, keys, child_bi,
-                                              child_bk)
+                                              level_dims, starts[j], ends[j], scratch)
             nx = ny = nz = 0.0
             if index >= 0:
                 cell = index // 2

@@ -1,6 +1,7 @@
 """Numba kernels of the k-d tree (:class:`geom.KDTree`), any dimension ``dim >= 1``.
 
-Flat node layout (``m`` nodes, root is node 0), like :mod:`geom._kernels.bvh`:
+Flat node layout (``m`` nodes, root is node 0), like :mod:`geom._kernels.bvh`, kept in one
+record :class:`geom._kernels.tree.FlatKDTree` (``tree``: what the kernels take):
 
 - ``node_lower (m, dim)``, ``node_upper (m, dim)`` float64: tight bounding box of the node's
   points (used for pruning: squared distance from the query to the box);
@@ -17,6 +18,7 @@ parallel over query points in chunks (one stack per chunk).
 import numpy as np
 
 from geom._jit import chunk_bounds, njit, pjit, prange
+from geom._kernels.tree import FlatKDTree
 
 __all__ = [
     "build_kdtree",
@@ -183,7 +185,7 @@ def build_kdtree(data, leafsize):
         top += 2
 
     sorted_data = points
-    return (
+    return FlatKDTree(
         node_lower[:n_nodes].copy(),
         node_upper[:n_nodes].copy(),
         node_left[:n_nodes].copy(),
@@ -224,8 +226,9 @@ def _point_d2(x, sorted_data, j):
 
 
 @njit
-def _knn_one(x, k, best_d2, best_i, sorted_data, order, node_lower, node_upper, node_left,
-             node_right, node_start, node_count, stack_nodes, stack_keys):
+def _knn_one(x, k, best_d2, best_i, tree, stack_nodes, stack_keys):
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order, \
+        sorted_data, _ = tree
     # best_d2[:k] holds the bound (sorted ascending, the last entry is the current bound);
     # a point is taken when strictly closer than the bound
     stack_nodes[0] = 0
@@ -268,15 +271,15 @@ def _knn_one(x, k, best_d2, best_i, sorted_data, order, node_lower, node_upper, 
 
 
 @pjit
-def knn(queries, k, bound2, sorted_data, order, node_lower, node_upper, node_left, node_right,
-        node_start, node_count, max_depth, n_chunks):
+def knn(queries, k, bound2, tree, n_chunks):
     """k nearest neighbours of each query strictly within squared distance ``bound2``.
 
     Returns ``(d2 (q, k) float64, index (q, k) intp)``, sorted by distance; missing
     neighbours have d2 = inf and index n.
     """
+    max_depth = tree.max_depth
     q = queries.shape[0]
-    n = sorted_data.shape[0]
+    n = tree.sorted_data.shape[0]
     out_d2 = np.empty((q, k))
     out_i = np.empty((q, k), np.intp)
     bounds = chunk_bounds(q, n_chunks)
@@ -289,9 +292,7 @@ def knn(queries, k, bound2, sorted_data, order, node_lower, node_upper, node_lef
             for j in range(k):
                 best_d2[j] = bound2
                 best_i[j] = n
-            _knn_one(queries[i], k, best_d2, best_i, sorted_data, order, node_lower,
-                     node_upper, node_left, node_right, node_start, node_count, stack_nodes,
-                     stack_keys)
+            _knn_one(queries[i], k, best_d2, best_i, tree, stack_nodes, stack_keys)
             for j in range(k):
                 if best_i[j] == n:
                     best_d2[j] = np.inf
@@ -299,9 +300,10 @@ def knn(queries, k, bound2, sorted_data, order, node_lower, node_upper, node_lef
 
 
 @njit
-def _ball_one(x, r2, min_index, sorted_data, order, node_lower, node_upper, node_left,
-              node_right, node_start, node_count, stack, out, offset):
+def _ball_one(x, r2, min_index, tree, stack, out, offset):
     # count (offset < 0) or write the indices > min_index of points with |p - x|^2 <= r2
+    node_lower, node_upper, node_left, node_right, node_start, node_count, order, \
+        sorted_data, _ = tree
     found = 0
     stack[0] = 0
     top = 1
@@ -326,10 +328,10 @@ def _ball_one(x, r2, min_index, sorted_data, order, node_lower, node_upper, node
 
 
 @pjit
-def count_ball(queries, r2, min_index, sorted_data, order, node_lower, node_upper, node_left,
-               node_right, node_start, node_count, max_depth, n_chunks):
+def count_ball(queries, r2, min_index, tree, n_chunks):
     """Points within squared distance ``r2[i]`` (closed) of each query, with index greater
     than ``min_index[i]``: counts ``(q,)`` intp."""
+    max_depth = tree.max_depth
     q = queries.shape[0]
     counts = np.zeros(q, np.intp)
     dummy = np.empty(0, np.intp)
@@ -337,26 +339,22 @@ def count_ball(queries, r2, min_index, sorted_data, order, node_lower, node_uppe
     for c in prange(n_chunks):
         stack = np.empty(max_depth + 2, np.intp)
         for i in range(bounds[c], bounds[c + 1]):
-            counts[i] = _ball_one(queries[i], r2[i], min_index[i], sorted_data, order,
-                                  node_lower, node_upper, node_left, node_right, node_start,
-                                  node_count, stack, dummy, -1)
+            counts[i] = _ball_one(queries[i], r2[i], min_index[i], tree, stack, dummy, -1)
     return counts
 
 
 @pjit
-def fill_ball(queries, r2, min_index, sorted_data, order, node_lower, node_upper, node_left,
-              node_right, node_start, node_count, max_depth, offsets, n_chunks):
+def fill_ball(queries, r2, min_index, tree, offsets, n_chunks):
     """The indices counted by :func:`count_ball`, query i's sorted ascending at
     ``offsets[i]:offsets[i+1]``: ``(m,)`` intp."""
+    max_depth = tree.max_depth
     q = queries.shape[0]
     out = np.empty(offsets[q], np.intp)
     bounds = chunk_bounds(q, n_chunks)
     for c in prange(n_chunks):
         stack = np.empty(max_depth + 2, np.intp)
         for i in range(bounds[c], bounds[c + 1]):
-            _ball_one(queries[i], r2[i], min_index[i], sorted_data, order, node_lower,
-                      node_upper, node_left, node_right, node_start, node_count, stack, out,
-                      offsets[i])
+            _ball_one(queries[i], r2[i], min_index[i], tree, stack, out, offsets[i])
             out[offsets[i]:offsets[i + 1]].sort()
     return out
 
@@ -373,11 +371,11 @@ def _boxes_d2(node_lower, node_upper, a, b):
 
 
 @njit
-def _emit_leaf_pair(a, b, r2, sorted_data, order, node_lower, node_upper, node_start,
-                    node_count, pool_i, pool_j, row, limit):
+def _emit_leaf_pair(a, b, r2, tree, pool_i, pool_j, row, limit):
     # pairs (min, max) of original indices of points p in leaf a and q in leaf b (q after p
     # when a == b) with |p - q|^2 <= r2, written from `row` on while below `limit`; returns
     # the new row (past `limit` when they did not all fit)
+    node_lower, node_upper, _, _, node_start, node_count, order, sorted_data, _ = tree
     a_end = node_start[a] + node_count[a]
     b_start = node_start[b]
     b_end = b_start + node_count[b]
@@ -475,8 +473,7 @@ def pair_tasks(r2, node_lower, node_upper, node_left, node_right, node_count, ma
 
 
 @pjit
-def pairs_round(r2, sorted_data, order, node_lower, node_upper, node_left, node_right,
-                node_start, node_count, max_depth, tasks, begin, end, capacity, leaf_points):
+def pairs_round(r2, tree, tasks, begin, end, capacity, leaf_points):
     """One round of the dual-tree pair search (each unordered node pair visited once).
 
     Chunk ``c`` handles the node pairs ``tasks[begin[c]:end[c]]`` (from :func:`pair_tasks`)
@@ -493,6 +490,7 @@ def pairs_round(r2, sorted_data, order, node_lower, node_upper, node_left, node_
     stop : (len(begin),) intp
         First task of each chunk not done.
     """
+    node_lower, node_upper, node_left, node_right, _, node_count, _, _, max_depth = tree
     n_chunks = begin.shape[0]
     pool_i = np.empty(n_chunks * capacity, np.intp)
     pool_j = np.empty(n_chunks * capacity, np.intp)
@@ -518,9 +516,7 @@ def pairs_round(r2, sorted_data, order, node_lower, node_upper, node_left, node_
                     continue
                 if (_terminal(a, node_left, node_count, leaf_points)
                         and _terminal(b, node_left, node_count, leaf_points)):
-                    row = _emit_leaf_pair(a, b, r2, sorted_data, order, node_lower,
-                                          node_upper, node_start, node_count, pool_i, pool_j,
-                                          row, limit)
+                    row = _emit_leaf_pair(a, b, r2, tree, pool_i, pool_j, row, limit)
                 else:
                     top = _split_pair(a, b, node_left, node_right, node_count, leaf_points,
                                       stack_a,

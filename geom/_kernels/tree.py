@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["FlatTree", "WideTree", "WindingData", "frozen"]
+__all__ = ["FlatTree", "FlatKDTree", "WideTree", "WindingData", "frozen"]
 
 
 def _equal(record, other):
@@ -60,8 +60,36 @@ class FlatTree(NamedTuple):
     sorted_upper: np.ndarray
     max_depth: int
 
-    __eq__ = _equal
-    __ne__ = _not_equal
+
+class FlatKDTree(NamedTuple):
+    """The k-d tree (:class:`geom.KDTree`) over ``n`` points of ``dim`` coordinates, ``m``
+    nodes; the layout: :mod:`geom._kernels.kdtree`.
+
+    Attributes
+    ----------
+    node_lower, node_upper : (m, dim) float64
+        Tight bounding box of each node's points.
+    node_left, node_right : (m,) intp
+        Children, -1 for a leaf.
+    node_start, node_count : (m,) intp
+        A node's points are ``sorted_data[node_start : node_start + node_count]``.
+    order : (n,) intp
+        Original index of each row of ``sorted_data``.
+    sorted_data : (n, dim) float64
+        The points in tree order.
+    max_depth : int
+        Edges on the longest root-to-leaf path.
+    """
+
+    node_lower: np.ndarray
+    node_upper: np.ndarray
+    node_left: np.ndarray
+    node_right: np.ndarray
+    node_start: np.ndarray
+    node_count: np.ndarray
+    order: np.ndarray
+    sorted_data: np.ndarray
+    max_depth: int
 
 
 class WideTree(NamedTuple):
@@ -87,9 +115,6 @@ class WideTree(NamedTuple):
     children: np.ndarray
     depth: int
 
-    __eq__ = _equal
-    __ne__ = _not_equal
-
 
 class WindingData(NamedTuple):
     """Per-node data of the hierarchical winding number (:mod:`geom._kernels.winding`).
@@ -111,8 +136,11 @@ class WindingData(NamedTuple):
     edge_nets: np.ndarray
     anchors: np.ndarray
 
-    __eq__ = _equal
-    __ne__ = _not_equal
+
+for _record in (FlatTree, FlatKDTree, WideTree, WindingData):
+    # one definition for every record: whole arrays compared, not elementwise
+    _record.__eq__ = _equal  # type: ignore[method-assign]
+    _record.__ne__ = _not_equal  # type: ignore[method-assign]
 
 
 def frozen(record):
