@@ -113,8 +113,9 @@ def test_load_merges_coincident_vertices(fixtures_module):
 
 def test_pickle_keeps_plain_attributes_and_answers(meshes):
     mesh = meshes["fandisk.obj"]
-    for value in vars(mesh).values():
-        assert isinstance(value, (np.ndarray, int, float, bool)), value
+    for record in vars(mesh).values():  # the trees are records (NamedTuples) of arrays
+        for value in record if isinstance(record, tuple) else (record,):
+            assert isinstance(value, (np.ndarray, int, float, bool)), value
     copy = pickle.loads(pickle.dumps(mesh))
     p = np.random.default_rng(0).uniform(-1, 1, (50, 3))
     np.testing.assert_array_equal(mesh.signed_distance(p), copy.signed_distance(p))
