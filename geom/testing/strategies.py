@@ -300,8 +300,15 @@ def open_meshes(draw):
 
 def triangle_soups(max_triangles=6, degenerate=True):
     """:class:`geom.TriangleMesh` of unconnected triangles (own vertices each), possibly
-    crossing and degenerate; shrinks to one triangle."""
-    return st.lists(triangles(2.0, degenerate), min_size=1, max_size=max_triangles).map(
+    crossing and degenerate, within the meshes' supported scale (all zero, or largest
+    coordinate at least 2**-100); shrinks to one triangle."""
+
+    def in_scale(tris):
+        scale = float(np.max(np.abs(np.concatenate(tris))))
+        return scale == 0.0 or scale >= 2.0**-100
+
+    return st.lists(triangles(2.0, degenerate), min_size=1, max_size=max_triangles).filter(
+        in_scale).map(
         lambda tris: _mesh(np.concatenate(tris), np.arange(3 * len(tris)).reshape(-1, 3)))
 
 
