@@ -136,6 +136,15 @@ class AABBTree:
 
         Its item boxes in item order, :attr:`lower` and :attr:`upper`, are made from the
         record's ``sorted_lower`` and ``sorted_upper``.
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)
+        >>> same = geom.AABBTree.from_flat(tree.flat)
+        >>> bool((same.lower == tree.lower).all()), same.query_point([[2.5, 0.5, 0.5]]).tolist()
+        (True, [[0, 1]])
         """
         tree = cls.__new__(cls)
         lower = np.empty_like(flat.sorted_lower)
@@ -183,7 +192,17 @@ class AABBTree:
         return f"AABBTree(n={self.n}, nodes={self.n_nodes}, max_depth={self.max_depth})"
 
     def bounds(self):
-        """``(2, 3)`` float64: lower and upper corner of all items (inf, -inf when empty)."""
+        """``(2, 3)`` float64: lower and upper corner of all items (inf, -inf when empty).
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0], [4, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)  # three unit boxes along x
+        >>> tree.bounds()
+        array([[0., 0., 0.],
+               [5., 1., 1.]])
+        """
         return np.stack([self.node_lower[0], self.node_upper[0]])
 
     # -- queries ------------------------------------------------------------------------
@@ -201,6 +220,15 @@ class AABBTree:
         (m, 2) intp
             Rows ``(query index, item index)``, grouped by query in increasing query order;
             within a query, items come in tree order (not sorted). Touching boxes count.
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0], [4, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)  # three unit boxes along x
+        >>> tree.query([[0.5, 0, 0]], [[2.5, 1, 1]])  # meets boxes 0 and 1
+        array([[0, 0],
+               [0, 1]])
         """
         qlo, qhi = _as_boxes(lower, upper)
         return self._pairs(_k.KIND_BOX, qlo, qhi)
@@ -258,6 +286,15 @@ class AABBTree:
             Rows ``(segment index, item index)``, grouped by segment. Conservative: every box
             a segment touches (faces, edges and corners included) is reported; a box missed
             by a few ulps may be reported too (robust slab test, Ize 2013).
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0], [4, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)  # three unit boxes along x
+        >>> tree.query_segments([[-1, 0.5, 0.5]], [[3, 0.5, 0.5]])
+        array([[0, 0],
+               [0, 1]])
         """
         s, e, _ = _array.as_segments(starts, ends)
         return self._pairs(_k.KIND_SEGMENT, s, e)
@@ -273,6 +310,14 @@ class AABBTree:
         -------
         (m, 2) intp
             Rows ``(point index, item index)``, grouped by point (see :meth:`query`).
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0], [4, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)  # three unit boxes along x
+        >>> tree.query_point([[1.0, 0.5, 0.5], [1.5, 0.5, 0.5]])  # on box 0's face; in a gap
+        array([[0, 0]])
         """
         p, _ = _array.as_points(points, "points")
         return self.query(p, p)
@@ -293,6 +338,14 @@ class AABBTree:
         index : (q,) intp
             Its item index (the smallest among equally near boxes); -1 where none.
             A single (3,) point gives scalars.
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0], [4, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)  # three unit boxes along x
+        >>> tree.nearest([[6.0, 0.5, 0.5], [2.5, 0.5, 0.5]])
+        (array([1., 0.]), array([2, 1]))
         """
         p, single = _array.as_points(points, "points")
         bound = distance_bound(distance_upper_bound)
@@ -334,6 +387,14 @@ class AABBTree:
         Box tests are the robust slab test of :func:`geom._kernels.bvh.segment_box_entry`:
         never misses a box the segment touches; may report a box missed by a few ulps, and
         ``t`` may be a few ulps before the exact entry.
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0], [4, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)  # three unit boxes along x
+        >>> tree.first_hit([[-1.0, 0.5, 0.5]], [[9.0, 0.5, 0.5]])  # enters box 0 at x = 0
+        (array([0.1]), array([0]))
         """
         s, e, single = _array.as_segments(starts, ends)
         q = s.shape[0]
@@ -358,6 +419,15 @@ class AABBTree:
         The topology is kept (no rebuild): queries stay exact, but the tree may become less
         efficient when items move far. Replaces the tree's arrays by new (read-only) ones
         and returns the tree.
+
+        Examples
+        --------
+        >>> import numpy as np, geom
+        >>> lower = np.array([[0.0, 0, 0], [2, 0, 0], [4, 0, 0]])
+        >>> tree = geom.AABBTree(lower, lower + 1)  # three unit boxes along x
+        >>> _ = tree.refit(lower + [0, 5, 0], lower + [1, 6, 1])  # every box up by 5
+        >>> tree.query_point([[0.5, 5.5, 0.5]])
+        array([[0, 0]])
         """
         lo, hi = _as_boxes(lower, upper)
         if lo.shape[0] != self.n:

@@ -213,6 +213,13 @@ class KDTree:
             Distances, ascending; ``inf`` for missing neighbours.
         i : intp, same shape
             Indices into ``data``; ``n`` for missing neighbours.
+
+        Examples
+        --------
+        >>> import geom
+        >>> tree = geom.KDTree([[0.0, 0, 0], [1, 0, 0], [3, 0, 0]])
+        >>> tree.query([[0.9, 0, 0]], k=2)
+        (array([[0.1, 0.9]]), array([[1, 0]]))
         """
         _check_p_eps(p, eps)
         if isinstance(k, (numbers.Integral, np.integer)) and not isinstance(k, bool):
@@ -365,6 +372,13 @@ class KDTree:
         A list of indices for a single ``(m,)`` point, else an object array of shape ``(...)``
         holding lists (scipy's convention); with ``return_length``, intp counts instead.
         See :meth:`query_ball_point_flat` for the same result as flat arrays (faster).
+
+        Examples
+        --------
+        >>> import geom
+        >>> tree = geom.KDTree([[0.0, 0, 0], [1, 0, 0], [3, 0, 0]])
+        >>> tree.query_ball_point([[0.5, 0, 0], [5, 0, 0]], r=0.5)  # scipy's object array
+        array([list([0, 1]), list([])], dtype=object)
         """
         _check_p_eps(p, eps)
         flat, offsets, lead = self._ball(x, r)
@@ -388,6 +402,13 @@ class KDTree:
             Neighbour indices, query i's sorted ascending at ``offsets[i]:offsets[i+1]``.
         offsets : (q + 1,) intp
             Over the flattened query points.
+
+        Examples
+        --------
+        >>> import geom
+        >>> tree = geom.KDTree([[0.0, 0, 0], [1, 0, 0], [3, 0, 0]])
+        >>> tree.query_ball_point_flat([[0.5, 0, 0], [5, 0, 0]], r=0.5)
+        (array([0, 1]), array([0, 2, 2]))
         """
         flat, offsets, _ = self._ball(x, r)
         return flat, offsets
@@ -413,6 +434,13 @@ class KDTree:
         Radii beyond ``2**400`` or below ``2**-400`` (and, for ``r = 0``, such data) are
         searched on data scaled exactly by a power of two, so that ``r**2`` neither
         overflows (which would pair every point with every other) nor underflows.
+
+        Examples
+        --------
+        >>> import geom
+        >>> geom.KDTree([[0.0, 0, 0], [1, 0, 0], [3, 0, 0], [3, 1, 0]]).query_pairs(1.0)
+        array([[0, 1],
+               [2, 3]])
         """
         _check_p_eps(p, eps)
         if output_type not in ("ndarray", "set"):

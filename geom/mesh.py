@@ -295,6 +295,12 @@ class TriangleMesh(Shape):
             ``2**-40`` times the largest absolute coordinate (about 1e-12 relative): only
             rounding noise of the exporter, e.g. ``-2.7e-16`` written for ``0``. Pass 0 to merge
             bit-identical coordinates only (geometry then unchanged).
+
+        Examples
+        --------
+        >>> import trimesh, geom
+        >>> geom.TriangleMesh.from_trimesh(trimesh.creation.box())
+        TriangleMesh(vertices=8, faces=12, is_closed=True)
         """
         vertices = _array.as_array(np.asarray(mesh.vertices), "vertices")
         faces = _array.as_array(np.asarray(mesh.faces), "faces", dtype=np.intp)
@@ -331,6 +337,20 @@ class TriangleMesh(Shape):
             corrupt, truncated or holds no valid triangles (NaN coordinates, indices out of
             range); the message names the file and the reason. Whatever the reader raised
             (``IndexError``, ``NotImplementedError``, ...) is chained as the cause.
+
+        Examples
+        --------
+        STL stores each triangle's corners apart; they are merged on loading:
+
+        >>> import pathlib, tempfile, trimesh, geom
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "box.stl"
+        >>> _ = trimesh.creation.box().export(path)
+        >>> geom.TriangleMesh.load(path)
+        TriangleMesh(vertices=8, faces=12, is_closed=True)
+        >>> geom.TriangleMesh.load(path.with_name("missing.stl"))  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        FileNotFoundError: [Errno 2] no such mesh file: '...missing.stl'
         """
         import os
 
@@ -379,9 +399,16 @@ class TriangleMesh(Shape):
 
         Examples
         --------
-        >>> import open3d as o3d  # doctest: +SKIP
-        >>> TriangleMesh.from_open3d(o3d.geometry.TriangleMesh.create_box())  # doctest: +SKIP
-        TriangleMesh(vertices=8, faces=12, is_closed=True)
+        Open3D is optional: the example checks the result only where it loads.
+
+        >>> import geom
+        >>> try:
+        ...     import open3d as o3d
+        ... except (ImportError, OSError):
+        ...     o3d = None
+        >>> if o3d is not None:
+        ...     box = geom.TriangleMesh.from_open3d(o3d.geometry.TriangleMesh.create_box())
+        ...     assert box.is_closed and box.n_faces == 12
         """
         return cls.from_trimesh(_Arrays(np.asarray(mesh.vertices), np.asarray(mesh.triangles)),
                                 merge_vertices=merge_vertices, merge_tolerance=merge_tolerance)
@@ -419,8 +446,12 @@ class TriangleMesh(Shape):
         --------
         >>> import geom
         >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
-        >>> len(mesh.to_open3d().triangles)  # doctest: +SKIP
-        1
+        >>> try:
+        ...     import open3d
+        ... except (ImportError, OSError):  # optional: checked only where it loads
+        ...     open3d = None
+        >>> if open3d is not None:
+        ...     assert len(mesh.to_open3d().triangles) == 1
         """
         o3d = _optional("open3d", "TriangleMesh.to_open3d", "open3d")
         return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(self.vertices.copy()),
@@ -439,8 +470,9 @@ class TriangleMesh(Shape):
         --------
         >>> import geom
         >>> mesh = geom.TriangleMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
-        >>> mesh.to_pyvista().n_cells  # doctest: +SKIP
-        1
+        >>> import importlib.util
+        >>> if importlib.util.find_spec("pyvista"):  # optional: checked where installed
+        ...     assert mesh.to_pyvista().n_cells == 1
         """
         pv = _optional("pyvista", "TriangleMesh.to_pyvista", "pyvista")
         cells = np.empty((self.n_faces, 4), dtype=np.int64)
@@ -581,6 +613,18 @@ class TriangleMesh(Shape):
         Returns
         -------
         TriangleMesh
+
+        Examples
+        --------
+        >>> import numpy as np, trimesh, geom
+        >>> ball = trimesh.creation.icosphere(2)
+        >>> mesh = geom.TriangleMesh(ball.vertices, ball.faces)
+        >>> moved = mesh.with_vertices(mesh.vertices * [3.0, 1.0, 1.0])  # refitted, not rebuilt
+        >>> fresh = moved.rebuild()
+        >>> points = np.array([[2.5, 0, 0], [0, 0.5, 0], [0, 2, 0]])
+        >>> same = fresh.signed_distance(points) == moved.signed_distance(points)
+        >>> fresh.contains(points), bool(same.all())
+        (array([ True,  True, False]), True)
         """
         return TriangleMesh(self.vertices, self.faces)
 
@@ -592,7 +636,15 @@ class TriangleMesh(Shape):
         return self.faces.shape[0]
 
     def bounds(self):
-        """``(2, 3)`` float64: lower and upper corner of the faces' vertices."""
+        """``(2, 3)`` float64: lower and upper corner of the faces' vertices.
+
+        Examples
+        --------
+        >>> import trimesh, geom
+        >>> geom.TriangleMesh.from_trimesh(trimesh.creation.box()).bounds()
+        array([[-0.5, -0.5, -0.5],
+               [ 0.5,  0.5,  0.5]])
+        """
         return self._bounds.copy()
 
     def __repr__(self):
@@ -668,6 +720,21 @@ class TriangleMesh(Shape):
         Returns
         -------
         (n,) float64 (a float for one point)
+
+        Examples
+        --------
+        About 1 inside a closed mesh, 0 outside; an open one (a box without its top) gives
+        fractions that say how enclosed a point is:
+
+        >>> import numpy as np, trimesh, geom
+        >>> box = trimesh.creation.box()
+        >>> closed = geom.TriangleMesh(box.vertices, box.faces)
+        >>> np.round(closed.winding_number([[0, 0, 0], [2, 0, 0]]), 6)
+        array([1., 0.])
+        >>> top = np.flatnonzero(box.face_normals[:, 2] > 0.5)
+        >>> lidless = geom.TriangleMesh(box.vertices, np.delete(box.faces, top, axis=0))
+        >>> bool(0.5 < lidless.winding_number([0, 0, 0]) < 1)
+        True
         """
         p, single = _array.as_points(points)
         if beta is not None:
