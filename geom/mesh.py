@@ -474,10 +474,11 @@ class TriangleMesh(Shape):
 
     def _set_normals(self, unit, angles, volume_terms):
         from ._kernels import mesh as _k
+        from ._kernels.orient import orient_faces
 
         # faces oriented outward per piece (the caller's faces and their order are kept:
         # only normals turn); outward depends on the positions, so a refit redoes it
-        flip, closed, consistent, orientable = _k.orient_faces(
+        flip, closed, consistent, orientable = orient_faces(
             self.vertices, self.faces, self.repeated_index, self.edge_id, self.n_edges,
             *self._tree_arrays())
         self.is_closed = bool(closed)
