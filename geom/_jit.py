@@ -14,6 +14,8 @@ import types
 import numba
 import numpy as np
 from numba.core import event as _event
+from numba.core import types as _types
+from numba.core.registry import CPUDispatcher as _CPUDispatcher
 
 from . import _notice
 
@@ -26,12 +28,40 @@ prange = numba.prange
 _OPTIONS = {"cache": True, "fastmath": False, "nogil": True, "error_model": "numpy"}
 
 
-def njit(*args, **kwargs):
-    """``numba.njit`` with the project's options (cache on, fastmath off)."""
+class _Dispatcher(_CPUDispatcher):
+    """numba's CPU dispatcher, but a call from compiled code compiles the callee for the
+    plain types of its arguments, not for the constants the caller passes.
+
+    numba types a constant argument such as the ``0`` in ``f(buf, 0, n)`` as
+    ``Literal[int](0)`` and compiles a separate specialization of ``f`` for every
+    combination of constants its callers pass (the expansion arithmetic of
+    :mod:`geom._kernels.predicates` was compiled in a dozen variants, the tree build
+    twice). None of our kernels needs a literal argument (``numba.literally``), and LLVM
+    still propagates the constants where it inlines the callee.
+    """
+
+    def get_call_template(self, args, kws):
+        return super().get_call_template(
+            tuple(_types.unliteral(a) for a in args),
+            {name: _types.unliteral(a) for name, a in kws.items()})
+
+
+def njit(function=None, **kwargs):
+    """``numba.njit`` with the project's options (cache on, fastmath off), compiling one
+    specialization per argument types (see :class:`_Dispatcher`)."""
     options = dict(_OPTIONS)
     options.update(kwargs)
     options["fastmath"] = False
-    return numba.njit(*args, **options)
+    if function is None:
+        return lambda function: njit(function, **options)
+    if numba.config.DISABLE_JIT:
+        return function
+    cache = options.pop("cache")
+    options.update(nopython=True, boundscheck=None)  # what numba.njit sets
+    dispatcher = _Dispatcher(py_func=function, locals={}, targetoptions=options)
+    if cache:
+        dispatcher.enable_caching()
+    return dispatcher
 
 
 def pjit(*args, **kwargs):
