@@ -412,7 +412,8 @@ def _build_range(root, root_depth, root_cbox, lower, upper, centroid, order, nod
     st_cbox = np.empty((cap, 6))
     st_node[0] = root
     st_depth[0] = root_depth
-    st_cbox[0] = root_cbox
+    for k in range(6):
+        st_cbox[0, k] = root_cbox[k]
     top = 1
     max_depth = root_depth
     bin_count = np.empty((3, _BINS), np.intp)
@@ -585,41 +586,10 @@ def _build_range(root, root_depth, root_cbox, lower, upper, centroid, order, nod
     return next_node, max_depth, n_tasks
 
 
-@pjit
-def build_sah(lower, upper, leaf_size, n_threads):
-    """Build a tree by the binned surface-area heuristic.
-
-    Parameters
-    ----------
-    lower, upper : (n, 3) float64
-        Item boxes, ``lower <= upper`` (validated by the caller).
-    leaf_size : int
-        Maximum number of items in a leaf (>= 1).
-    n_threads : int
-        Subtrees are built in parallel on this many threads (1: serial).
-
-    Returns
-    -------
-    node_lower, node_upper : (m, 3) float64
-    node_left, node_right, node_start, node_count : (m,) intp
-    order : (n,) intp
-    sorted_lower, sorted_upper : (n, 3) float64
-        ``lower[order]``, ``upper[order]``.
-    max_depth : int
-
-    Notes
-    -----
-    Top-down binned SAH (Wald 2007, "On fast construction of SAH-based bounding volume
-    hierarchies"): centroids are binned along each axis into ``_BINS`` bins and the plane with
-    the smallest ``area(left) * count(left) + area(right) * count(right)`` is taken. Nodes of at
-    most ``leaf_size`` items become leaves. When all centroids of a node coincide (identical
-    boxes) the node is split at the middle of its range, so depth stays logarithmic.
-    Item rows are permuted physically along with ``order`` so that every pass reads memory
-    in sequence. The top of the tree is built serially until nodes have at most
-    ``n / (8 n_threads)`` items; those subtrees are then built in parallel (largest first,
-    greedily balanced over the threads) into reserved node ranges, which are compacted at the
-    end, keeping every child's index larger than its parent's.
-    """
+@njit
+def _build_top(lower, upper, leaf_size, n_threads):
+    # the tree serially down to nodes of at most defer_size items (all of it when
+    # defer_size < 0), those nodes listed as tasks for _build_subtrees
     n = lower.shape[0]
     max_nodes = max(2 * n - 1, 1)
     node_lower = np.empty((max_nodes, 3))
@@ -632,7 +602,7 @@ def build_sah(lower, upper, leaf_size, n_threads):
     lo = lower.copy()
     hi = upper.copy()
     centroid = np.empty((n, 3))
-    for i in prange(n):
+    for i in range(n):
         for a in range(3):
             centroid[i, a] = 0.5 * lo[i, a] + 0.5 * hi[i, a]
     box = np.empty(6)
@@ -655,12 +625,17 @@ def build_sah(lower, upper, leaf_size, n_threads):
                                              node_upper, node_left, node_right, node_start,
                                              node_count, 1, leaf_size, defer_size, task_node,
                                              task_depth, task_cbox, 0)
-    if n_tasks == 0:
-        m = n_top
-        return (node_lower[:m].copy(), node_upper[:m].copy(), node_left[:m].copy(),
-                node_right[:m].copy(), node_start[:m].copy(), node_count[:m].copy(), order,
-                lo, hi, max_depth)
+    return (node_lower, node_upper, node_left, node_right, node_start, node_count, order, lo,
+            hi, centroid, n_top, max_depth, task_node[:n_tasks], task_depth[:n_tasks],
+            task_cbox[:n_tasks])
 
+
+@pjit
+def _build_subtrees(node_lower, node_upper, node_left, node_right, node_start, node_count,
+                    order, lo, hi, centroid, n_top, max_depth, task_node, task_depth,
+                    task_cbox, leaf_size, n_threads):
+    # the deferred subtrees of _build_top in parallel, then the nodes compacted
+    n_tasks = task_node.size
     # reserve node ranges: a subtree of c >= 1 items has at most 2c - 2 nodes below its root
     task_base = np.empty(n_tasks, np.intp)
     base = n_top
@@ -668,7 +643,7 @@ def build_sah(lower, upper, leaf_size, n_threads):
         task_base[t] = base
         base += 2 * node_count[task_node[t]] - 2
     # largest tasks first, each to the least loaded thread (LPT scheduling)
-    by_size = np.argsort(-node_count[task_node[:n_tasks]])
+    by_size = np.argsort(-node_count[task_node])
     thread_of = np.empty(n_tasks, np.intp)
     load = np.zeros(n_threads, np.intp)
     for r in range(n_tasks):
@@ -721,8 +696,53 @@ def build_sah(lower, upper, leaf_size, n_threads):
         out_right[new] = remap[node_right[k]] if node_right[k] >= 0 else -1
         out_start[new] = node_start[k]
         out_count[new] = node_count[k]
-    return out_lower, out_upper, out_left, out_right, out_start, out_count, order, lo, hi, \
-        max_depth
+    return out_lower, out_upper, out_left, out_right, out_start, out_count, max_depth
+
+
+def build_sah(lower, upper, leaf_size, n_threads):
+    """Build a tree by the binned surface-area heuristic.
+
+    Parameters
+    ----------
+    lower, upper : (n, 3) float64
+        Item boxes, ``lower <= upper`` (validated by the caller).
+    leaf_size : int
+        Maximum number of items in a leaf (>= 1).
+    n_threads : int
+        Subtrees are built in parallel on this many threads (1: serial).
+
+    Returns
+    -------
+    node_lower, node_upper : (m, 3) float64
+    node_left, node_right, node_start, node_count : (m,) intp
+    order : (n,) intp
+    sorted_lower, sorted_upper : (n, 3) float64
+        ``lower[order]``, ``upper[order]``.
+    max_depth : int
+
+    Notes
+    -----
+    Top-down binned SAH (Wald 2007, "On fast construction of SAH-based bounding volume
+    hierarchies"): centroids are binned along each axis into ``_BINS`` bins and the plane with
+    the smallest ``area(left) * count(left) + area(right) * count(right)`` is taken. Nodes of at
+    most ``leaf_size`` items become leaves. When all centroids of a node coincide (identical
+    boxes) the node is split at the middle of its range, so depth stays logarithmic.
+    Item rows are permuted physically along with ``order`` so that every pass reads memory
+    in sequence. The top of the tree is built serially until nodes have at most
+    ``n / (8 n_threads)`` items; those subtrees are then built in parallel (largest first,
+    greedily balanced over the threads) into reserved node ranges, which are compacted at the
+    end, keeping every child's index larger than its parent's. The serial top
+    (:func:`_build_top`) and the parallel subtrees (:func:`_build_subtrees`) are separate
+    kernels, so a tree small enough to be built serially never compiles the parallel one.
+    """
+    top = _build_top(lower, upper, leaf_size, n_threads)
+    (node_lower, node_upper, node_left, node_right, node_start, node_count, order, lo, hi,
+     centroid, n_top, max_depth, task_node, task_depth, task_cbox) = top
+    if task_node.size == 0:
+        nodes = [a[:n_top].copy() for a in top[:6]]
+    else:
+        *nodes, max_depth = _build_subtrees(*top, leaf_size, n_threads)
+    return (*nodes, order, lo, hi, max_depth)
 
 
 @njit
