@@ -739,7 +739,9 @@ def match_edges(faces, n_vertices):
                 edge_id[h] = found
         else:
             members = bucket[s:e]
-            by_high = members[np.argsort(high[members])]
+            # mergesort: the one sort construction compiles (orient uses it too); ties
+            # (the same edge) get one id whatever their order
+            by_high = members[np.argsort(high[members], kind="mergesort")]
             for i in range(by_high.size):
                 if i == 0 or high[by_high[i]] != high[by_high[i - 1]]:
                     n_edges += 1

@@ -98,7 +98,7 @@ def _walk_pieces(faces, repeated, edge_id, uses, first, second):
 def _pieces_closed(repeated, edge_id, uses, piece, n_pieces):
     # a piece is closed by itself when each edge it shares with other faces (used other
     # than twice) is used an even number of times by its own faces: count those half-edges
-    # by (edge, piece), sorted by edge then piece
+    # by (edge, piece), one sort of the keys edge * n_pieces + piece
     m = repeated.shape[0]
     piece_closed = np.ones(n_pieces, np.bool_)
     n_shared = 0
@@ -109,33 +109,25 @@ def _pieces_closed(repeated, edge_id, uses, piece, n_pieces):
                     n_shared += 1
     if n_shared == 0:
         return piece_closed
-    key_edge = np.empty(n_shared, np.intp)
-    key_piece = np.empty(n_shared, np.intp)
+    key = np.empty(n_shared, np.intp)
     j = 0
     for f in range(m):
         if not repeated[f]:
             for k in range(3):
                 e = edge_id[3 * f + k]
                 if uses[e] != 2:
-                    key_edge[j] = e
-                    key_piece[j] = piece[f]
+                    key[j] = e * n_pieces + piece[f]
                     j += 1
-    by_edge = np.argsort(key_edge, kind="mergesort")
-    i = 0
-    while i < n_shared:
-        j = i
-        while j < n_shared and key_edge[by_edge[j]] == key_edge[by_edge[i]]:
-            j += 1
-        group = np.sort(key_piece[by_edge[i:j]])
+    # mergesort: the one sort construction compiles (match_edges uses it too)
+    key = key[np.argsort(key, kind="mergesort")]
+    run = 1
+    for r in range(1, n_shared + 1):
+        if r < n_shared and key[r] == key[r - 1]:
+            run += 1
+            continue
+        if run % 2 == 1:
+            piece_closed[key[r - 1] % n_pieces] = False
         run = 1
-        for r in range(1, group.size + 1):
-            if r < group.size and group[r] == group[r - 1]:
-                run += 1
-                continue
-            if run % 2 == 1:
-                piece_closed[group[r - 1]] = False
-            run = 1
-        i = j
     return piece_closed
 
 
