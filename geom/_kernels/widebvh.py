@@ -71,13 +71,19 @@ def _empty_boxes(n):
 
 @njit
 def _grown(boxes, child, count):
+    # element loops: an array-to-array slice assignment compiles numba's shape-mismatch
+    # error message (string formatting) once per dimensionality, seconds each
     n = boxes.shape[0]
     new_boxes = _empty_boxes(2 * n)
-    new_boxes[:n] = boxes
     new_child = np.zeros((2 * n, WIDTH), np.intp)
-    new_child[:n] = child
     new_count = np.zeros(2 * n, np.intp)
-    new_count[:n] = count
+    for i in range(n):
+        for row in range(6):
+            for lane in range(WIDTH):
+                new_boxes[i, row, lane] = boxes[i, row, lane]
+        for lane in range(WIDTH):
+            new_child[i, lane] = child[i, lane]
+        new_count[i] = count[i]
     return new_boxes, new_child, new_count
 
 
