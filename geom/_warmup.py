@@ -65,6 +65,19 @@ def _queries(shape, n):
     ]
 
 
+def _construction():
+    # construction kernels that the shapes above do not reach: the cavity test of a closed
+    # mesh of several pieces (a hollow octahedron) and the parallel subtrees of a tree of
+    # at least 4096 items
+    import geom
+
+    vertices, faces = _octahedron()
+    inner, _ = _octahedron(0.5)
+    geom.TriangleMesh(np.vstack([vertices, inner]), np.vstack([faces, faces + 6]))
+    corners = np.random.default_rng(3).uniform(-1, 1, (4096, 3))
+    geom.AABBTree(corners, corners + 0.01)
+
+
 def _extras():
     import geom
     import sim
@@ -98,7 +111,7 @@ def _extras():
 
 def warmup_cases(full=False):
     """The ``(label, callable)`` pairs that :func:`warmup` runs, in order."""
-    cases = []
+    cases = [("TriangleMesh and AABBTree construction", _construction)]
     for name, shape in _shapes(full).items():
         for n in (_SMALL, _LARGE):
             for query, call in _queries(shape, n):

@@ -175,3 +175,39 @@ def test_open_mesh_winding_data_is_lazy_and_pickled(monkeypatch):
     np.testing.assert_array_equal(restored.contains(points), inside)
     exact = restored.winding_number(points, beta=None)
     np.testing.assert_array_equal(inside, exact >= 0.5)
+
+
+def test_construction_compiles_only_the_kernels_it_needs():
+    # In a fresh process, a closed mesh of one piece and a small tree leave the exact
+    # cavity test and the parallel subtree build uncompiled (and unloaded); a hollow mesh
+    # (two closed pieces) and a tree of 4096 boxes need them.
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import numba, numpy as np, geom\n"
+        "from geom._kernels import bvh, orient\n"
+        "from geom._warmup import _octahedron\n"
+        "v, f = _octahedron()\n"
+        "geom.TriangleMesh(v, f)\n"
+        "geom.AABBTree(v, v + 1)\n"
+        "print(len(orient.piece_cavities.signatures), len(bvh._build_subtrees.signatures))\n"
+        "inner, _ = _octahedron(0.5)\n"
+        "geom.TriangleMesh(np.vstack([v, inner]), np.vstack([f, f + 6]))\n"
+        "c = np.random.default_rng(0).uniform(-1, 1, (4096, 3))\n"
+        "geom.AABBTree(c, c + 0.01)\n"
+        "print(len(orient.piece_cavities.signatures), len(bvh._build_subtrees.signatures),\n"
+        "      numba.get_num_threads() > 1)\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=str(root), env={**os.environ, "PYTHONPATH": str(root)},
+                            timeout=1200)
+    assert result.returncode == 0, result.stderr
+    small, large = result.stdout.splitlines()
+    assert small.split() == ["0", "0"]
+    cavities, subtrees, threads = large.split()
+    assert cavities == "1"
+    assert subtrees == ("1" if threads == "True" else "0")
