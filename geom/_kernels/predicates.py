@@ -293,37 +293,34 @@ _PERMUTATIONS2 = np.array([[0, 1, 0, 1], [1, 0, 0, -1]], dtype=np.int64)
 
 
 @njit
-def _determinant_sign_wide(heads, tails, k, permutations):
-    """Exact sign of det(heads + tails) for a k x k matrix (k = 2 or 3) whose entries are
-    exact sums ``heads[r, c] + tails[r, c]`` of two floats, for any magnitudes."""
+def _determinant_sign_wide(points, permutations):
+    """Exact sign of det[p_0 - p_k, ..., p_(k-1) - p_k] for ``points (k + 1, k)`` (k = 2 or
+    3), for any magnitudes; each entry is the exact two-float difference of _two_diff."""
+    k = points.shape[1]
+    entries = np.empty((2, k, k))  # heads, tails
+    for r in range(k):
+        for c in range(k):
+            entries[0, r, c], entries[1, r, c] = _two_diff(points[r, c], points[k, c])
     n = permutations.shape[0] << k
     exponents = np.empty(n, dtype=np.int64)
     parts = np.zeros((n, 4))
     lengths = np.zeros(n, dtype=np.int64)
     buf = np.empty(8)
+    factors = np.empty(k)
     count = 0
     for p in range(permutations.shape[0]):
         for choice in range(1 << k):
-            mantissa, exponent = 1.0, 0
+            exponent = 0
             for r in range(k):
-                x = tails[r, permutations[p, r]] if (choice >> r) & 1 else \
-                    heads[r, permutations[p, r]]
-                if x == 0.0:
-                    mantissa = 0.0
-                    break
-                f, e = math.frexp(x)
-                exponent += e
-                if r == 0:
-                    mantissa = f
-            if mantissa == 0.0:
+                factors[r] = entries[(choice >> r) & 1, r, permutations[p, r]]
+                exponent += math.frexp(factors[r])[1]
+            if np.any(factors == 0.0):
                 continue
             # the product of the k mantissas (each in [0.5, 1)) as an expansion
-            buf[0] = mantissa * permutations[p, 3]
+            buf[0] = math.frexp(factors[0])[0] * permutations[p, 3]
             length = 1
             for r in range(1, k):
-                x = tails[r, permutations[p, r]] if (choice >> r) & 1 else \
-                    heads[r, permutations[p, r]]
-                length = _scale_expansion(buf, 0, length, math.frexp(x)[0], 4)
+                length = _scale_expansion(buf, 0, length, math.frexp(factors[r])[0], 4)
                 for i in range(length):
                     buf[i] = buf[4 + i]
             exponents[count] = exponent
@@ -429,13 +426,7 @@ def _orient2d_expansion(ax, ay, bx, by, cx, cy):
 @njit
 def _orient2d_wide(ax, ay, bx, by, cx, cy):
     """:func:`orient2d`'s exact sign by :func:`_determinant_sign_wide` (rows a - c, b - c)."""
-    heads = np.empty((2, 2))
-    tails = np.empty((2, 2))
-    heads[0, 0], tails[0, 0] = _two_diff(ax, cx)
-    heads[0, 1], tails[0, 1] = _two_diff(ay, cy)
-    heads[1, 0], tails[1, 0] = _two_diff(bx, cx)
-    heads[1, 1], tails[1, 1] = _two_diff(by, cy)
-    return _determinant_sign_wide(heads, tails, 2, _PERMUTATIONS2)
+    return _determinant_sign_wide(np.array([[ax, ay], [bx, by], [cx, cy]]), _PERMUTATIONS2)
 
 
 @njit
@@ -569,18 +560,8 @@ def _orient3d_expansion(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
 @njit
 def _orient3d_wide(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
     """orient3d's exact sign by :func:`_determinant_sign_wide` (rows a - d, b - d, c - d)."""
-    heads = np.empty((3, 3))
-    tails = np.empty((3, 3))
-    heads[0, 0], tails[0, 0] = _two_diff(ax, dx)
-    heads[0, 1], tails[0, 1] = _two_diff(ay, dy)
-    heads[0, 2], tails[0, 2] = _two_diff(az, dz)
-    heads[1, 0], tails[1, 0] = _two_diff(bx, dx)
-    heads[1, 1], tails[1, 1] = _two_diff(by, dy)
-    heads[1, 2], tails[1, 2] = _two_diff(bz, dz)
-    heads[2, 0], tails[2, 0] = _two_diff(cx, dx)
-    heads[2, 1], tails[2, 1] = _two_diff(cy, dy)
-    heads[2, 2], tails[2, 2] = _two_diff(cz, dz)
-    return _determinant_sign_wide(heads, tails, 3, _PERMUTATIONS3)
+    points = np.array([[ax, ay, az], [bx, by, bz], [cx, cy, cz], [dx, dy, dz]])
+    return _determinant_sign_wide(points, _PERMUTATIONS3)
 
 
 @njit(inline="always")
